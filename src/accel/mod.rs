@@ -1,0 +1,108 @@
+//! Accelerators: one trait, several backends side by side (DESIGN.md §8).
+//!
+//! An [`Accel`] answers two kinds of question about the render-space scene:
+//!
+//! * **Candidates** — every (object, triangle, motion segment) whose swept bounding
+//!   box over the segment the ray crosses. Conservative: a triangle that covers the
+//!   ray at *any* time of the segment is always among them; extra ones are fine (the
+//!   exact coverage solver rejects them).
+//! * **Rays at one time** — closest hit and occlusion for a ray at shutter time `t`
+//!   against the linearly interpolated triangles (stochastic and instantaneous
+//!   methods, shadow rays).
+//!
+//! Backends: [`embree`] (Intel Embree 3 through FFI — the only module with
+//! `unsafe`) and [`brute`] (every triangle is tested; the reference the others are
+//! validated against). Kernels are plain `&self` code; threads come from the tile
+//! scheduler.
+
+pub mod brute;
+#[cfg(feature = "embree")]
+pub mod embree;
+
+use crate::scene::{AccelKind, Scene, SegmentIndex};
+use crate::Result;
+use glam::Vec3;
+
+/// A conservative candidate: a triangle of an object on one motion segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Candidate {
+    pub object: u32,
+    pub triangle: u32,
+    /// Motion segment (0 for static meshes).
+    pub segment: SegmentIndex,
+}
+
+/// A ray at one shutter time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ray {
+    pub origin: Vec3,
+    /// Need not be normalised; distances are in units of `dir`.
+    pub dir: Vec3,
+    pub tmin: f32,
+    pub tmax: f32,
+    /// Normalised shutter time in `[0, 1]`.
+    pub time: f32,
+}
+
+/// The closest hit of a [`Ray`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    pub object: u32,
+    pub triangle: u32,
+    /// Ray parameter of the hit (`origin + distance · dir`).
+    pub distance: f32,
+    /// Barycentrics of vertices 1 and 2 (`p = (1-u-v) v0 + u v1 + v v2`).
+    pub u: f32,
+    pub v: f32,
+}
+
+/// Counters an accelerator may keep (for `--stats`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BuildStats {
+    pub build_seconds: f64,
+    /// Bytes held by the accelerator's own structures, where known.
+    pub memory_bytes: u64,
+}
+
+/// The questions the renderer asks about geometry. Implementations are immutable
+/// after construction and shared by all render threads.
+pub trait Accel: Send + Sync {
+    /// Appends to `out` every candidate whose swept box over its segment the ray
+    /// `origin + s · dir`, `s > 0`, crosses. Order is unspecified.
+    fn candidates(&self, origin: Vec3, dir: Vec3, out: &mut Vec<Candidate>);
+
+    /// The closest hit with `tmin < distance < tmax` at `ray.time`.
+    fn intersect(&self, ray: &Ray) -> Option<Hit>;
+
+    /// Whether any shadow-casting triangle is hit with `tmin < distance < tmax` at `ray.time`.
+    fn occluded(&self, ray: &Ray) -> bool;
+
+    /// The backend's name, for stats and EXR headers.
+    fn name(&self) -> &'static str;
+
+    fn build_stats(&self) -> BuildStats;
+}
+
+/// Builds the accelerator `kind` for `scene`.
+pub fn build(scene: &Scene, kind: AccelKind) -> Result<Box<dyn Accel>> {
+    match kind {
+        #[cfg(feature = "embree")]
+        AccelKind::Embree => Ok(Box::new(embree::EmbreeAccel::new(scene)?)),
+        #[cfg(not(feature = "embree"))]
+        AccelKind::Embree => Err(crate::Error::NotSupported(
+            "this staa was built without the `embree` feature; use accel = \"bvh\"".into(),
+        )),
+        AccelKind::Bvh => Err(crate::Error::NotSupported("the pure-Rust BVH is not built yet".into())),
+        AccelKind::BruteForce => Ok(Box::new(brute::BruteForce::new(scene))),
+    }
+}
+
+/// Relative padding applied to swept boxes so that float ray-box and ray-triangle
+/// tests that graze a box never miss it: Embree's float triangle test accepts hits
+/// up to ~1e-6 outside the exact box (REFERENCES.md); 16 ulps of the largest
+/// coordinate magnitude of the box plus a tiny absolute term is plenty.
+pub fn pad_box(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
+    let mag = lo.abs().max(hi.abs()).max_element();
+    let pad = mag * (16.0 * f32::EPSILON) + 1e-30;
+    (lo - Vec3::splat(pad), hi + Vec3::splat(pad))
+}

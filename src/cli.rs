@@ -1,0 +1,2 @@
+//! The `staa` command line. Stub.
+pub fn main() -> u8 { 0 }

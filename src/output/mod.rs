@@ -1,0 +1,1 @@
+//! Image output: multichannel OpenEXR, PNG previews, and image comparison. Stub.

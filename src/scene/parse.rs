@@ -1,0 +1,1 @@
+//! The TOML scene format (documented in `scenes/README.md`). Stub.
