@@ -1,1 +1,221 @@
-//! Deterministic sampling. Stub.
+//! Deterministic sampling: every random number is a pure function of
+//! `(seed, pixel, sample index, dimension)` (DESIGN.md §10). No thread-local or
+//! stateful RNG exists in staa, so a frame is bit-identical for any thread count,
+//! tile size or crop window.
+//!
+//! * [`sobol_owen`] — Owen-scrambled Sobol points (Burley, "Practical Hash-based
+//!   Owen Scrambling", JCGT 2020): the index is shuffled by a nested uniform
+//!   scramble, each dimension scrambled with its own seed. Stratified for every
+//!   power-of-two prefix, decorrelated between pixels.
+//! * [`uniform`] — a hashed uniform number for dimensions beyond the Sobol table
+//!   (temporal jitter of shading strata, etc.).
+
+/// Number of Sobol dimensions with direction numbers in the table.
+pub const SOBOL_DIMS: usize = 6;
+
+/// Joe–Kuo (new-joe-kuo-6.21201) parameters `(s, a, m)` for dimensions 2..=6; dimension
+/// 1 is the van der Corput sequence.
+const JOE_KUO: [(u32, u32, [u32; 4]); SOBOL_DIMS - 1] = [
+    (1, 0, [1, 0, 0, 0]),
+    (2, 1, [1, 3, 0, 0]),
+    (3, 1, [1, 3, 1, 0]),
+    (3, 2, [1, 1, 1, 0]),
+    (4, 1, [1, 1, 3, 3]),
+];
+
+const fn direction_numbers() -> [[u32; 32]; SOBOL_DIMS] {
+    let mut v = [[0u32; 32]; SOBOL_DIMS];
+    let mut i = 0;
+    while i < 32 {
+        v[0][i] = 1u32 << (31 - i);
+        i += 1;
+    }
+    let mut d = 1;
+    while d < SOBOL_DIMS {
+        let (s, a, m) = JOE_KUO[d - 1];
+        let s = s as usize;
+        let mut i = 0;
+        while i < 32 {
+            if i < s {
+                v[d][i] = m[i] << (31 - i);
+            } else {
+                let mut x = v[d][i - s] ^ (v[d][i - s] >> s);
+                let mut k = 1;
+                while k < s {
+                    if (a >> (s - 1 - k)) & 1 == 1 {
+                        x ^= v[d][i - k];
+                    }
+                    k += 1;
+                }
+                v[d][i] = x;
+            }
+            i += 1;
+        }
+        d += 1;
+    }
+    v
+}
+
+static DIRECTIONS: [[u32; 32]; SOBOL_DIMS] = direction_numbers();
+
+/// The unscrambled Sobol point `index` in dimension `dim` as a 32-bit fraction.
+pub fn sobol_u32(index: u32, dim: usize) -> u32 {
+    let v = &DIRECTIONS[dim % SOBOL_DIMS];
+    let mut x = 0u32;
+    let mut i = index;
+    let mut bit = 0;
+    while i != 0 {
+        if i & 1 == 1 {
+            x ^= v[bit];
+        }
+        i >>= 1;
+        bit += 1;
+    }
+    x
+}
+
+/// Laine–Karras style hash permutation used for nested uniform scrambling.
+#[inline]
+fn laine_karras(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Owen scrambling (nested uniform) of a 32-bit fraction.
+#[inline]
+pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// A 64-bit finaliser (SplitMix64) used to derive all seeds.
+#[inline]
+pub fn mix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Hash of a tuple of words: the pure function every random number comes from.
+#[inline]
+pub fn hash(words: &[u64]) -> u64 {
+    let mut h = 0x5851_f42d_4c95_7f2d_u64;
+    for &w in words {
+        h = mix64(h ^ w);
+    }
+    h
+}
+
+/// A 32-bit fraction to `[0, 1)` in `f32` (24 significant bits, never 1.0).
+#[inline]
+pub fn to_unit_f32(x: u32) -> f32 {
+    (x >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// A 32-bit fraction to `[0, 1)` in `f64`.
+#[inline]
+pub fn to_unit_f64(x: u32) -> f64 {
+    x as f64 * (1.0 / 4_294_967_296.0)
+}
+
+/// Identifies a pixel's sample stream: `(seed, px, py)`, hashed once per pixel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelStream {
+    key: u64,
+}
+
+impl PixelStream {
+    /// The stream of pixel `(px, py)` under the render seed, for one purpose
+    /// (`domain` separates e.g. visibility positions from shading positions).
+    pub fn new(seed: u64, px: u32, py: u32, domain: u64) -> Self {
+        PixelStream { key: hash(&[seed, ((px as u64) << 32) | py as u64, domain]) }
+    }
+
+    /// Owen-scrambled Sobol point `index`, dimension `dim < SOBOL_DIMS`, in `[0, 1)`.
+    pub fn sobol(&self, index: u32, dim: usize) -> f32 {
+        to_unit_f32(self.sobol_u32(index, dim))
+    }
+
+    pub fn sobol_f64(&self, index: u32, dim: usize) -> f64 {
+        to_unit_f64(self.sobol_u32(index, dim))
+    }
+
+    fn sobol_u32(&self, index: u32, dim: usize) -> u32 {
+        let shuffle_seed = self.key as u32;
+        let shuffled = nested_uniform_scramble(index, shuffle_seed);
+        let dim_seed = mix64(self.key ^ (dim as u64).wrapping_mul(0xa076_1d64_78bd_642f)) as u32;
+        nested_uniform_scramble(sobol_u32(shuffled, dim), dim_seed)
+    }
+
+    /// A hashed uniform number in `[0, 1)` for `(index, dim, extra)`.
+    pub fn uniform(&self, index: u32, dim: u32, extra: u32) -> f64 {
+        let h = hash(&[self.key, ((index as u64) << 32) | dim as u64, extra as u64]);
+        (h >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn direction_numbers_match_known_sobol_prefix() {
+        // Second Sobol dimension (natural order): 0, 1/2, 3/4, 1/4, 5/8, 1/8, 3/8, 7/8.
+        let expected = [0.0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875];
+        for (i, e) in expected.iter().enumerate() {
+            assert_eq!(to_unit_f64(sobol_u32(i as u32, 1)), *e, "index {i}");
+        }
+        // First dimension is van der Corput.
+        assert_eq!(to_unit_f64(sobol_u32(3, 0)), 0.75);
+    }
+
+    #[test]
+    fn scrambled_points_are_stratified_per_power_of_two() {
+        // Any 2^k prefix of an Owen-scrambled Sobol sequence has one point per
+        // elementary 1/2^k interval in each dimension, and (0,2)-net stratification
+        // in 2D for dims 0 and 1.
+        let s = PixelStream::new(7, 3, 5, 0);
+        for dim in 0..SOBOL_DIMS {
+            let n = 64u32;
+            let mut seen = vec![false; n as usize];
+            for i in 0..n {
+                let x = s.sobol_f64(i, dim);
+                assert!((0.0..1.0).contains(&x));
+                let cell = (x * n as f64) as usize;
+                assert!(!seen[cell], "dim {dim} cell {cell} twice");
+                seen[cell] = true;
+            }
+        }
+        let n = 16u32;
+        let mut grid = [[false; 4]; 4];
+        for i in 0..n {
+            let x = (s.sobol_f64(i, 0) * 4.0) as usize;
+            let y = (s.sobol_f64(i, 1) * 4.0) as usize;
+            assert!(!grid[x][y], "2D stratum ({x},{y}) twice");
+            grid[x][y] = true;
+        }
+    }
+
+    #[test]
+    fn streams_differ_between_pixels_and_are_reproducible() {
+        let a = PixelStream::new(1, 10, 20, 0);
+        let b = PixelStream::new(1, 11, 20, 0);
+        let c = PixelStream::new(1, 10, 20, 0);
+        assert_ne!(a.sobol(0, 0), b.sobol(0, 0));
+        assert_eq!(a.sobol(5, 2), c.sobol(5, 2));
+        assert_eq!(a.uniform(3, 4, 5), c.uniform(3, 4, 5));
+        assert_ne!(a.uniform(3, 4, 5), a.uniform(3, 4, 6));
+    }
+
+    #[test]
+    fn uniform_mean_is_half() {
+        let s = PixelStream::new(42, 0, 0, 9);
+        let n = 100_000;
+        let mean: f64 = (0..n).map(|i| s.uniform(i, 0, 0)).sum::<f64>() / n as f64;
+        assert!((mean - 0.5).abs() < 0.005, "{mean}");
+    }
+}

@@ -1,1 +1,283 @@
-//! Rendering. Stub.
+//! Rendering: the tile scheduler, the methods, shading and reconstruction.
+//!
+//! * [`film`] — samples, regions, and the spatial-filter reconstruction.
+//! * [`camera`] — primary ray directions.
+//! * [`shade`] — surface points and direct lighting, shared by all methods.
+//! * [`stochastic`] — distributed ray tracing in `(x, y, t)` and the
+//!   instantaneous method.
+//! * [`analytic`] — the paper's method.
+//!
+//! Parallelism lives only here, at the tile level: each tile asks its method for
+//! the samples of the tile grown by the filter's apron (recomputing apron samples
+//! rather than sharing them, which keeps memory bounded per tile), reconstructs its
+//! own pixels and writes them into the frame. Since every sample is a pure function
+//! of `(seed, pixel, index, dimension)`, the frame is bit-identical for any thread
+//! count, tile size or crop window.
+
+pub mod analytic;
+pub mod camera;
+pub mod film;
+pub mod shade;
+pub mod stochastic;
+
+use crate::accel::Accel;
+use crate::math::filter::Spatial;
+use crate::scene::{Aovs, Method, Scene};
+use crate::{Error, Result};
+use film::{PixelValue, Rect, RegionSamples};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// Counters and per-phase thread-seconds a method accumulates while sampling.
+/// Merged across tiles by summation, so totals do not depend on scheduling
+/// (timings aside).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Counters {
+    pub values: BTreeMap<&'static str, f64>,
+}
+
+impl Counters {
+    pub fn add(&mut self, key: &'static str, v: f64) {
+        *self.values.entry(key).or_insert(0.0) += v;
+    }
+
+    pub fn get(&self, key: &str) -> f64 {
+        self.values.get(key).copied().unwrap_or(0.0)
+    }
+
+    pub fn merge(&mut self, other: &Counters) {
+        for (k, v) in &other.values {
+            self.add(k, *v);
+        }
+    }
+}
+
+/// What a method must provide: the samples of every pixel of a region.
+pub trait RegionSampler: Sync {
+    fn sample_region(&self, region: Rect, out: &mut RegionSamples, counters: &mut Counters);
+}
+
+/// How to run a render (what is not part of the scene).
+pub struct RenderOptions {
+    /// Worker threads; `None` = all cores.
+    pub threads: Option<usize>,
+    /// Pixel window of the full frame to render; `None` = the whole frame.
+    pub crop: Option<Rect>,
+    /// Output variables beyond `R, G, B, A, Z`.
+    pub aovs: Aovs,
+    /// Set to stop the render early (SIGINT/SIGTERM); the render then fails with
+    /// [`Error::Aborted`].
+    pub cancel: Option<Arc<AtomicBool>>,
+    /// Called with `(tiles done, tiles total)` after every tile.
+    pub progress: Option<Box<dyn Fn(usize, usize) + Sync + Send>>,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions { threads: None, crop: None, aovs: Aovs::default(), cancel: None, progress: None }
+    }
+}
+
+/// Named float channels over the rendered window, row-major, top row first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// The rendered window within the full frame.
+    pub window: Rect,
+    pub full_width: u32,
+    pub full_height: u32,
+    pub channels: Vec<(String, Vec<f32>)>,
+}
+
+impl Frame {
+    pub fn channel(&self, name: &str) -> Option<&[f32]> {
+        self.channels.iter().find(|(n, _)| n == name).map(|(_, d)| d.as_slice())
+    }
+
+    pub fn width(&self) -> u32 {
+        self.window.width()
+    }
+
+    pub fn height(&self) -> u32 {
+        self.window.height()
+    }
+
+    /// Whether every value of every channel is finite except where infinity is the
+    /// documented value (`Z` of background).
+    pub fn all_finite(&self) -> bool {
+        self.channels.iter().all(|(name, d)| {
+            if name == "Z" {
+                d.iter().all(|v| !v.is_nan())
+            } else {
+                d.iter().all(|v| v.is_finite())
+            }
+        })
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct RenderStats {
+    /// Wall-clock seconds of the tile loop.
+    pub render_seconds: f64,
+    /// Summed over tiles (thread-seconds for phases, counts for the rest).
+    pub counters: Counters,
+    pub tiles: usize,
+    pub threads: usize,
+}
+
+pub struct RenderOutput {
+    pub frame: Frame,
+    pub stats: RenderStats,
+}
+
+/// Renders `scene` with the method of its settings.
+pub fn render(scene: &Scene, accel: &dyn Accel, opts: &RenderOptions) -> Result<RenderOutput> {
+    let s = &scene.settings;
+    match s.method {
+        Method::Stochastic | Method::Instantaneous => {
+            let sampler = stochastic::Stochastic::new(scene, accel, opts.aovs);
+            run_tiles(scene, &sampler, opts)
+        }
+        Method::Analytic => {
+            let sampler = analytic::Analytic::new(scene, accel, opts.aovs)?;
+            run_tiles(scene, &sampler, opts)
+        }
+    }
+}
+
+/// The tile scheduler: runs `sampler` over the crop window in tiles on a thread
+/// pool and reconstructs the frame.
+pub fn run_tiles(scene: &Scene, sampler: &dyn RegionSampler, opts: &RenderOptions) -> Result<RenderOutput> {
+    let s = &scene.settings;
+    let full = Rect::new(0, 0, s.width, s.height);
+    let window = match opts.crop {
+        Some(c) => {
+            if c.x1 > full.x1 || c.y1 > full.y1 || c.area() == 0 {
+                return Err(Error::invalid(format!(
+                    "crop window {},{},{},{} is empty or outside the {}x{} frame",
+                    c.x0, c.y0, c.x1, c.y1, s.width, s.height
+                )));
+            }
+            c
+        }
+        None => full,
+    };
+    let filter = Spatial::new(s.pixel_filter);
+    let apron = filter.apron();
+    let ts = s.tile_size.max(1);
+    let mut tiles = Vec::new();
+    let mut y = window.y0;
+    while y < window.y1 {
+        let mut x = window.x0;
+        while x < window.x1 {
+            tiles.push(Rect::new(x, y, (x + ts).min(window.x1), (y + ts).min(window.y1)));
+            x += ts;
+        }
+        y += ts;
+    }
+
+    let aovs = opts.aovs;
+    let mut names: Vec<&str> = vec!["R", "G", "B", "A", "Z"];
+    if aovs.motion {
+        names.extend(["motion.X", "motion.Y"]);
+    }
+    if aovs.id {
+        names.push("id");
+    }
+    if aovs.coverage {
+        names.push("coverage");
+    }
+    if aovs.samples {
+        names.extend(["samples.visibility", "samples.shading"]);
+    }
+    let npix = window.area();
+    let frame = Mutex::new(Frame {
+        window,
+        full_width: s.width,
+        full_height: s.height,
+        channels: names.iter().map(|n| (n.to_string(), vec![0.0f32; npix])).collect(),
+    });
+    let totals = Mutex::new(Counters::default());
+    let done = AtomicUsize::new(0);
+    let total = tiles.len();
+
+    let threads = opts.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::Internal(format!("cannot start the thread pool: {e}")))?;
+    let used_threads = pool.current_num_threads();
+    let start = Instant::now();
+    pool.install(|| {
+        tiles.par_iter().for_each(|tile| {
+            if opts.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return;
+            }
+            let region = tile.expand(apron, full);
+            let mut samples = RegionSamples::new(region);
+            let mut counters = Counters::default();
+            sampler.sample_region(region, &mut samples, &mut counters);
+            let values: Vec<PixelValue> = tile.pixels().map(|(px, py)| film::reconstruct(&filter, &samples, px, py)).collect();
+            {
+                let mut f = frame.lock().unwrap_or_else(|p| p.into_inner());
+                write_tile(&mut f, *tile, &values, aovs);
+            }
+            totals.lock().unwrap_or_else(|p| p.into_inner()).merge(&counters);
+            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if let Some(p) = &opts.progress {
+                p(n, total);
+            }
+        });
+    });
+    let render_seconds = start.elapsed().as_secs_f64();
+    let finished = done.load(Ordering::Relaxed);
+    if finished < total {
+        return Err(Error::Aborted(format!("interrupted after {finished} of {total} tiles; no output written")));
+    }
+    Ok(RenderOutput {
+        frame: frame.into_inner().unwrap_or_else(|p| p.into_inner()),
+        stats: RenderStats {
+            render_seconds,
+            counters: totals.into_inner().unwrap_or_else(|p| p.into_inner()),
+            tiles: total,
+            threads: used_threads,
+        },
+    })
+}
+
+fn write_tile(frame: &mut Frame, tile: Rect, values: &[PixelValue], aovs: Aovs) {
+    let window = frame.window;
+    let w = window.width() as usize;
+    let mut i = 0;
+    for (px, py) in tile.pixels() {
+        let v = &values[i];
+        i += 1;
+        let at = (py - window.y0) as usize * w + (px - window.x0) as usize;
+        let mut c = 0;
+        let mut put = |frame: &mut Frame, x: f32| {
+            frame.channels[c].1[at] = x;
+            c += 1;
+        };
+        put(frame, v.rgb.x);
+        put(frame, v.rgb.y);
+        put(frame, v.rgb.z);
+        put(frame, v.alpha);
+        put(frame, v.depth);
+        if aovs.motion {
+            put(frame, v.motion.x);
+            put(frame, v.motion.y);
+        }
+        if aovs.id {
+            put(frame, v.id as f32);
+        }
+        if aovs.coverage {
+            put(frame, v.coverage);
+        }
+        if aovs.samples {
+            put(frame, v.visibility_samples as f32);
+            put(frame, v.shading_samples as f32);
+        }
+    }
+}

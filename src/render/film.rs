@@ -1,0 +1,215 @@
+//! Samples and their reconstruction into pixels (the paper's eq. 17 outer sum).
+//!
+//! A method produces, for every pixel of a region, a list of [`Sample`]s at film
+//! positions inside that pixel's square. A pixel's value is the spatial filter's
+//! weighted mean over the samples of all pixels its support reaches:
+//! `Σ h(x_s - c) v_s / Σ h(x_s - c)`, summed in a fixed order (row by row over the
+//! neighbouring pixels, then sample order), so the result depends only on the
+//! samples, never on tiling or threads. Samples of pixels outside the full image do
+//! not exist.
+//!
+//! AOVs come from the pixel's own samples only: `Z` is the front-most depth, `id`
+//! and `motion` belong to the sample with that depth, `coverage` is the mean alpha.
+
+use crate::math::filter::Spatial;
+use crate::scene::Rgb;
+use glam::Vec2;
+
+/// One reconstructed sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Film position in pixels (absolute, `y` down).
+    pub x: f32,
+    pub y: f32,
+    pub rgb: Rgb,
+    /// Covered (non-background) measure of the sample: 0..1.
+    pub alpha: f32,
+    /// Camera distance of the front-most surface; `inf` when nothing is hit.
+    pub depth: f32,
+    /// Object index of the front-most surface; `-1` for background.
+    pub id: i32,
+    /// Screen-space motion over the shutter (pixels) of the front-most surface.
+    pub motion: Vec2,
+}
+
+/// Per-pixel sample lists for a rectangular region of pixels.
+#[derive(Debug, Clone, Default)]
+pub struct RegionSamples {
+    pub region: Rect,
+    /// Row-major over `region`.
+    pub pixels: Vec<PixelSamples>,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct PixelSamples {
+    pub samples: Vec<Sample>,
+    /// Visibility (spatial) samples taken for this pixel.
+    pub visibility_samples: u32,
+    /// Shading evaluations spent on this pixel.
+    pub shading_samples: u32,
+}
+
+impl RegionSamples {
+    pub fn new(region: Rect) -> Self {
+        RegionSamples { region, pixels: vec![PixelSamples::default(); region.area()] }
+    }
+
+    pub fn get(&self, px: u32, py: u32) -> Option<&PixelSamples> {
+        self.region.index(px, py).map(|i| &self.pixels[i])
+    }
+
+    pub fn get_mut(&mut self, px: u32, py: u32) -> Option<&mut PixelSamples> {
+        self.region.index(px, py).map(move |i| &mut self.pixels[i])
+    }
+}
+
+/// A half-open rectangle of pixels `[x0, x1) × [y0, y1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Rect {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl Rect {
+    pub fn new(x0: u32, y0: u32, x1: u32, y1: u32) -> Self {
+        Rect { x0, y0, x1: x1.max(x0), y1: y1.max(y0) }
+    }
+
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+
+    pub fn area(&self) -> usize {
+        self.width() as usize * self.height() as usize
+    }
+
+    pub fn contains(&self, px: u32, py: u32) -> bool {
+        px >= self.x0 && px < self.x1 && py >= self.y0 && py < self.y1
+    }
+
+    pub fn index(&self, px: u32, py: u32) -> Option<usize> {
+        if self.contains(px, py) {
+            Some((py - self.y0) as usize * self.width() as usize + (px - self.x0) as usize)
+        } else {
+            None
+        }
+    }
+
+    /// This rectangle grown by `n` pixels on every side, clipped to `bounds`.
+    pub fn expand(&self, n: u32, bounds: Rect) -> Rect {
+        Rect::new(
+            self.x0.saturating_sub(n).max(bounds.x0),
+            self.y0.saturating_sub(n).max(bounds.y0),
+            (self.x1 + n).min(bounds.x1),
+            (self.y1 + n).min(bounds.y1),
+        )
+    }
+
+    pub fn pixels(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        (self.y0..self.y1).flat_map(move |y| (self.x0..self.x1).map(move |x| (x, y)))
+    }
+}
+
+/// Reconstructed values of one pixel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PixelValue {
+    pub rgb: Rgb,
+    pub alpha: f32,
+    pub depth: f32,
+    pub id: i32,
+    pub motion: Vec2,
+    pub coverage: f32,
+    pub visibility_samples: u32,
+    pub shading_samples: u32,
+}
+
+/// Filters the samples around pixel `(px, py)`. `samples` must hold every pixel
+/// within the filter's apron that exists in the image.
+pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) -> PixelValue {
+    let apron = filter.apron();
+    let cx = px as f32 + 0.5;
+    let cy = py as f32 + 0.5;
+    let mut sum = Rgb::ZERO;
+    let mut sum_alpha = 0.0f32;
+    let mut sum_w = 0.0f32;
+    let y0 = py.saturating_sub(apron);
+    let x0 = px.saturating_sub(apron);
+    for qy in y0..=py + apron {
+        for qx in x0..=px + apron {
+            let Some(cell) = samples.get(qx, qy) else { continue };
+            for s in &cell.samples {
+                let w = filter.eval(s.x - cx, s.y - cy);
+                if w != 0.0 {
+                    sum += s.rgb * w;
+                    sum_alpha += s.alpha * w;
+                    sum_w += w;
+                }
+            }
+        }
+    }
+    let (rgb, alpha) = if sum_w != 0.0 { (sum / sum_w, sum_alpha / sum_w) } else { (Rgb::ZERO, 0.0) };
+
+    let own = samples.get(px, py);
+    let mut depth = f32::INFINITY;
+    let mut id = -1;
+    let mut motion = Vec2::ZERO;
+    let mut coverage = 0.0;
+    let (mut nv, mut ns) = (0, 0);
+    if let Some(cell) = own {
+        for s in &cell.samples {
+            if s.depth < depth {
+                depth = s.depth;
+                id = s.id;
+                motion = s.motion;
+            }
+            coverage += s.alpha;
+        }
+        if !cell.samples.is_empty() {
+            coverage /= cell.samples.len() as f32;
+        }
+        nv = cell.visibility_samples;
+        ns = cell.shading_samples;
+    }
+    PixelValue { rgb, alpha, depth, id, motion, coverage, visibility_samples: nv, shading_samples: ns }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{PixelFilter, PixelFilterKind};
+
+    fn sample(x: f32, y: f32, v: f32, depth: f32, id: i32) -> Sample {
+        Sample { x, y, rgb: Rgb::splat(v), alpha: 1.0, depth, id, motion: Vec2::ZERO }
+    }
+
+    #[test]
+    fn box_filter_is_the_plain_mean_of_own_samples() {
+        let filter = Spatial::new(PixelFilter { kind: PixelFilterKind::Box, width: 1.0 });
+        let mut rs = RegionSamples::new(Rect::new(0, 0, 2, 1));
+        rs.get_mut(0, 0).unwrap().samples = vec![sample(0.1, 0.1, 1.0, 5.0, 3), sample(0.9, 0.9, 0.0, 2.0, 4)];
+        rs.get_mut(1, 0).unwrap().samples = vec![sample(1.0, 0.5, 100.0, 1.0, 7)];
+        let v = reconstruct(&filter, &rs, 0, 0);
+        assert_eq!(v.rgb, Rgb::splat(0.5));
+        assert_eq!(v.depth, 2.0);
+        assert_eq!(v.id, 4);
+        let v = reconstruct(&filter, &rs, 1, 0);
+        assert_eq!(v.rgb, Rgb::splat(100.0));
+    }
+
+    #[test]
+    fn wide_filters_reach_neighbours() {
+        let filter = Spatial::new(PixelFilter { kind: PixelFilterKind::Triangle, width: 2.0 });
+        let mut rs = RegionSamples::new(Rect::new(0, 0, 2, 1));
+        rs.get_mut(0, 0).unwrap().samples = vec![sample(0.5, 0.5, 1.0, 1.0, 0)];
+        rs.get_mut(1, 0).unwrap().samples = vec![sample(1.25, 0.5, 0.0, 1.0, 0)];
+        let v = reconstruct(&filter, &rs, 0, 0);
+        // Weights 1 and 0.25.
+        assert!((v.rgb.x - 1.0 / 1.25).abs() < 1e-6, "{}", v.rgb);
+    }
+}
