@@ -57,7 +57,10 @@ impl Counters {
 
 /// What a method must provide: the samples of every pixel of a region.
 pub trait RegionSampler: Sync {
-    fn sample_region(&self, region: Rect, out: &mut RegionSamples, counters: &mut Counters);
+    /// Fills the samples of every pixel of `region` (a tile grown by the filter's
+    /// apron). `core` is the tile itself: per-pixel statistics count only its
+    /// pixels, so totals do not depend on the tiling.
+    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut Counters);
 }
 
 /// How to run a render (what is not part of the scene).
@@ -218,7 +221,7 @@ pub fn run_tiles(scene: &Scene, sampler: &dyn RegionSampler, opts: &RenderOption
             let region = tile.expand(apron, full);
             let mut samples = RegionSamples::new(region);
             let mut counters = Counters::default();
-            sampler.sample_region(region, &mut samples, &mut counters);
+            sampler.sample_region(region, *tile, &mut samples, &mut counters);
             let values: Vec<PixelValue> = tile.pixels().map(|(px, py)| film::reconstruct(&filter, &samples, px, py)).collect();
             {
                 let mut f = frame.lock().unwrap_or_else(|p| p.into_inner());

@@ -78,7 +78,7 @@ impl<'a> Stochastic<'a> {
 }
 
 impl RegionSampler for Stochastic<'_> {
-    fn sample_region(&self, region: Rect, out: &mut RegionSamples, counters: &mut Counters) {
+    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut Counters) {
         let start = Instant::now();
         for (px, py) in region.pixels() {
             let stream = PixelStream::new(self.seed, px, py, DOMAIN);
@@ -89,7 +89,7 @@ impl RegionSampler for Stochastic<'_> {
                 cell.samples = samples;
             }
         }
-        counters.add("samples", (region.area() as u64 * self.spp as u64) as f64);
+        counters.add("samples", (core.area() as u64 * self.spp as u64) as f64);
         counters.add("seconds.trace_and_shade", start.elapsed().as_secs_f64());
     }
 }

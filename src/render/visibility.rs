@@ -1,0 +1,406 @@
+//! Temporal visibility of one spatial sample: the paper's visible lists (§5.2,
+//! DESIGN.md §3).
+//!
+//! Input: the eye ray and its conservative candidates. Each candidate's exact
+//! coverage intervals come from [`crate::coverage`]; inside every elementary
+//! interval (between consecutive coverage ends) the set of covering triangles is
+//! fixed, and the front-most one changes only where two depth functions cross:
+//! `s_i = s_j ⟺ D_i N_j − D_j N_i = 0`, a polynomial of degree ≤ 5 found with the
+//! same robust root finder, and skipped when the two depth ranges on the interval
+//! (conservative Bernstein bounds) cannot overlap.
+//!
+//! Output: the sample's [`VisibleList`] — disjoint time spans `(object, triangle,
+//! segment, t0, t1)` in shutter order, the rest of the shutter being background —
+//! and per object its temporal-filter-weighted visible time `τ_l`.
+//!
+//! Static meshes (one render-space key) take the static fast path: one coverage
+//! test, no root solve, and of all static triangles covering the sample only the
+//! nearest is kept (the ones behind it can never be visible). Both shortcuts are
+//! exact; [`Visibility::shortcuts`] turns them off for tests and benchmarks.
+
+use crate::accel::{Accel, Candidate};
+use crate::coverage::{self, MovingTriangle, TrianglePolys};
+use crate::math::filter::Temporal;
+use crate::math::poly::Poly;
+use crate::scene::{Scene, SegmentIndex};
+use glam::DVec3;
+use std::time::Instant;
+
+/// One visible span of a triangle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Span {
+    pub object: u32,
+    pub triangle: u32,
+    pub segment: SegmentIndex,
+    /// Shutter times, `t0 < t1`.
+    pub t0: f64,
+    pub t1: f64,
+    /// Index of the triangle's polynomials in [`VisibleList::polys`].
+    pub poly: u32,
+}
+
+/// The visibility result of one spatial sample (the paper's `V^n`).
+#[derive(Debug, Clone, Default)]
+pub struct VisibleList {
+    /// The sample's eye-ray direction (the `f32` ray the candidates were found
+    /// for, widened).
+    pub dir: DVec3,
+    /// Spans in shutter order, disjoint.
+    pub spans: Vec<Span>,
+    /// Per visible object, `(object, τ_l)` in increasing object order.
+    pub objects: Vec<(u32, f64)>,
+    /// Coverage polynomials of the triangles referenced by `spans`.
+    pub polys: Vec<SpanGeometry>,
+}
+
+/// What shading needs to evaluate a span's triangle at a time.
+#[derive(Debug, Clone, Copy)]
+pub enum SpanGeometry {
+    Moving { polys: TrianglePolys, segments: u32 },
+    /// A static triangle: barycentrics and distance are constant.
+    Static { bary: [f64; 3], distance: f64 },
+}
+
+impl SpanGeometry {
+    /// Barycentrics `(w0, w1, w2)` and ray distance at shutter time `t`.
+    pub fn at(&self, segment: SegmentIndex, t: f64) -> ([f64; 3], f64) {
+        match self {
+            SpanGeometry::Static { bary, distance } => (*bary, *distance),
+            SpanGeometry::Moving { polys, segments } => {
+                let u = (t * *segments as f64 - segment as f64).clamp(0.0, 1.0);
+                (polys.barycentrics(u), polys.distance(u))
+            }
+        }
+    }
+}
+
+impl VisibleList {
+    /// Total covered measure `Σ τ_l`.
+    pub fn coverage(&self) -> f64 {
+        self.objects.iter().map(|o| o.1).sum()
+    }
+
+    pub fn tau(&self, object: u32) -> f64 {
+        self.objects.iter().find(|o| o.0 == object).map(|o| o.1).unwrap_or(0.0)
+    }
+}
+
+/// Counters of the visibility stage.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct VisStats {
+    pub samples: u64,
+    pub candidates: u64,
+    pub spans: u64,
+    pub depth_solves: u64,
+    pub seconds_candidates: f64,
+    pub seconds_coverage: f64,
+    pub seconds_depth: f64,
+}
+
+/// A covering piece of one candidate: `[t0, t1]` in shutter time.
+#[derive(Debug, Clone, Copy)]
+struct Piece {
+    cand: usize,
+    t0: f64,
+    t1: f64,
+}
+
+/// Depth functions of a candidate on an elementary interval `[a, b]`,
+/// re-parametrised to `w ∈ [0, 1]`, signs normalised so `D, N > 0` where covered.
+#[derive(Debug, Clone, Copy)]
+struct LocalDepth {
+    d: Poly<4>,
+    n: Poly<3>,
+    lo: f64,
+    hi: f64,
+}
+
+/// Per-thread scratch and the settings of the visibility stage.
+pub struct Visibility<'a> {
+    scene: &'a Scene,
+    accel: &'a dyn Accel,
+    temporal: &'a Temporal,
+    /// Use the static fast paths (exact; off only to test that they are).
+    pub shortcuts: bool,
+    cands: Vec<Candidate>,
+    geo: Vec<Option<SpanGeometry>>,
+    meta: Vec<Candidate>,
+    pieces: Vec<Piece>,
+    intervals: Vec<(f64, f64)>,
+    events: Vec<f64>,
+}
+
+impl<'a> Visibility<'a> {
+    pub fn new(scene: &'a Scene, accel: &'a dyn Accel, temporal: &'a Temporal, shortcuts: bool) -> Self {
+        Visibility {
+            scene,
+            accel,
+            temporal,
+            shortcuts,
+            cands: Vec::new(),
+            geo: Vec::new(),
+            meta: Vec::new(),
+            pieces: Vec::new(),
+            intervals: Vec::new(),
+            events: Vec::new(),
+        }
+    }
+
+    /// Solves the visible list of the eye ray along `dir` into `out`.
+    pub fn solve(&mut self, dir: glam::Vec3, out: &mut VisibleList, stats: &mut VisStats) {
+        out.spans.clear();
+        out.objects.clear();
+        out.polys.clear();
+        let d = dir.as_dvec3();
+        out.dir = d;
+        stats.samples += 1;
+
+        let t_start = Instant::now();
+        self.cands.clear();
+        self.accel.candidates(glam::Vec3::ZERO, dir, &mut self.cands);
+        // Backends return candidates in their own order; sort so that every backend
+        // produces bit-identical results.
+        self.cands.sort_unstable();
+        self.cands.dedup();
+        stats.candidates += self.cands.len() as u64;
+        let t_cov = Instant::now();
+        stats.seconds_candidates += (t_cov - t_start).as_secs_f64();
+
+        self.coverage(d);
+        let t_depth = Instant::now();
+        stats.seconds_coverage += (t_depth - t_cov).as_secs_f64();
+
+        self.resolve_depth(out, stats);
+        stats.spans += out.spans.len() as u64;
+        stats.seconds_depth += t_depth.elapsed().as_secs_f64();
+    }
+
+    /// Exact coverage of every candidate; fills `pieces`, `geo`, `meta`.
+    fn coverage(&mut self, d: DVec3) {
+        self.pieces.clear();
+        self.geo.clear();
+        self.meta.clear();
+        // Nearest static covering triangle (distance, candidate slot).
+        let mut best_static: Option<(f64, usize)> = None;
+        for ci in 0..self.cands.len() {
+            let c = self.cands[ci];
+            let mesh = &self.scene.objects[c.object as usize].mesh;
+            let idx = mesh.triangles[c.triangle as usize];
+            let verts = mesh.segment_vertices(c.triangle, c.segment);
+            let slot = self.geo.len();
+            if mesh.is_static() && self.shortcuts {
+                let tri = verts.map(|v| v[0].as_dvec3());
+                if coverage::static_covers(d, tri, idx) {
+                    let polys = TrianglePolys::new(d, &MovingTriangle { start: tri, end: tri, ids: idx });
+                    let distance = polys.distance(0.5);
+                    let bary = polys.barycentrics(0.5);
+                    // Only the nearest static surface can ever be visible.
+                    let replace = match best_static {
+                        None => true,
+                        Some((bd, bslot)) => distance < bd || (distance == bd && c < self.meta[bslot]),
+                    };
+                    if replace {
+                        best_static = Some((distance, slot));
+                    }
+                    self.geo.push(Some(SpanGeometry::Static { bary, distance }));
+                    self.meta.push(c);
+                } else {
+                    self.geo.push(None);
+                    self.meta.push(c);
+                }
+                continue;
+            }
+            let tri = MovingTriangle {
+                start: verts.map(|v| v[0].as_dvec3()),
+                end: verts.map(|v| v[1].as_dvec3()),
+                ids: idx,
+            };
+            let polys = TrianglePolys::new(d, &tri);
+            self.intervals.clear();
+            polys.covered(&mut self.intervals);
+            if self.intervals.is_empty() {
+                self.geo.push(None);
+                self.meta.push(c);
+                continue;
+            }
+            let segments = mesh.segments();
+            let k = c.segment as f64;
+            for &(u0, u1) in &self.intervals {
+                let (t0, t1) = if segments == 0 {
+                    (u0, u1)
+                } else {
+                    ((k + u0) / segments as f64, (k + u1) / segments as f64)
+                };
+                if t1 > t0 {
+                    self.pieces.push(Piece { cand: slot, t0, t1 });
+                }
+            }
+            self.geo.push(Some(SpanGeometry::Moving { polys, segments: segments.max(1) }));
+            self.meta.push(c);
+        }
+        if let Some((_, slot)) = best_static {
+            self.pieces.push(Piece { cand: slot, t0: 0.0, t1: 1.0 });
+        }
+    }
+
+    /// Depth of candidate `slot` on `[a, b]` as local polynomials in `w ∈ [0, 1]`.
+    fn local_depth(&self, slot: usize, a: f64, b: f64) -> Option<LocalDepth> {
+        let (d, n) = match self.geo[slot]? {
+            SpanGeometry::Static { distance, .. } => {
+                // s = D / N with N = 1: constant depth.
+                (Poly { c: [distance, 0.0, 0.0, 0.0] }, Poly { c: [1.0, 0.0, 0.0] })
+            }
+            SpanGeometry::Moving { polys, segments } => {
+                let seg = self.meta[slot].segment as f64;
+                let k = segments as f64;
+                // u = (a + w (b - a)) K - seg
+                let alpha = a * k - seg;
+                let beta = (b - a) * k;
+                let (d, n) = polys.depth_poly();
+                (d.compose_affine(alpha, beta), n.compose_affine(alpha, beta))
+            }
+        };
+        // Orient so that D, N > 0 on the covered interval (sign of N at the middle).
+        let sign = if n.eval(0.5) < 0.0 { -1.0 } else { 1.0 };
+        let d = Poly { c: d.c.map(|x| x * sign) };
+        let n = Poly { c: n.c.map(|x| x * sign) };
+        let (dlo, dhi) = d.bounds01();
+        let (nlo, nhi) = n.bounds01();
+        let (lo, hi) = if nlo > 0.0 { (dlo.max(0.0) / nhi, dhi / nlo) } else { (0.0, f64::INFINITY) };
+        Some(LocalDepth { d, n, lo, hi })
+    }
+
+    /// Builds the visible list from the covering pieces.
+    fn resolve_depth(&mut self, out: &mut VisibleList, stats: &mut VisStats) {
+        self.events.clear();
+        for p in &self.pieces {
+            self.events.push(p.t0);
+            self.events.push(p.t1);
+        }
+        self.events.sort_unstable_by(f64::total_cmp);
+        self.events.dedup();
+        let mut slot_of_cand: Vec<u32> = vec![u32::MAX; self.geo.len()];
+        let mut active: Vec<usize> = Vec::new();
+        let mut locals: Vec<LocalDepth> = Vec::new();
+        let mut cuts: Vec<f64> = Vec::new();
+        for w in 0..self.events.len().saturating_sub(1) {
+            let (a, b) = (self.events[w], self.events[w + 1]);
+            if !(b > a) {
+                continue;
+            }
+            active.clear();
+            for p in &self.pieces {
+                if p.t0 <= a && p.t1 >= b {
+                    active.push(p.cand);
+                }
+            }
+            if active.is_empty() {
+                continue;
+            }
+            if active.len() == 1 {
+                push_span(out, &mut slot_of_cand, &self.meta, &self.geo, active[0], a, b);
+                continue;
+            }
+            active.sort_unstable();
+            active.dedup();
+            locals.clear();
+            for &slot in &active {
+                match self.local_depth(slot, a, b) {
+                    Some(l) => locals.push(l),
+                    None => locals.push(LocalDepth { d: Poly { c: [0.0; 4] }, n: Poly { c: [1.0, 0.0, 0.0] }, lo: f64::INFINITY, hi: f64::INFINITY }),
+                }
+            }
+            // The nearest candidate can be decided without root solves when its
+            // whole depth range lies in front of every other range.
+            let front_lo = locals.iter().map(|l| l.hi).fold(f64::INFINITY, f64::min);
+            let mut cuts_needed = false;
+            for (i, li) in locals.iter().enumerate() {
+                for lj in locals.iter().skip(i + 1) {
+                    if li.lo <= lj.hi && lj.lo <= li.hi && li.lo <= front_lo && lj.lo <= front_lo {
+                        cuts_needed = true;
+                    }
+                }
+            }
+            cuts.clear();
+            cuts.push(0.0);
+            if cuts_needed {
+                for i in 0..locals.len() {
+                    for j in i + 1..locals.len() {
+                        let (li, lj) = (&locals[i], &locals[j]);
+                        if li.lo > lj.hi || lj.lo > li.hi || li.lo > front_lo || lj.lo > front_lo {
+                            continue;
+                        }
+                        // s_i - s_j has the sign of D_i N_j - D_j N_i (N > 0).
+                        let diff = li.d.mul(&lj.n).sub(&lj.d.mul(&li.n));
+                        stats.depth_solves += 1;
+                        diff.sign_change_roots(0.0, 1.0, &mut cuts);
+                    }
+                }
+            }
+            cuts.push(1.0);
+            cuts.sort_unstable_by(f64::total_cmp);
+            cuts.dedup();
+            for c in 0..cuts.len() - 1 {
+                let (w0, w1) = (cuts[c], cuts[c + 1]);
+                if !(w1 > w0) {
+                    continue;
+                }
+                let wm = 0.5 * (w0 + w1);
+                let mut best = 0usize;
+                let mut best_s = f64::INFINITY;
+                for (i, l) in locals.iter().enumerate() {
+                    let n = l.n.eval(wm);
+                    let s = if n != 0.0 { l.d.eval(wm) / n } else { f64::INFINITY };
+                    // Ties (coincident surfaces) go to the lower candidate (object, triangle).
+                    if s < best_s {
+                        best_s = s;
+                        best = i;
+                    }
+                }
+                let (t0, t1) = (a + (b - a) * w0, if c + 2 == cuts.len() { b } else { a + (b - a) * w1 });
+                let t0 = if c == 0 { a } else { t0 };
+                push_span(out, &mut slot_of_cand, &self.meta, &self.geo, active[best], t0, t1);
+            }
+        }
+        // τ per object, in object order.
+        out.objects.clear();
+        for s in &out.spans {
+            let m = self.temporal.measure(s.t0, s.t1);
+            match out.objects.iter_mut().find(|o| o.0 == s.object) {
+                Some(o) => o.1 += m,
+                None => out.objects.push((s.object, m)),
+            }
+        }
+        out.objects.sort_unstable_by_key(|o| o.0);
+    }
+}
+
+/// Appends a span, merging it with the previous one when it continues the same
+/// triangle and segment.
+fn push_span(
+    out: &mut VisibleList,
+    slot_of_cand: &mut [u32],
+    meta: &[Candidate],
+    geo: &[Option<SpanGeometry>],
+    slot: usize,
+    t0: f64,
+    t1: f64,
+) {
+    if !(t1 > t0) {
+        return;
+    }
+    let c = meta[slot];
+    if let Some(last) = out.spans.last_mut() {
+        if last.object == c.object && last.triangle == c.triangle && last.segment == c.segment && last.t1 == t0 {
+            last.t1 = t1;
+            return;
+        }
+    }
+    if slot_of_cand[slot] == u32::MAX {
+        slot_of_cand[slot] = out.polys.len() as u32;
+        if let Some(g) = geo[slot] {
+            out.polys.push(g);
+        }
+    }
+    out.spans.push(Span { object: c.object, triangle: c.triangle, segment: c.segment, t0, t1, poly: slot_of_cand[slot] });
+}
