@@ -210,6 +210,7 @@ fn cmd_render(args: &RenderArgs) -> Result<()> {
         crop: None,
         aovs: scene.outputs.aovs,
         cancel: Some(Arc::clone(&cancel)),
+        shortcuts: true,
         progress: Some(Box::new(move |done, total| {
             if let Some(b) = &progress_bar {
                 b.set_length(total as u64);

@@ -1,23 +1,48 @@
 //! The paper's method (§5, eq. 17–18): analytic visibility in time, stochastic
-//! shading in time inside what is visible.
+//! shading in time inside what is visible, both supersampled adaptively.
 //!
-//! For each pixel, `visibility_samples` stratified spatial positions (Owen-Sobol)
-//! each get an exact visible list ([`super::visibility`]). For each visible object
-//! `l` of a position, `N_l = max(1, round(shading_samples · τ_l))` shading times are
-//! stratified over the object's visible spans in the temporal filter's measure and
-//! jittered in their strata; at each time the span's triangle gives the hit point,
-//! normals and texture coordinates through the barycentrics of the exact solver —
-//! no new visibility ray — and shadows are accelerator rays at that time. The
-//! position's value is `Σ_l (τ_l / N_l) Σ_k L_l(t_k) + (1 − Σ τ_l) · background`.
+//! **Visibility.** Each pixel takes `visibility_samples` stratified spatial
+//! positions (an Owen-scrambled Sobol stream keyed by the pixel); each position gets
+//! an exact visible list ([`super::visibility`]). With adaptivity on, the
+//! per-object *visibility contrast* `(max τ_l − min τ_l)/(max τ_l + min τ_l)` over
+//! the initial positions of the pixel and its 8 neighbours (an absent object counts
+//! as `τ_l = 0`) decides, once, whether the pixel takes `visibility_adaptive` more
+//! positions (the continuation of the same stratified stream).
 //!
-//! Time-constant shading (a static object under static lights: the hit point,
-//! the frame and every light are the same at every `t`) takes one shading sample
-//! per object, which gives the same value (§9); `shortcuts = false` disables it
-//! together with the static visibility fast paths.
+//! **Shading.** For each visible object `l` of a position,
+//! `N_l = max(1, round(shading_samples · τ_l))` times are stratified over the
+//! object's visible spans in the temporal filter's measure and jittered in their
+//! strata; at each time the span's triangle gives the hit point, normals and
+//! texture coordinates through the exact solver's barycentrics — no new visibility
+//! ray — and shadows are rays at that time. The position's value is
+//! `Σ_l (τ_l / N_l) Σ_k L_l(t_k) + (1 − Σ τ_l) · background` (eq. 18).
+//!
+//! **Adaptive shading** (§5.3). Per pixel and object, Mitchell's contrast of the
+//! shaded contributions `(τ_l / N_l) Σ_k L_l` over the positions of the pixel and its
+//! neighbours, per channel against `shading_contrast`, triggers (once) up to
+//! `shading_adaptive` extra spatial shading positions. Each borrows the visible
+//! list of the nearest visibility position of its pixel: its own ray meets the
+//! borrowed triangle's plane at the shading time, and the point is pulled to the
+//! closest point of the triangle when it falls outside. Where the visible polygons
+//! are much smaller than the pixel (more distinct triangles than visibility
+//! positions) the extra positions are clamped to the visibility count (the paper's
+//! caveat). Coverage stays from the visibility positions.
+//!
+//! A contrast threshold of 0 refines every pixel, 1 none.
+//!
+//! **Tiles.** A tile's decisions need its neighbours: with both kinds of
+//! adaptivity on, initial visibility runs on the region grown by 2 pixels,
+//! visibility decisions and shading on the region grown by 1, shading decisions
+//! on the region itself (each ring only when its adaptivity is on). Everything is a pure
+//! function of the pixel, so the image does not depend on the tiling.
+//!
+//! **Shortcuts** (exact, DESIGN.md §9): time-constant shading (a static object under
+//! static lights) takes one shading sample per object; static meshes take the
+//! static visibility path. `shortcuts = false` turns all of them off.
 
 use super::camera::Projection;
 use super::film::{Rect, RegionSamples, Sample};
-use super::shade::{self, surface_point};
+use super::shade::{self, surface_point, Bary};
 use super::visibility::{Span, VisStats, Visibility, VisibleList};
 use super::{Counters, RegionSampler};
 use crate::accel::Accel;
@@ -25,12 +50,14 @@ use crate::math::filter::Temporal;
 use crate::math::sampling::PixelStream;
 use crate::scene::{Aovs, Rgb, Scene};
 use crate::Result;
-use glam::{Vec2, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 use std::time::Instant;
 
 /// Sample-stream domains (separate random streams per purpose).
 const DOMAIN_VIS: u64 = 0x4156_4953; // "AVIS"
 const DOMAIN_SHADE: u64 = 0x4153_4844; // "ASHD"
+const DOMAIN_SHADE_POS: u64 = 0x4153_5053; // "ASPS"
+const DOMAIN_SHADE_EXTRA: u64 = 0x4153_5845; // "ASXE"
 
 pub struct Analytic<'a> {
     scene: &'a Scene,
@@ -41,9 +68,10 @@ pub struct Analytic<'a> {
     shortcuts: bool,
     /// Per object: whether its shading is constant over the shutter.
     constant_shading: Vec<bool>,
+    full: Rect,
 }
 
-/// The shaded result of one visibility position.
+/// The shaded result of one position.
 #[derive(Debug, Clone, Copy)]
 pub struct Shaded {
     pub rgb: Rgb,
@@ -53,6 +81,28 @@ pub struct Shaded {
     pub motion: Vec2,
     /// Shading evaluations spent.
     pub evaluations: u32,
+}
+
+/// Where a list is shaded: at its own ray, or at a new position borrowing it.
+#[derive(Debug, Clone, Copy)]
+enum ShadeAt {
+    Own,
+    Borrowed { dir: DVec3 },
+}
+
+/// One visibility position of a pixel.
+struct VisPos {
+    x: f64,
+    y: f64,
+    list: VisibleList,
+}
+
+#[derive(Default)]
+struct PixelWork {
+    vis: Vec<VisPos>,
+    /// Shaded value and per-object contributions of each visibility position.
+    shaded: Vec<(Shaded, Vec<(u32, Rgb)>)>,
+    extra_vis: u32,
 }
 
 impl<'a> Analytic<'a> {
@@ -73,23 +123,27 @@ impl<'a> Analytic<'a> {
             aovs,
             shortcuts,
             constant_shading: scene.objects.iter().map(|o| shortcuts && lights_static && o.mesh.is_static()).collect(),
+            full: Rect::new(0, 0, s.width, s.height),
         }
     }
 
-    /// Shades one visibility position (eq. 18). `stream`/`index` key the jitter.
-    pub fn shade_list(&self, list: &VisibleList, stream: &PixelStream, index: u32) -> Shaded {
+    /// Shades one visible list (eq. 18) at its own ray or at a borrowing position.
+    /// `stream`/`index` key the temporal jitter. Per-object contributions
+    /// `(τ_l/N_l) Σ L` go to `contrib` (cleared first).
+    fn shade_list(&self, list: &VisibleList, at: ShadeAt, stream: &PixelStream, index: u32, contrib: &mut Vec<(u32, Rgb)>) -> Shaded {
         let s = &self.scene.settings;
-        let d = list.dir;
-        let wo = -d.as_vec3();
+        let dir = match at {
+            ShadeAt::Own => list.dir,
+            ShadeAt::Borrowed { dir } => dir,
+        };
+        let wo = -dir.as_vec3();
         let mut rgb = Rgb::ZERO;
         let mut evaluations = 0u32;
-        let mut spans: Vec<Span> = Vec::new();
+        contrib.clear();
         for &(object, tau) in &list.objects {
             if !(tau > 0.0) {
                 continue;
             }
-            spans.clear();
-            spans.extend(list.spans.iter().filter(|sp| sp.object == object).copied());
             let n = if self.constant_shading[object as usize] {
                 1
             } else {
@@ -99,42 +153,58 @@ impl<'a> Analytic<'a> {
             for k in 0..n {
                 let xi = stream.uniform(index, object, k);
                 let p = (k as f64 + xi) / n as f64 * tau;
-                let (span, t) = self.time_at_measure(&spans, p);
-                sum += self.shade_at(list, &span, t, wo);
+                let (span, t) = self.time_at_measure(list, object, p);
+                sum += self.shade_at(list, &span, t, at, wo);
                 evaluations += 1;
             }
-            rgb += sum * (tau / n as f64) as f32;
+            let c = sum * (tau / n as f64) as f32;
+            contrib.push((object, c));
+            rgb += c;
         }
         let alpha = list.coverage().clamp(0.0, 1.0);
         rgb += self.scene.background * (1.0 - alpha) as f32;
-
         let (depth, id, motion) = self.front_aovs(list);
         Shaded { rgb, alpha: alpha as f32, depth, id, motion, evaluations }
     }
 
-    /// The span and time at which the cumulative measure of `spans` reaches `p`.
-    fn time_at_measure(&self, spans: &[Span], p: f64) -> (Span, f64) {
+    /// The span of `object` and the time at which the cumulative measure of its
+    /// spans reaches `p`.
+    fn time_at_measure(&self, list: &VisibleList, object: u32, p: f64) -> (Span, f64) {
         let mut acc = 0.0;
-        for (i, sp) in spans.iter().enumerate() {
+        let mut last = None;
+        for sp in list.spans.iter().filter(|sp| sp.object == object) {
             let m = self.temporal.measure(sp.t0, sp.t1);
-            if p < acc + m || i + 1 == spans.len() {
-                let t = if self.temporal.is_box() {
-                    sp.t0 + (p - acc)
-                } else {
-                    self.temporal.inverse(self.temporal.cdf(sp.t0) + (p - acc))
-                };
-                return (*sp, t.clamp(sp.t0, sp.t1));
+            last = Some(*sp);
+            if p < acc + m {
+                return (*sp, self.time_in_span(sp, p - acc));
             }
             acc += m;
         }
-        // Unreachable for non-empty spans; keep a defined answer.
-        (spans[0], spans[0].t0)
+        // Rounding put `p` at (or a hair past) the end: the last span's end.
+        match last {
+            Some(sp) => (sp, sp.t1),
+            None => (list.spans[0], list.spans[0].t0),
+        }
     }
 
-    fn shade_at(&self, list: &VisibleList, span: &Span, t: f64, wo: Vec3) -> Rgb {
-        let (bary, distance) = list.polys[span.poly as usize].at(span.segment, t);
-        let position = (list.dir * distance).as_vec3();
-        let b = bary.map(|x| x as f32);
+    fn time_in_span(&self, sp: &Span, r: f64) -> f64 {
+        let t = if self.temporal.is_box() { sp.t0 + r } else { self.temporal.inverse(self.temporal.cdf(sp.t0) + r) };
+        t.clamp(sp.t0, sp.t1)
+    }
+
+    fn shade_at(&self, list: &VisibleList, span: &Span, t: f64, at: ShadeAt, wo: Vec3) -> Rgb {
+        let (b, position) = match at {
+            ShadeAt::Own => {
+                let (bary, distance) = list.polys[span.poly as usize].at(span.segment, t);
+                (bary.map(|x| x as f32), (list.dir * distance).as_vec3())
+            }
+            ShadeAt::Borrowed { dir } => {
+                let mesh = &self.scene.objects[span.object as usize].mesh;
+                let tri = crate::accel::brute::triangle_at_f64(mesh, span.triangle, t);
+                let (p, bary) = pull_to_triangle(dir, tri);
+                (bary.map(|x| x as f32), p.as_vec3())
+            }
+        };
         let sp = surface_point(self.scene, span.object, span.triangle, t as f32, b, Some(position), wo);
         shade::shade(self.scene, self.accel, &sp, wo, t as f32)
     }
@@ -161,64 +231,323 @@ impl<'a> Analytic<'a> {
         };
         (best.0 as f32, best.1, motion)
     }
+
+    /// Solves visibility positions `first..first+count` of pixel `(px, py)`.
+    fn visibility(&self, vis: &mut Visibility, stats: &mut VisStats, px: u32, py: u32, first: u32, count: u32, out: &mut Vec<VisPos>) {
+        let stream = PixelStream::new(self.scene.settings.seed, px, py, DOMAIN_VIS);
+        for j in first..first + count {
+            let x = px as f64 + stream.sobol_f64(j, 0);
+            let y = py as f64 + stream.sobol_f64(j, 1);
+            let mut list = VisibleList::default();
+            vis.solve(self.proj.dir(x, y), &mut list, stats);
+            out.push(VisPos { x, y, list });
+        }
+    }
+}
+
+/// Mitchell's contrast `(max − min)/(max + min)`; 0 when both are 0.
+fn contrast(min: f32, max: f32) -> f32 {
+    if max + min > 0.0 {
+        (max - min) / (max + min)
+    } else {
+        0.0
+    }
+}
+
+fn exceeds(c: f32, threshold: f32) -> bool {
+    threshold <= 0.0 || c > threshold
+}
+
+/// Visibility contrast over the positions of a pixel neighbourhood: whether any
+/// object's `τ` varies beyond `threshold`.
+fn visibility_refine(lists: &[&VisibleList], threshold: f32) -> bool {
+    if threshold <= 0.0 {
+        return true;
+    }
+    let mut objects: Vec<u32> = lists.iter().flat_map(|l| l.objects.iter().map(|o| o.0)).collect();
+    objects.sort_unstable();
+    objects.dedup();
+    objects.iter().any(|&obj| {
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for l in lists {
+            let tau = l.tau(obj) as f32;
+            lo = lo.min(tau);
+            hi = hi.max(tau);
+        }
+        exceeds(contrast(lo, hi), threshold)
+    })
+}
+
+/// Shading contrast over a neighbourhood's per-object contributions, per channel.
+fn shading_refine(contribs: &[&Vec<(u32, Rgb)>], thresholds: [f32; 3]) -> bool {
+    if thresholds.iter().all(|&t| t <= 0.0) {
+        return true;
+    }
+    let mut objects: Vec<u32> = contribs.iter().flat_map(|c| c.iter().map(|o| o.0)).collect();
+    objects.sort_unstable();
+    objects.dedup();
+    objects.iter().any(|&obj| {
+        let mut lo = Rgb::splat(f32::INFINITY);
+        let mut hi = Rgb::splat(f32::NEG_INFINITY);
+        for c in contribs {
+            let v = c.iter().find(|o| o.0 == obj).map(|o| o.1).unwrap_or(Rgb::ZERO);
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        (0..3).any(|ch| exceeds(contrast(lo[ch], hi[ch]), thresholds[ch]))
+    })
+}
+
+/// Intersects the ray `s · dir` with the plane of `tri` and, when the hit falls
+/// outside the triangle, pulls it to the triangle's closest point. Returns the
+/// point and its barycentrics (all `>= 0`, summing to 1), so the point always lies
+/// on the triangle. A ray parallel to the plane (or a degenerate triangle) gets the
+/// point of the triangle closest to the ray's nearest approach of its centroid.
+pub fn pull_to_triangle(dir: DVec3, tri: [DVec3; 3]) -> (DVec3, [f64; 3]) {
+    let [a, b, c] = tri;
+    let n = (b - a).cross(c - a);
+    let denom = n.dot(dir);
+    let p = if denom.abs() > 1e-300 && n.dot(a) / denom > 0.0 {
+        dir * (n.dot(a) / denom)
+    } else {
+        let centroid = (a + b + c) / 3.0;
+        let dn = dir.normalize_or_zero();
+        dn * centroid.dot(dn).max(0.0)
+    };
+    closest_point_on_triangle(p, a, b, c)
+}
+
+/// The point of triangle `abc` closest to `p` and its barycentrics (Ericson,
+/// Real-Time Collision Detection §5.1.5).
+pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
+    let ab = b - a;
+    let ac = c - a;
+    let ap = p - a;
+    let d1 = ab.dot(ap);
+    let d2 = ac.dot(ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (a, [1.0, 0.0, 0.0]);
+    }
+    let bp = p - b;
+    let d3 = ab.dot(bp);
+    let d4 = ac.dot(bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return (b, [0.0, 1.0, 0.0]);
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = if d1 - d3 != 0.0 { d1 / (d1 - d3) } else { 0.0 };
+        return (a + ab * v, [1.0 - v, v, 0.0]);
+    }
+    let cp = p - c;
+    let d5 = ab.dot(cp);
+    let d6 = ac.dot(cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return (c, [0.0, 0.0, 1.0]);
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = if d2 - d6 != 0.0 { d2 / (d2 - d6) } else { 0.0 };
+        return (a + ac * w, [1.0 - w, 0.0, w]);
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = if (d4 - d3) + (d5 - d6) != 0.0 { (d4 - d3) / ((d4 - d3) + (d5 - d6)) } else { 0.0 };
+        return (b + (c - b) * w, [0.0, 1.0 - w, w]);
+    }
+    let sum = va + vb + vc;
+    if !(sum > 0.0) || !sum.is_finite() {
+        // Degenerate (zero-area) triangle: the nearest of its vertices.
+        let best = [a, b, c]
+            .into_iter()
+            .enumerate()
+            .min_by(|x, y| (x.1 - p).length_squared().total_cmp(&(y.1 - p).length_squared()))
+            .map(|(i, _)| i)
+            .unwrap_or(0);
+        let mut bary = [0.0; 3];
+        bary[best] = 1.0;
+        return ([a, b, c][best], bary);
+    }
+    let v = vb / sum;
+    let w = vc / sum;
+    (a + ab * v + ac * w, [1.0 - v - w, v, w])
 }
 
 impl RegionSampler for Analytic<'_> {
     fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut Counters) {
         let s = &self.scene.settings;
-        let nv = s.visibility_samples.max(1);
+        let n_init = s.visibility_samples.max(1);
+        // Rings: shading decisions need shaded neighbours (r1 = region + 1 when
+        // shading is adaptive); visibility decisions need initial neighbours
+        // (r2 = r1 + 1 when visibility is adaptive).
+        let r1 = region.expand((s.shading_adaptive > 0) as u32, self.full);
+        let r2 = r1.expand((s.visibility_adaptive > 0) as u32, self.full);
         let mut vis = Visibility::new(self.scene, self.accel, &self.temporal, self.shortcuts);
-        let mut list = VisibleList::default();
         let mut vstats = VisStats::default();
-        let mut shading_seconds = 0.0;
-        let mut nonbg_pixels = 0u64;
-        let mut nonbg_vis = 0u64;
-        let mut nonbg_shade = 0u64;
-        for (px, py) in region.pixels() {
-            let vstream = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
-            let sstream = PixelStream::new(s.seed, px, py, DOMAIN_SHADE);
-            let mut samples = Vec::with_capacity(nv as usize);
-            let mut evaluations = 0u32;
-            for j in 0..nv {
-                let fx = px as f64 + vstream.sobol_f64(j, 0);
-                let fy = py as f64 + vstream.sobol_f64(j, 1);
-                let dir = self.proj.dir(fx, fy);
-                vis.solve(dir, &mut list, &mut vstats);
-                let t = Instant::now();
-                let sh = self.shade_list(&list, &sstream, j);
-                shading_seconds += t.elapsed().as_secs_f64();
-                evaluations += sh.evaluations;
-                samples.push(Sample {
-                    x: fx as f32,
-                    y: fy as f32,
-                    rgb: sh.rgb,
-                    alpha: sh.alpha,
-                    depth: sh.depth,
-                    id: sh.id,
-                    motion: sh.motion,
-                });
+        let mut work: Vec<PixelWork> = (0..r2.area()).map(|_| PixelWork::default()).collect();
+        let at = |px: u32, py: u32| r2.index(px, py);
+
+        // Pass 1: initial visibility.
+        for (px, py) in r2.pixels() {
+            if let Some(i) = at(px, py) {
+                let mut v = Vec::with_capacity(n_init as usize);
+                self.visibility(&mut vis, &mut vstats, px, py, 0, n_init, &mut v);
+                work[i].vis = v;
             }
-            if core.contains(px, py) && samples.iter().any(|s| s.alpha > 0.0) {
-                nonbg_pixels += 1;
-                nonbg_vis += nv as u64;
-                nonbg_shade += evaluations as u64;
+        }
+        // Pass 2: adaptive visibility, decided on the initial positions only.
+        if s.visibility_adaptive > 0 {
+            let mut refine = vec![false; r1.area()];
+            for (k, (px, py)) in r1.pixels().enumerate() {
+                let mut lists: Vec<&VisibleList> = Vec::new();
+                for qy in py.saturating_sub(1)..=py + 1 {
+                    for qx in px.saturating_sub(1)..=px + 1 {
+                        if let Some(i) = at(qx, qy) {
+                            lists.extend(work[i].vis.iter().map(|v| &v.list));
+                        }
+                    }
+                }
+                refine[k] = visibility_refine(&lists, s.visibility_contrast);
+            }
+            for (k, (px, py)) in r1.pixels().enumerate() {
+                if refine[k] {
+                    if let Some(i) = at(px, py) {
+                        let mut extra = Vec::new();
+                        self.visibility(&mut vis, &mut vstats, px, py, n_init, s.visibility_adaptive, &mut extra);
+                        work[i].vis.extend(extra);
+                        work[i].extra_vis = s.visibility_adaptive;
+                    }
+                }
+            }
+        }
+        // Shading of every visibility position (on r1).
+        let t_shade = Instant::now();
+        for (px, py) in r1.pixels() {
+            let Some(i) = at(px, py) else { continue };
+            let stream = PixelStream::new(s.seed, px, py, DOMAIN_SHADE);
+            let w = &mut work[i];
+            w.shaded = w
+                .vis
+                .iter()
+                .enumerate()
+                .map(|(j, v)| {
+                    let mut contrib = Vec::new();
+                    let sh = self.shade_list(&v.list, ShadeAt::Own, &stream, j as u32, &mut contrib);
+                    (sh, contrib)
+                })
+                .collect();
+        }
+        // Adaptive shading decisions (on `region`) and the samples.
+        let mut extra_positions_total = 0u64;
+        let mut stats = (0u64, 0u64, 0u64); // non-bg pixels, their visibility and shading samples
+        for (px, py) in region.pixels() {
+            let Some(i) = at(px, py) else { continue };
+            let mut extra_samples = Vec::new();
+            let mut extra_evals = 0u32;
+            if s.shading_adaptive > 0 {
+                let mut contribs: Vec<&Vec<(u32, Rgb)>> = Vec::new();
+                for qy in py.saturating_sub(1)..=py + 1 {
+                    for qx in px.saturating_sub(1)..=px + 1 {
+                        if let Some(q) = at(qx, qy) {
+                            contribs.extend(work[q].shaded.iter().map(|sh| &sh.1));
+                        }
+                    }
+                }
+                let w = &work[i];
+                let covered = w.vis.iter().any(|v| !v.list.spans.is_empty());
+                if covered && shading_refine(&contribs, s.shading_contrast) {
+                    let mut count = s.shading_adaptive;
+                    // Polygons much smaller than the pixel: borrowing would be a poor
+                    // guess, so take no more extra positions than visibility positions.
+                    let mut tris: Vec<(u32, u32)> =
+                        w.vis.iter().flat_map(|v| v.list.spans.iter().map(|sp| (sp.object, sp.triangle))).collect();
+                    tris.sort_unstable();
+                    tris.dedup();
+                    if tris.len() > w.vis.len() {
+                        count = count.min(w.vis.len() as u32);
+                    }
+                    let pos = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_POS);
+                    let jitter = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_EXTRA);
+                    let mut contrib = Vec::new();
+                    for e in 0..count {
+                        let x = px as f64 + pos.sobol_f64(e, 0);
+                        let y = py as f64 + pos.sobol_f64(e, 1);
+                        let nearest = w
+                            .vis
+                            .iter()
+                            .enumerate()
+                            .min_by(|a, b| {
+                                let da = (a.1.x - x).powi(2) + (a.1.y - y).powi(2);
+                                let db = (b.1.x - x).powi(2) + (b.1.y - y).powi(2);
+                                da.total_cmp(&db).then(a.0.cmp(&b.0))
+                            })
+                            .map(|(j, _)| j)
+                            .unwrap_or(0);
+                        let list = &w.vis[nearest].list;
+                        let dir = self.proj.dir(x, y).as_dvec3();
+                        let sh = self.shade_list(list, ShadeAt::Borrowed { dir }, &jitter, e, &mut contrib);
+                        extra_evals += sh.evaluations;
+                        extra_samples.push(Sample { x: x as f32, y: y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion });
+                    }
+                    extra_positions_total += count as u64;
+                }
+            }
+            let w = &work[i];
+            let mut samples: Vec<Sample> = w
+                .vis
+                .iter()
+                .zip(&w.shaded)
+                .map(|(v, (sh, _))| Sample { x: v.x as f32, y: v.y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion })
+                .collect();
+            let n_vis = samples.len() as u32;
+            let evals: u32 = w.shaded.iter().map(|sh| sh.0.evaluations).sum::<u32>() + extra_evals;
+            samples.extend(extra_samples);
+            if core.contains(px, py) && w.vis.iter().any(|v| !v.list.spans.is_empty()) {
+                stats.0 += 1;
+                stats.1 += n_vis as u64;
+                stats.2 += evals as u64;
             }
             if let Some(cell) = out.get_mut(px, py) {
                 cell.samples = samples;
-                cell.visibility_samples = nv;
-                cell.shading_samples = evaluations;
+                cell.visibility_samples = n_vis;
+                cell.shading_samples = evals;
+                cell.coverage_samples = n_vis;
             }
         }
+        counters.add("seconds.shading", t_shade.elapsed().as_secs_f64());
         counters.add("visibility_samples", vstats.samples as f64);
         counters.add("candidates", vstats.candidates as f64);
         counters.add("visible_spans", vstats.spans as f64);
         counters.add("depth_solves", vstats.depth_solves as f64);
-        counters.add("nonbg_pixels", nonbg_pixels as f64);
-        counters.add("nonbg_visibility_samples", nonbg_vis as f64);
-        counters.add("nonbg_shading_samples", nonbg_shade as f64);
+        counters.add("shading_positions_adaptive", extra_positions_total as f64);
+        counters.add("nonbg_pixels", stats.0 as f64);
+        counters.add("nonbg_visibility_samples", stats.1 as f64);
+        counters.add("nonbg_shading_samples", stats.2 as f64);
         counters.add("seconds.candidates", vstats.seconds_candidates);
         counters.add("seconds.coverage", vstats.seconds_coverage);
         counters.add("seconds.depth", vstats.seconds_depth);
-        counters.add("seconds.shading", shading_seconds);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closest_point_is_on_the_triangle() {
+        let a = DVec3::new(0.0, 0.0, -1.0);
+        let b = DVec3::new(1.0, 0.0, -1.0);
+        let c = DVec3::new(0.0, 1.0, -1.0);
+        // Inside: the point itself.
+        let (p, w) = closest_point_on_triangle(DVec3::new(0.25, 0.25, -1.0), a, b, c);
+        assert!((p - DVec3::new(0.25, 0.25, -1.0)).length() < 1e-15);
+        assert!((w[0] - 0.5).abs() < 1e-15);
+        // Beyond edge bc: pulled onto it.
+        let (p, w) = closest_point_on_triangle(DVec3::new(1.0, 1.0, -1.0), a, b, c);
+        assert!((p - DVec3::new(0.5, 0.5, -1.0)).length() < 1e-15, "{p}");
+        assert_eq!(w[0], 0.0);
+        // Beyond a vertex.
+        let (p, _) = closest_point_on_triangle(DVec3::new(-1.0, -1.0, -1.0), a, b, c);
+        assert_eq!(p, a);
     }
 }

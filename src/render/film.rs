@@ -47,6 +47,9 @@ pub struct PixelSamples {
     pub visibility_samples: u32,
     /// Shading evaluations spent on this pixel.
     pub shading_samples: u32,
+    /// How many leading `samples` carry their own visibility (the coverage AOV
+    /// averages only those); 0 means all of them.
+    pub coverage_samples: u32,
 }
 
 impl RegionSamples {
@@ -162,16 +165,22 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
     let mut coverage = 0.0;
     let (mut nv, mut ns) = (0, 0);
     if let Some(cell) = own {
-        for s in &cell.samples {
+        let n_cov = match cell.coverage_samples {
+            0 => cell.samples.len(),
+            n => (n as usize).min(cell.samples.len()),
+        };
+        for (k, s) in cell.samples.iter().enumerate() {
             if s.depth < depth {
                 depth = s.depth;
                 id = s.id;
                 motion = s.motion;
             }
-            coverage += s.alpha;
+            if k < n_cov {
+                coverage += s.alpha;
+            }
         }
-        if !cell.samples.is_empty() {
-            coverage /= cell.samples.len() as f32;
+        if n_cov > 0 {
+            coverage /= n_cov as f32;
         }
         nv = cell.visibility_samples;
         ns = cell.shading_samples;

@@ -19,6 +19,7 @@ pub mod camera;
 pub mod film;
 pub mod shade;
 pub mod stochastic;
+pub mod visibility;
 
 use crate::accel::Accel;
 use crate::math::filter::Spatial;
@@ -76,11 +77,14 @@ pub struct RenderOptions {
     pub cancel: Option<Arc<AtomicBool>>,
     /// Called with `(tiles done, tiles total)` after every tile.
     pub progress: Option<Box<dyn Fn(usize, usize) + Sync + Send>>,
+    /// Use the exact shortcuts (static geometry, time-constant shading). They
+    /// never change the image; off only to measure or test exactly that.
+    pub shortcuts: bool,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { threads: None, crop: None, aovs: Aovs::default(), cancel: None, progress: None }
+        RenderOptions { threads: None, crop: None, aovs: Aovs::default(), cancel: None, progress: None, shortcuts: true }
     }
 }
 
@@ -144,7 +148,7 @@ pub fn render(scene: &Scene, accel: &dyn Accel, opts: &RenderOptions) -> Result<
             run_tiles(scene, &sampler, opts)
         }
         Method::Analytic => {
-            let sampler = analytic::Analytic::new(scene, accel, opts.aovs)?;
+            let sampler = analytic::Analytic::with_shortcuts(scene, accel, opts.aovs, opts.shortcuts);
             run_tiles(scene, &sampler, opts)
         }
     }

@@ -264,8 +264,8 @@ impl<'a> Visibility<'a> {
         let sign = if n.eval(0.5) < 0.0 { -1.0 } else { 1.0 };
         let d = Poly { c: d.c.map(|x| x * sign) };
         let n = Poly { c: n.c.map(|x| x * sign) };
-        let (dlo, dhi) = d.bounds01();
-        let (nlo, nhi) = n.bounds01();
+        let (dlo, dhi) = d.bounds_unit();
+        let (nlo, nhi) = n.bounds_unit();
         let (lo, hi) = if nlo > 0.0 { (dlo.max(0.0) / nhi, dhi / nlo) } else { (0.0, f64::INFINITY) };
         Some(LocalDepth { d, n, lo, hi })
     }
@@ -310,20 +310,13 @@ impl<'a> Visibility<'a> {
                     None => locals.push(LocalDepth { d: Poly { c: [0.0; 4] }, n: Poly { c: [1.0, 0.0, 0.0] }, lo: f64::INFINITY, hi: f64::INFINITY }),
                 }
             }
-            // The nearest candidate can be decided without root solves when its
-            // whole depth range lies in front of every other range.
+            // A candidate whose nearest depth lies behind some other candidate's
+            // farthest depth is never in front: pairs involving it need no solve, and
+            // neither do pairs whose depth ranges cannot overlap.
             let front_lo = locals.iter().map(|l| l.hi).fold(f64::INFINITY, f64::min);
-            let mut cuts_needed = false;
-            for (i, li) in locals.iter().enumerate() {
-                for lj in locals.iter().skip(i + 1) {
-                    if li.lo <= lj.hi && lj.lo <= li.hi && li.lo <= front_lo && lj.lo <= front_lo {
-                        cuts_needed = true;
-                    }
-                }
-            }
             cuts.clear();
             cuts.push(0.0);
-            if cuts_needed {
+            {
                 for i in 0..locals.len() {
                     for j in i + 1..locals.len() {
                         let (li, lj) = (&locals[i], &locals[j]);
@@ -331,9 +324,9 @@ impl<'a> Visibility<'a> {
                             continue;
                         }
                         // s_i - s_j has the sign of D_i N_j - D_j N_i (N > 0).
-                        let diff = li.d.mul(&lj.n).sub(&lj.d.mul(&li.n));
+                        let diff: Poly<6> = li.d.mul::<3, 6>(&lj.n).sub(&lj.d.mul::<3, 6>(&li.n));
                         stats.depth_solves += 1;
-                        diff.sign_change_roots(0.0, 1.0, &mut cuts);
+                        cuts.extend_from_slice(diff.sign_change_roots(0.0, 1.0).as_slice());
                     }
                 }
             }
@@ -357,8 +350,8 @@ impl<'a> Visibility<'a> {
                         best = i;
                     }
                 }
-                let (t0, t1) = (a + (b - a) * w0, if c + 2 == cuts.len() { b } else { a + (b - a) * w1 });
-                let t0 = if c == 0 { a } else { t0 };
+                let t0 = if c == 0 { a } else { a + (b - a) * w0 };
+                let t1 = if c + 2 == cuts.len() { b } else { a + (b - a) * w1 };
                 push_span(out, &mut slot_of_cand, &self.meta, &self.geo, active[best], t0, t1);
             }
         }
