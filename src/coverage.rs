@@ -1,10 +1,52 @@
 //! Exact temporal coverage of one moving triangle for one eye ray (DESIGN.md §2).
 //!
-//! Pure math on `f64`: no scene types, no accelerators. See the module docs of the
-//! implementation for the numerical rules (canonical edge order, perturbation of
-//! identically-zero edge functions, root isolation).
+//! Why this module exists: it is the analytic core of staa. For a spatial sample (a
+//! ray `x = s d`, `s > 0`, from the eye at the origin of render space) and a triangle
+//! whose vertices move linearly over one motion segment (`u ∈ [0, 1]`), it returns the
+//! exact set of `u` at which the ray hits the triangle in front of the eye, plus the
+//! hit distance and barycentrics there. Pure math on `f64`: it touches no scene types
+//! and no accelerator.
+//!
+//! The math: with `e_ab(u) = d · (a(u) × b(u))` (and `e_bc`, `e_ca`: quadratics) and
+//! `D(u) = a · (b × c)` (a cubic, independent of `d`), the ray hits the triangle in
+//! front of the eye iff `e_bc, e_ca, e_ab, D` are all nonzero with the same sign;
+//! barycentrics of `(a, b, c)` are `(e_bc, e_ca, e_ab) / N` with `N = d · n(u)` the sum
+//! of the three, and the hit distance is `s(u) = D / N`.
+//!
+//! Numerical rules:
+//! * **Canonical edges (watertightness).** Each edge polynomial is computed from its
+//!   two vertices in canonical order (lower mesh id first; equal ids fall back to the
+//!   lexicographic order of the positions) and negated when the triangle's winding runs
+//!   the other way. Its sign description ([`SignRuns`]) is computed from the canonical
+//!   polynomial only and then negated, so two triangles sharing an edge see the same
+//!   breakpoints with opposite signs, and their covered sets tile time with no gap and
+//!   no overlap.
+//! * **Symbolic perturbation.** Where an edge polynomial is identically zero (the ray
+//!   lies in the plane of the eye and a static edge: a sample exactly on an edge or a
+//!   vertex), the ray direction is taken as `d + ε p + ε² q` for the fixed generic
+//!   vectors [`PERTURB_P`], [`PERTURB_Q`]: the edge's sign is that of `p · (a × b)`,
+//!   else `q · (a × b)`, else 0 (coincident vertices: the triangle covers nothing). The
+//!   same `p`, `q` serve every triangle, so exactly one triangle of a watertight fan
+//!   claims a sample through a shared vertex or edge. Only *exact* zeros are perturbed:
+//!   a ray through a vertex whose products round to tiny nonzero values is decided by
+//!   those values (consistently per edge, but a fan around the vertex may then claim the
+//!   sample zero or two times; such rays have measure zero unless constructed).
+//! * `D ≡ 0` (the triangle's plane contains the eye throughout) covers nothing.
+//! * Tangential roots, roots at the segment ends, static edges: see the noise rule of
+//!   [`crate::math::poly`]: no slivers, no dropped coverage. Intervals are sorted,
+//!   disjoint, inside `[0, 1]`, with `u0 < u1`, touching ones merged, never NaN/Inf.
+//!   Non-finite input covers nothing.
+//! * **Fast rejects.** `D`'s sign description is computed once per triangle
+//!   ([`PreparedTriangle`]); each edge's conservative Bernstein bounds on `[0, 1]` give
+//!   a fixed sign without root solving when they can; a contradiction between two fixed
+//!   signs rejects the candidate before any root solve, and four equal fixed signs
+//!   accept the whole segment.
+//! * Static triangles take [`static_covers`]: one evaluation per edge, no root solve,
+//!   with the same tie-breaking as the general path.
 
 use glam::DVec3;
+
+use crate::math::poly::{Poly, SignRuns};
 
 /// A triangle whose vertices move linearly over one motion segment, parametrised
 /// by the local segment parameter `u ∈ [0, 1]`.
@@ -17,4 +59,491 @@ pub struct MovingTriangle {
     /// Mesh vertex indices: they fix the canonical orientation of each edge, so
     /// triangles sharing an edge evaluate it identically (negated).
     pub ids: [u32; 3],
+}
+
+impl MovingTriangle {
+    /// A triangle that does not move.
+    pub fn fixed(pos: [DVec3; 3], ids: [u32; 3]) -> Self {
+        Self {
+            start: pos,
+            end: pos,
+            ids,
+        }
+    }
+
+    /// Vertex positions at `u` (`a0 + u (a1 - a0)`, the motion model of the solver).
+    pub fn at(&self, u: f64) -> [DVec3; 3] {
+        [0, 1, 2].map(|i| self.start[i] + u * (self.end[i] - self.start[i]))
+    }
+}
+
+/// First symbolic perturbation direction of the ray (generic: irrational-looking
+/// components, not aligned with any axis or simple plane).
+pub const PERTURB_P: DVec3 = DVec3::new(
+    0.754_877_666_246_692_7,
+    -0.569_840_290_998_053_2,
+    0.324_717_957_244_746_0,
+);
+/// Second symbolic perturbation direction (used where `p · (a × b) ≡ 0` too).
+pub const PERTURB_Q: DVec3 = DVec3::new(
+    0.236_067_977_499_789_7,
+    0.618_033_988_749_894_8,
+    -0.414_213_562_373_095_0,
+);
+
+/// Most intervals one triangle can cover on one segment (9 breakpoints at most).
+pub const MAX_INTERVALS: usize = 5;
+
+/// One edge in canonical order: `a(u) × b(u) = k[0] + u k[1] + u² k[2]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Edge {
+    k: [DVec3; 3],
+    /// `+1` when the triangle's winding runs along the canonical order, else `-1`.
+    orient: i8,
+}
+
+impl Edge {
+    /// Edge from vertex `i` to vertex `j` of `tri`.
+    fn new(tri: &MovingTriangle, i: usize, j: usize) -> Self {
+        let (p, q, orient) = if canonical_first(tri, i, j) {
+            (i, j, 1)
+        } else {
+            (j, i, -1)
+        };
+        let (p0, q0) = (tri.start[p], tri.start[q]);
+        let dp = tri.end[p] - p0;
+        let dq = tri.end[q] - q0;
+        Self {
+            k: [
+                p0.cross(q0),
+                p0.cross(dq) + dp.cross(q0),
+                dp.cross(dq),
+            ],
+            orient,
+        }
+    }
+
+    /// Canonical edge polynomial for direction `d`.
+    #[inline]
+    fn poly(&self, d: DVec3) -> Poly<3> {
+        Poly::new([d.dot(self.k[0]), d.dot(self.k[1]), d.dot(self.k[2])])
+    }
+
+    /// Sign description of the canonical edge for direction `d` (with `canon` its
+    /// polynomial), including the symbolic perturbation.
+    fn runs(&self, canon: &Poly<3>) -> SignRuns {
+        if !canon.is_zero() {
+            return canon.sign_runs(0.0, 1.0);
+        }
+        let p = self.poly(PERTURB_P);
+        if !p.is_zero() {
+            return p.sign_runs(0.0, 1.0);
+        }
+        self.poly(PERTURB_Q).sign_runs(0.0, 1.0)
+    }
+}
+
+/// Whether vertex `i` comes first in the canonical order of edge `(i, j)`.
+#[inline]
+fn canonical_first(tri: &MovingTriangle, i: usize, j: usize) -> bool {
+    let (a, b) = (tri.ids[i], tri.ids[j]);
+    if a != b {
+        return a < b;
+    }
+    let key = |v: usize| {
+        let (s, e) = (tri.start[v], tri.end[v]);
+        [s.x, s.y, s.z, e.x, e.y, e.z]
+    };
+    let (ka, kb) = (key(i), key(j));
+    for t in 0..6 {
+        if ka[t] != kb[t] {
+            return ka[t] < kb[t];
+        }
+    }
+    true
+}
+
+#[inline]
+fn sign(x: f64) -> i8 {
+    if x > 0.0 {
+        1
+    } else if x < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
+/// `D(u) = a(u) · (b(u) × c(u))` as a cubic. The constant term is computed exactly as
+/// [`static_covers`] computes `a · (b × c)`.
+fn orientation_cubic(tri: &MovingTriangle) -> Poly<4> {
+    let [a0, b0, c0] = tri.start;
+    let da = tri.end[0] - a0;
+    let db = tri.end[1] - b0;
+    let dc = tri.end[2] - c0;
+    let bc0 = b0.cross(c0);
+    let bc1 = b0.cross(dc) + db.cross(c0);
+    let bc2 = db.cross(dc);
+    Poly::new([
+        a0.dot(bc0),
+        a0.dot(bc1) + da.dot(bc0),
+        a0.dot(bc2) + da.dot(bc1),
+        da.dot(bc2),
+    ])
+}
+
+/// The direction-independent part of the solver for one triangle on one segment:
+/// canonical edge cross-product coefficients and the sign description of `D`.
+/// Build it once per (triangle, segment) and reuse it for every sample ray.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreparedTriangle {
+    /// Edges opposite vertex 0, 1, 2: `bc`, `ca`, `ab`.
+    edges: [Edge; 3],
+    d_poly: Poly<4>,
+    d_runs: SignRuns,
+    is_static: bool,
+    valid: bool,
+}
+
+impl PreparedTriangle {
+    /// Prepares `tri` (all of the direction-independent work, including `D`'s roots).
+    pub fn new(tri: &MovingTriangle) -> Self {
+        let finite = tri
+            .start
+            .iter()
+            .chain(tri.end.iter())
+            .all(|v| v.is_finite());
+        let edges = [
+            Edge::new(tri, 1, 2),
+            Edge::new(tri, 2, 0),
+            Edge::new(tri, 0, 1),
+        ];
+        let d_poly = orientation_cubic(tri);
+        let valid = finite
+            && d_poly.is_finite()
+            && edges
+                .iter()
+                .all(|e| e.k.iter().all(|k| k.is_finite()));
+        let d_runs = if valid {
+            d_poly.sign_runs(0.0, 1.0)
+        } else {
+            SignRuns::constant(0, 0.0, 1.0)
+        };
+        Self {
+            edges,
+            d_poly,
+            d_runs,
+            is_static: tri.start == tri.end,
+            valid,
+        }
+    }
+
+    /// Whether the triangle does not move on this segment (then coverage is all or
+    /// nothing and takes the [`static_covers`] path).
+    pub fn is_static(&self) -> bool {
+        self.is_static
+    }
+
+    /// `D(u) = a · (b × c)`.
+    pub fn d_poly(&self) -> Poly<4> {
+        self.d_poly
+    }
+
+    /// Sign description of `D` on `[0, 1]`.
+    pub fn d_runs(&self) -> SignRuns {
+        self.d_runs
+    }
+
+    /// Canonical (unoriented) edge polynomials for direction `dir`.
+    #[inline]
+    fn canonical(&self, dir: DVec3) -> [Poly<3>; 3] {
+        [
+            self.edges[0].poly(dir),
+            self.edges[1].poly(dir),
+            self.edges[2].poly(dir),
+        ]
+    }
+
+    /// Oriented edge polynomials `(e_bc, e_ca, e_ab)` for direction `dir`.
+    pub fn edge_polys(&self, dir: DVec3) -> [Poly<3>; 3] {
+        let c = self.canonical(dir);
+        [0, 1, 2].map(|k| {
+            if self.edges[k].orient > 0 {
+                c[k]
+            } else {
+                c[k].neg()
+            }
+        })
+    }
+
+    /// The covered intervals for ray direction `dir` (see [`TrianglePolys::covered`]).
+    #[inline]
+    pub fn covered(&self, dir: DVec3, out: &mut impl Extend<(f64, f64)>) {
+        if !self.valid || !dir.is_finite() {
+            return;
+        }
+        if self.is_static {
+            if self.static_pred(dir) {
+                out.extend(std::iter::once((0.0, 1.0)));
+            }
+            return;
+        }
+        let canon = self.canonical(dir);
+        self.covered_general(&canon, out);
+    }
+
+    /// The static predicate on the `u = 0` geometry.
+    fn static_pred(&self, dir: DVec3) -> bool {
+        let sd = sign(self.d_poly.c[0]);
+        if sd == 0 {
+            return false;
+        }
+        self.edges.iter().all(|e| {
+            let k0 = e.k[0];
+            let mut s = sign(dir.dot(k0));
+            if s == 0 {
+                s = sign(PERTURB_P.dot(k0));
+            }
+            if s == 0 {
+                s = sign(PERTURB_Q.dot(k0));
+            }
+            s * e.orient == sd
+        })
+    }
+
+    /// The general path (root solving), without the static shortcut.
+    fn covered_general(&self, canon: &[Poly<3>; 3], out: &mut impl Extend<(f64, f64)>) {
+        // Fixed signs: D's from its precomputed runs, the edges' from their bounds.
+        let mut fixed = [0i8; 4];
+        let (mut pos, mut neg) = (false, false);
+        match self.d_runs.single_sign() {
+            Some(0) => return,
+            Some(s) => {
+                fixed[3] = s;
+                pos |= s > 0;
+                neg |= s < 0;
+            }
+            None => {}
+        }
+        for k in 0..3 {
+            if canon[k].is_zero() {
+                continue; // perturbed below
+            }
+            let s = canon[k].fixed_sign_unit() * self.edges[k].orient;
+            fixed[k] = s;
+            pos |= s > 0;
+            neg |= s < 0;
+        }
+        if pos && neg {
+            return;
+        }
+        if fixed.iter().all(|&s| s != 0) {
+            // All fixed and (no contradiction) equal.
+            out.extend(std::iter::once((0.0, 1.0)));
+            return;
+        }
+        // Full sign descriptions.
+        let mut runs = [self.d_runs; 4];
+        for k in 0..3 {
+            runs[k] = if fixed[k] != 0 {
+                SignRuns::constant(fixed[k], 0.0, 1.0)
+            } else {
+                let r = self.edges[k].runs(&canon[k]);
+                if self.edges[k].orient > 0 {
+                    r
+                } else {
+                    r.negated()
+                }
+            };
+            match runs[k].single_sign() {
+                Some(0) => return,
+                Some(s) => {
+                    pos |= s > 0;
+                    neg |= s < 0;
+                    if pos && neg {
+                        return;
+                    }
+                }
+                None => {}
+            }
+        }
+        sweep(&runs, out);
+    }
+}
+
+/// Intervals of `[0, 1]` where all four sign descriptions agree on a nonzero sign,
+/// touching pieces merged.
+fn sweep(runs: &[SignRuns; 4], out: &mut impl Extend<(f64, f64)>) {
+    let mut idx = [0usize; 4];
+    let mut x = 0.0f64;
+    let mut buf = [(0.0f64, 0.0f64); MAX_INTERVALS + 3];
+    let mut n = 0usize;
+    loop {
+        let s0 = runs[0].signs()[idx[0]];
+        let mut all = s0 != 0;
+        let mut next = 1.0f64;
+        for k in 0..4 {
+            let s = runs[k].signs()[idx[k]];
+            all &= s == s0;
+            next = next.min(runs[k].breaks()[idx[k] + 1]);
+        }
+        if all && next > x {
+            if n > 0 && buf[n - 1].1 == x {
+                buf[n - 1].1 = next;
+            } else if n < buf.len() {
+                buf[n] = (x, next);
+                n += 1;
+            }
+        }
+        if next >= 1.0 {
+            break;
+        }
+        for k in 0..4 {
+            if runs[k].breaks()[idx[k] + 1] == next {
+                idx[k] += 1;
+            }
+        }
+        x = next;
+    }
+    out.extend(buf[..n].iter().copied());
+}
+
+/// A triangle and a ray direction: the polynomials of §2 and the solver on them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrianglePolys {
+    prep: PreparedTriangle,
+    dir: DVec3,
+    /// Canonical edge polynomials (bc, ca, ab).
+    canon: [Poly<3>; 3],
+    /// Oriented edge polynomials `(e_bc, e_ca, e_ab)`.
+    edges: [Poly<3>; 3],
+}
+
+impl TrianglePolys {
+    /// The polynomials of `tri` for the ray direction `dir` (need not be unit length).
+    pub fn new(dir: DVec3, tri: &MovingTriangle) -> Self {
+        Self::from_prepared(dir, &PreparedTriangle::new(tri))
+    }
+
+    /// The same from a triangle prepared once for many rays.
+    pub fn from_prepared(dir: DVec3, prep: &PreparedTriangle) -> Self {
+        let canon = prep.canonical(dir);
+        let edges = [0, 1, 2].map(|k| {
+            if prep.edges[k].orient > 0 {
+                canon[k]
+            } else {
+                canon[k].neg()
+            }
+        });
+        Self {
+            prep: *prep,
+            dir,
+            canon,
+            edges,
+        }
+    }
+
+    /// Sorted, disjoint, non-empty (`u0 < u1`) intervals of `u ∈ [0, 1]` where the ray
+    /// hits the triangle in front of the eye; touching intervals are merged. Appends at
+    /// most [`MAX_INTERVALS`] intervals to `out`.
+    pub fn covered(&self, out: &mut impl Extend<(f64, f64)>) {
+        self.prep.covered(self.dir, out);
+    }
+
+    /// The general (root-solving) path even for a static triangle; equal to
+    /// [`Self::covered`] by construction for moving ones. For tests and benches.
+    #[doc(hidden)]
+    pub fn covered_general(&self, out: &mut impl Extend<(f64, f64)>) {
+        if !self.prep.valid || !self.dir.is_finite() {
+            return;
+        }
+        self.prep.covered_general(&self.canon, out);
+    }
+
+    /// Hit distance `s(u) = D(u) / N(u)` along the ray, in units of `|dir|`. Meaningful
+    /// inside the covered set (positive there); `+∞` where `N(u) = 0`.
+    pub fn distance(&self, u: f64) -> f64 {
+        let n = self.edges[0].eval(u) + self.edges[1].eval(u) + self.edges[2].eval(u);
+        if n == 0.0 {
+            return f64::INFINITY;
+        }
+        self.prep.d_poly.eval(u) / n
+    }
+
+    /// Barycentrics of `(a, b, c)` at `u`: `(e_bc, e_ca, e_ab) / N`, clamped to `>= 0`
+    /// and normalised to sum 1 (equal thirds where that is undefined).
+    pub fn barycentrics(&self, u: f64) -> [f64; 3] {
+        let e = [
+            self.edges[0].eval(u),
+            self.edges[1].eval(u),
+            self.edges[2].eval(u),
+        ];
+        let n = e[0] + e[1] + e[2];
+        let w = e.map(|x| if n != 0.0 { (x / n).max(0.0) } else { 0.0 });
+        let s = w[0] + w[1] + w[2];
+        if s > 0.0 && s.is_finite() {
+            w.map(|x| x / s)
+        } else {
+            [1.0 / 3.0; 3]
+        }
+    }
+
+    /// `(D, N)`: the hit distance is `D(u) / N(u)` with `D = a · (b × c)` (cubic) and
+    /// `N = d · n(u) = e_bc + e_ca + e_ab` (quadratic). For depth comparisons: two hit
+    /// distances cross where `D_i N_j - D_j N_i` (degree ≤ 5) changes sign; inside the
+    /// covered set `N` has the sign of `D`.
+    pub fn depth_poly(&self) -> (Poly<4>, Poly<3>) {
+        let n = self.edges[0].add(&self.edges[1]).add(&self.edges[2]);
+        (self.prep.d_poly, n)
+    }
+
+    /// Oriented edge polynomials `(e_bc, e_ca, e_ab)`.
+    pub fn edge_polys(&self) -> [Poly<3>; 3] {
+        self.edges
+    }
+
+    /// The direction-independent part.
+    pub fn prepared(&self) -> &PreparedTriangle {
+        &self.prep
+    }
+
+    /// The ray direction.
+    pub fn dir(&self) -> DVec3 {
+        self.dir
+    }
+}
+
+/// Whether the ray `s dir`, `s > 0`, hits the static triangle `tri` (with mesh vertex
+/// ids `ids`) in front of the eye: one evaluation per edge, no root solve. Agrees with
+/// [`TrianglePolys::covered`] on a zero-motion triangle (`[(0, 1)]` or nothing),
+/// including the canonical edge order and the symbolic perturbation.
+pub fn static_covers(dir: DVec3, tri: [DVec3; 3], ids: [u32; 3]) -> bool {
+    let t = MovingTriangle::fixed(tri, ids);
+    if !tri.iter().all(|v| v.is_finite()) || !dir.is_finite() {
+        return false;
+    }
+    let d0 = tri[0].dot(tri[1].cross(tri[2]));
+    let sd = sign(d0);
+    if sd == 0 || !d0.is_finite() {
+        return false;
+    }
+    [(1usize, 2usize), (2, 0), (0, 1)].iter().all(|&(i, j)| {
+        let (p, q, orient) = if canonical_first(&t, i, j) {
+            (i, j, 1)
+        } else {
+            (j, i, -1)
+        };
+        let k0 = tri[p].cross(tri[q]);
+        if !k0.is_finite() {
+            return false;
+        }
+        let mut s = sign(dir.dot(k0));
+        if s == 0 {
+            s = sign(PERTURB_P.dot(k0));
+        }
+        if s == 0 {
+            s = sign(PERTURB_Q.dot(k0));
+        }
+        s * orient == sd
+    })
 }
