@@ -98,6 +98,10 @@ pub const MAX_INTERVALS: usize = 5;
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Edge {
     k: [DVec3; 3],
+    /// `(p0, q0, Δp, Δq)` of the canonical vertices, for exact near-zero coefficients.
+    pq: [DVec3; 4],
+    /// `Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`.
+    mag: [f64; 3],
     /// `+1` when the triangle's winding runs along the canonical order, else `-1`.
     orient: i8,
 }
@@ -113,20 +117,37 @@ impl Edge {
         let (p0, q0) = (tri.start[p], tri.start[q]);
         let dp = tri.end[p] - p0;
         let dq = tri.end[q] - q0;
+        let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
         Self {
             k: [
                 p0.cross(q0),
                 p0.cross(dq) + dp.cross(q0),
                 dp.cross(dq),
             ],
+            pq: [p0, q0, dp, dq],
+            mag: [n(p0) * n(q0), n(p0) * n(dq) + n(dp) * n(q0), n(dp) * n(dq)],
             orient,
         }
     }
 
-    /// Canonical edge polynomial for direction `d`.
+    /// Canonical edge polynomial for direction `d`. Coefficients within rounding of
+    /// zero are recomputed exactly (so an identically-zero edge function is detected
+    /// exactly, and every coefficient has its exact sign).
     #[inline]
     fn poly(&self, d: DVec3) -> Poly<3> {
-        Poly::new([d.dot(self.k[0]), d.dot(self.k[1]), d.dot(self.k[2])])
+        let mut c = [d.dot(self.k[0]), d.dot(self.k[1]), d.dot(self.k[2])];
+        let nd = d.x.abs() + d.y.abs() + d.z.abs();
+        let [p0, q0, dp, dq] = self.pq;
+        for i in 0..3 {
+            if c[i].abs() <= exact::ERR * nd * self.mag[i] + f64::MIN_POSITIVE {
+                c[i] = match i {
+                    0 => exact::det_sum(&[(d, p0, q0)]),
+                    1 => exact::det_sum(&[(d, p0, dq), (d, dp, q0)]),
+                    _ => exact::det_sum(&[(d, dp, dq)]),
+                };
+            }
+        }
+        Poly::new(c)
     }
 
     /// Sign description of the canonical edge for direction `d` (with `canon` its
@@ -140,6 +161,112 @@ impl Edge {
             return p.sign_runs(0.0, 1.0);
         }
         self.poly(PERTURB_Q).sign_runs(0.0, 1.0)
+    }
+}
+
+/// Exact evaluation of sums of 3×3 determinants of `f64` vectors (expansion
+/// arithmetic after Shewchuk), for coefficients within rounding of zero. Allocation
+/// free; only reached near degeneracies.
+mod exact {
+    use glam::DVec3;
+
+    /// Relative error bound of the plain evaluation of a coefficient (a dot product
+    /// of a sum of at most two cross products), with margin.
+    pub const ERR: f64 = 16.0 * f64::EPSILON;
+
+    const CAP: usize = 96;
+
+    struct Expansion {
+        e: [f64; CAP],
+        n: usize,
+    }
+
+    #[inline]
+    fn two_sum(a: f64, b: f64) -> (f64, f64) {
+        let s = a + b;
+        let bb = s - a;
+        (s, (a - (s - bb)) + (b - bb))
+    }
+
+    #[inline]
+    fn two_prod(a: f64, b: f64) -> (f64, f64) {
+        let p = a * b;
+        // Exact: `f64::mul_add` is correctly rounded (libm `fma`); this path is rare.
+        (p, a.mul_add(b, -p))
+    }
+
+    impl Expansion {
+        fn new() -> Self {
+            Self { e: [0.0; CAP], n: 0 }
+        }
+        /// Adds `x` exactly (grow-expansion with zero elimination).
+        fn add(&mut self, x: f64) {
+            if x == 0.0 {
+                return;
+            }
+            let mut q = x;
+            let mut m = 0;
+            for i in 0..self.n {
+                let (s, h) = two_sum(q, self.e[i]);
+                q = s;
+                if h != 0.0 {
+                    self.e[m] = h;
+                    m += 1;
+                }
+            }
+            if q != 0.0 && m < CAP {
+                self.e[m] = q;
+                m += 1;
+            }
+            self.n = m;
+        }
+        /// `± a b c`, exactly.
+        fn add_triple(&mut self, a: f64, b: f64, c: f64, neg: bool) {
+            let (p, e) = two_prod(a, b);
+            let (p1, e1) = two_prod(p, c);
+            let (p2, e2) = two_prod(e, c);
+            let s = if neg { -1.0 } else { 1.0 };
+            for v in [e2, p2, e1, p1] {
+                self.add(s * v);
+            }
+        }
+        fn add_det(&mut self, x: DVec3, y: DVec3, z: DVec3) {
+            self.add_triple(x.x, y.y, z.z, false);
+            self.add_triple(x.x, y.z, z.y, true);
+            self.add_triple(x.y, y.z, z.x, false);
+            self.add_triple(x.y, y.x, z.z, true);
+            self.add_triple(x.z, y.x, z.y, false);
+            self.add_triple(x.z, y.y, z.x, true);
+        }
+        /// The value rounded (components summed from the smallest): exact sign.
+        fn value(&self) -> f64 {
+            self.e[..self.n].iter().sum()
+        }
+    }
+
+    /// `Σ det(x, y, z) = Σ x · (y × z)`, with the exact sign (0 exactly when the sum
+    /// is exactly zero).
+    pub fn det_sum(terms: &[(DVec3, DVec3, DVec3)]) -> f64 {
+        let mut e = Expansion::new();
+        for &(x, y, z) in terms {
+            e.add_det(x, y, z);
+        }
+        e.value()
+    }
+
+    /// `|x|₁ |y|₁ |z|₁` summed: bounds the terms of [`det_sum`].
+    pub fn det_mag(terms: &[(DVec3, DVec3, DVec3)]) -> f64 {
+        let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
+        terms.iter().map(|&(x, y, z)| n(x) * n(y) * n(z)).sum()
+    }
+
+    /// `approx` when it is clear of rounding, else the exact value.
+    pub fn corrected(approx: f64, terms: &[(DVec3, DVec3, DVec3)]) -> f64 {
+        if approx.abs() > 2.0 * ERR * det_mag(terms) + f64::MIN_POSITIVE {
+            approx
+        } else {
+            det_sum(terms)
+        }
     }
 }
 
@@ -175,7 +302,8 @@ fn sign(x: f64) -> i8 {
 }
 
 /// `D(u) = a(u) · (b(u) × c(u))` as a cubic. The constant term is computed exactly as
-/// [`static_covers`] computes `a · (b × c)`.
+/// [`static_covers`] computes `a · (b × c)`; coefficients within rounding of zero are
+/// recomputed exactly (so `D ≡ 0` is detected exactly).
 fn orientation_cubic(tri: &MovingTriangle) -> Poly<4> {
     let [a0, b0, c0] = tri.start;
     let da = tri.end[0] - a0;
@@ -185,10 +313,16 @@ fn orientation_cubic(tri: &MovingTriangle) -> Poly<4> {
     let bc1 = b0.cross(dc) + db.cross(c0);
     let bc2 = db.cross(dc);
     Poly::new([
-        a0.dot(bc0),
-        a0.dot(bc1) + da.dot(bc0),
-        a0.dot(bc2) + da.dot(bc1),
-        da.dot(bc2),
+        exact::corrected(a0.dot(bc0), &[(a0, b0, c0)]),
+        exact::corrected(
+            a0.dot(bc1) + da.dot(bc0),
+            &[(a0, b0, dc), (a0, db, c0), (da, b0, c0)],
+        ),
+        exact::corrected(
+            a0.dot(bc2) + da.dot(bc1),
+            &[(a0, db, dc), (da, b0, dc), (da, db, c0)],
+        ),
+        exact::corrected(da.dot(bc2), &[(da, db, dc)]),
     ])
 }
 
@@ -299,13 +433,12 @@ impl PreparedTriangle {
             return false;
         }
         self.edges.iter().all(|e| {
-            let k0 = e.k[0];
-            let mut s = sign(dir.dot(k0));
+            let mut s = sign(e.poly(dir).c[0]);
             if s == 0 {
-                s = sign(PERTURB_P.dot(k0));
+                s = sign(e.poly(PERTURB_P).c[0]);
             }
             if s == 0 {
-                s = sign(PERTURB_Q.dot(k0));
+                s = sign(e.poly(PERTURB_Q).c[0]);
             }
             s * e.orient == sd
         })
@@ -518,11 +651,11 @@ impl TrianglePolys {
 /// [`TrianglePolys::covered`] on a zero-motion triangle (`[(0, 1)]` or nothing),
 /// including the canonical edge order and the symbolic perturbation.
 pub fn static_covers(dir: DVec3, tri: [DVec3; 3], ids: [u32; 3]) -> bool {
-    let t = MovingTriangle::fixed(tri, ids);
     if !tri.iter().all(|v| v.is_finite()) || !dir.is_finite() {
         return false;
     }
-    let d0 = tri[0].dot(tri[1].cross(tri[2]));
+    let t = MovingTriangle::fixed(tri, ids);
+    let d0 = exact::corrected(tri[0].dot(tri[1].cross(tri[2])), &[(tri[0], tri[1], tri[2])]);
     let sd = sign(d0);
     if sd == 0 || !d0.is_finite() {
         return false;
@@ -533,16 +666,28 @@ pub fn static_covers(dir: DVec3, tri: [DVec3; 3], ids: [u32; 3]) -> bool {
         } else {
             (j, i, -1)
         };
-        let k0 = tri[p].cross(tri[q]);
+        let (p0, q0) = (tri[p], tri[q]);
+        let k0 = p0.cross(q0);
         if !k0.is_finite() {
             return false;
         }
-        let mut s = sign(dir.dot(k0));
+        let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
+        let m = n(p0) * n(q0);
+        // The constant coefficient exactly as `Edge::poly` computes it.
+        let coeff = |d: DVec3| {
+            let c = d.dot(k0);
+            if c.abs() <= exact::ERR * n(d) * m + f64::MIN_POSITIVE {
+                exact::det_sum(&[(d, p0, q0)])
+            } else {
+                c
+            }
+        };
+        let mut s = sign(coeff(dir));
         if s == 0 {
-            s = sign(PERTURB_P.dot(k0));
+            s = sign(coeff(PERTURB_P));
         }
         if s == 0 {
-            s = sign(PERTURB_Q.dot(k0));
+            s = sign(coeff(PERTURB_Q));
         }
         s * orient == sd
     })

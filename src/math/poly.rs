@@ -523,15 +523,6 @@ fn binom(n: usize, k: usize) -> f64 {
     }
 }
 
-#[inline]
-fn eval_raw(c: &[f64; MAX_COEFFS], deg: usize, x: f64) -> f64 {
-    let mut acc = c[deg];
-    for i in (0..deg).rev() {
-        acc = acc * x + c[i];
-    }
-    acc
-}
-
 /// Value at `x` and its evaluation noise there (`4 (deg + 1) ε Σ |c_i| |x|^i`).
 #[inline]
 fn eval_raw_noise(c: &[f64; MAX_COEFFS], deg: usize, x: f64) -> (f64, f64) {
