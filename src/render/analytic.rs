@@ -42,7 +42,7 @@
 
 use super::camera::Projection;
 use super::film::{Rect, RegionSamples, Sample};
-use super::shade::{self, surface_point, Bary};
+use super::shade::{self, surface_point};
 use super::visibility::{Span, VisStats, Visibility, VisibleList};
 use super::{Counters, RegionSampler};
 use crate::accel::Accel;
