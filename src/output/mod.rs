@@ -1,1 +1,35 @@
-//! Image output: multichannel OpenEXR, PNG previews, and image comparison. Stub.
+//! Image output: multichannel OpenEXR, 8-bit PNG previews, and image comparison.
+//!
+//! Why it exists: the renderer produces float channels (`R,G,B,A,Z`, `motion.X`, ...)
+//! that compositing tools must read, and the CLI and the tests compare renders
+//! against references. This module owns every byte staa writes to an image file.
+//!
+//! What it may touch: the file system (only the output path and a temporary file
+//! beside it), the `exr` and `png` crates. It knows nothing of scenes or rendering;
+//! the renderer hands it an [`Image`] of named `f32` channels.
+//!
+//! How the parts relate:
+//!
+//! * [`Image`] / [`Channel`] / [`AttrValue`] (in `image.rs`) — the in-memory image:
+//!   named `f32` channels, row-major, row 0 at the top, plus header attributes.
+//! * [`write_exr`] / [`read_exr`] (in `exr_file.rs`) — single-part scan-line OpenEXR,
+//!   increasing line order, ZIP compression, dotted channel names in one layer.
+//! * [`write_png_preview`] / [`write_heatmap_png`] (in `png_file.rs`) — 8-bit sRGB
+//!   previews and colour-ramp maps (sample counts, differences).
+//! * [`diff`] (in `diff.rs`) — RMSE / PSNR / max difference over R, G, B.
+//! * `atomic.rs` — every file is written to a temporary file in the target's
+//!   directory, fsynced and renamed over the target, so a crash or an error never
+//!   leaves a truncated image behind.
+
+mod atomic;
+mod diff;
+mod exr_file;
+mod image;
+mod png_file;
+
+pub use diff::{abs_diff_map, diff, DiffStats};
+pub use exr_file::{read_exr, write_exr};
+pub use image::{AttrValue, Channel, Image};
+pub use png_file::{
+    heatmap_colour, linear_to_srgb, linear_to_srgb8, write_heatmap_png, write_png_preview,
+};
