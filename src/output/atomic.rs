@@ -10,7 +10,9 @@
 //! fsync a directory are tolerated (that step is best-effort).
 
 use std::fs::{self, File, OpenOptions};
-use std::io::{BufWriter, ErrorKind, Write};
+#[cfg(test)]
+use std::io::Write;
+use std::io::{BufWriter, ErrorKind};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -97,16 +99,11 @@ fn create_temp(dir: &Path, name: &str) -> std::io::Result<(File, TempGuard)> {
     }
 }
 
-/// Converts an I/O error inside an encoder into the crate's error.
-pub(crate) fn io_write_error(path: &Path, e: std::io::Error) -> Error {
-    Error::write(path, e)
-}
-
-/// Writes raw bytes atomically (used by tests and small sidecar files).
-#[allow(dead_code)]
+/// Writes raw bytes atomically.
+#[cfg(test)]
 pub(crate) fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomically(path, |w| {
-        w.write_all(bytes).map_err(|e| io_write_error(path, e))
+        w.write_all(bytes).map_err(|e| Error::write(path, e))
     })
 }
 

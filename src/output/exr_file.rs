@@ -35,7 +35,7 @@ use ::exr::prelude::{
     WritableImage,
 };
 
-use super::atomic::{io_write_error, write_atomically};
+use super::atomic::write_atomically;
 use super::image::{AttrValue, Channel, Image};
 use crate::{Error, Result};
 
@@ -105,7 +105,7 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
 
     write_atomically(path, |w| {
         exr_image.write().to_buffered(&mut *w).map_err(|e| match e {
-            ::exr::error::Error::Io(io) => io_write_error(path, io),
+            ::exr::error::Error::Io(io) => Error::write(path, io),
             other => Error::Internal(format!("encoding {}: {other}", path.display())),
         })
     })

@@ -19,7 +19,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
-use super::atomic::{io_write_error, write_atomically};
+use super::atomic::write_atomically;
 use super::image::Image;
 use crate::{Error, Result};
 
@@ -147,7 +147,7 @@ fn write_rgb8(
         )));
     }
     let encoding_error = |e: png::EncodingError| match e {
-        png::EncodingError::IoError(io) => io_write_error(path, io),
+        png::EncodingError::IoError(io) => Error::write(path, io),
         other => Error::Internal(format!("encoding {}: {other}", path.display())),
     };
     write_atomically(path, |out: &mut BufWriter<File>| {
