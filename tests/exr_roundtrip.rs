@@ -5,6 +5,10 @@
 //! their types and values. This is what guarantees compositing tools (all built on
 //! that library) read staa's files as staa meant them.
 //!
+//! The other direction too: files the reference library writes (HALF and FLOAT,
+//! both scan-line orders, tiles, every compression) are read by `read_exr` exactly
+//! as the reference library reads them.
+//!
 //! Needs: `cmake`, a C++ compiler and `python` on PATH to build `openexr-sys`; the
 //! test executable finds the bundled shared libraries in `target/<profile>/lib`
 //! through an rpath set by `build.rs` (`cargo:rustc-link-arg-tests`). See
@@ -18,7 +22,9 @@ use std::path::Path;
 use exr::prelude::f16;
 use staa::output::{read_exr, write_exr, AttrValue, Image};
 
-/// A safe, minimal reading layer over the raw `openexr-sys` API.
+/// A minimal safe layer over the raw `openexr-sys` API: read a file the way a
+/// compositor does (`Imf::InputFile`), write one (`Imf::OutputFile`,
+/// `Imf::TiledOutputFile`).
 mod reference {
     use std::ffi::{CStr, CString};
     use std::os::raw::{c_char, c_int};
