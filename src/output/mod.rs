@@ -1,12 +1,35 @@
-//! Image output (temporary stub until the output branch lands).
-use crate::Result;
-use std::path::Path;
+//! Image output: multichannel OpenEXR, 8-bit PNG previews, and image comparison.
+//!
+//! Why it exists: the renderer produces float channels (`R,G,B,A,Z`, `motion.X`, ...)
+//! that compositing tools must read, and the CLI and the tests compare renders
+//! against references. This module owns every byte staa writes to an image file.
+//!
+//! What it may touch: the file system (only the output path and a temporary file
+//! beside it), the `exr` and `png` crates. It knows nothing of scenes or rendering;
+//! the renderer hands it an [`Image`] of named `f32` channels.
+//!
+//! How the parts relate:
+//!
+//! * [`Image`] / [`Channel`] / [`AttrValue`] (in `image.rs`) — the in-memory image:
+//!   named `f32` channels, row-major, row 0 at the top, plus header attributes.
+//! * [`write_exr`] / [`read_exr`] (in `exr_file.rs`) — single-part scan-line OpenEXR,
+//!   increasing line order, ZIP compression, dotted channel names in one layer.
+//! * [`write_png_preview`] / [`write_heatmap_png`] (in `png_file.rs`) — 8-bit sRGB
+//!   previews and colour-ramp maps (sample counts, differences).
+//! * [`diff`] (in `diff.rs`) — RMSE / PSNR / max difference over R, G, B.
+//! * `atomic.rs` — every file is written to a temporary file in the target's
+//!   directory, fsynced and renamed over the target, so a crash or an error never
+//!   leaves a truncated image behind.
 
-pub struct Channel { pub name: String, pub data: Vec<f32> }
-pub enum AttrValue { Text(String), F32(f32), F64(f64), I32(i32) }
-pub struct Image { pub width: usize, pub height: usize, pub channels: Vec<Channel>, pub attributes: Vec<(String, AttrValue)> }
-pub struct DiffStats { pub rmse: f64, pub psnr: f64, pub max_abs: f64, pub pixels: usize }
-pub fn write_exr(_path: &Path, _image: &Image) -> Result<()> { todo!() }
-pub fn read_exr(_path: &Path) -> Result<Image> { todo!() }
-pub fn write_png_preview(_path: &Path, _image: &Image) -> Result<()> { todo!() }
-pub fn diff(_a: &Image, _b: &Image) -> Result<DiffStats> { todo!() }
+mod atomic;
+mod diff;
+mod exr_file;
+mod image;
+mod png_file;
+
+pub use diff::{abs_diff_map, diff, DiffStats};
+pub use exr_file::{read_exr, write_exr};
+pub use image::{AttrValue, Channel, Image};
+pub use png_file::{
+    heatmap_colour, linear_to_srgb, linear_to_srgb8, write_heatmap_png, write_png_preview,
+};
