@@ -1,11 +1,1163 @@
-//! Loading a parsed scene into render space. Stub.
+//! Loading a parsed scene into render space (DESIGN.md §1).
+//!
+//! [`load_scene`] reads the file, applies `--set` overrides, deserializes it
+//! ([`super::parse`]), checks everything serde cannot, reads the OBJ and PNG files it
+//! references (relative to the scene file), and bakes all motion into render space:
+//!
+//! * Shutter time `t ∈ [0, 1]` is scene time `open + t (close - open)`.
+//! * The camera (`K_cam` segments) and each object (`K_obj`) are sampled at their own
+//!   uniform keys; an object's render-space keys are uniform at `t_k = k / K` with
+//!   `K = lcm(K_obj if it moves in the world, K_cam if the camera moves)`, and a
+//!   vertex at key `k` is `camera_from_world(t_k) · world_from_object(t_k) · local_k`,
+//!   each factor interpolated linearly between its own samples where `t_k` falls
+//!   between them (see [`super::motion`]). Lights are keyed the same way.
+//! * A mesh or light whose render-space keys are all identical keeps a single key.
+//!
+//! Every problem is an [`Error::Invalid`] at the scene file and line of the value (or
+//! naming the `--set` override that supplied it); a scene file that cannot be read is
+//! an [`Error::Io`]. This module reads files; it writes nothing.
 
-use super::Scene;
-use crate::Result;
-use std::path::Path;
+use super::motion::{
+    self, lcm, lerp3, normal_matrix, sample_refined, AxisAngle, CameraKey, CameraTrack, LightState, LightTrack,
+    TransformKey, TransformTrack,
+};
+use super::obj::parse_obj;
+use super::parse::{
+    read_document, AccelSpec, AlbedoSpec, AovSpec, CameraSpec, LightKindSpec, LightSpec, MaterialRef, MaterialSpec,
+    MethodSpec, Num, ObjectSpec, PixelFilterKindSpec, RenderSpec, RotateSpec, SceneFile, ShapeSpec, Splat3,
+    TemporalFilterSpec, Vec3Spec,
+};
+use super::shapes::{self, LocalMesh};
+use super::source::{KeyPath, Source};
+use super::texture::load_png;
+use super::{
+    AccelKind, Albedo, Aovs, Camera, Light, LightKey, LightKind, Material, Method, MotionMesh, Object, Outputs,
+    PixelFilter, PixelFilterKind, RenderSettings, Rgb, Scene, Shutter, Specular, TemporalFilter, Texture,
+    MAX_TIME_STEPS,
+};
+use crate::{Error, Result};
+use glam::{DAffine3, DVec3, Vec2, Vec3};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Largest image side accepted.
+pub const MAX_RESOLUTION: u32 = 32768;
+/// Largest image accepted, in pixels.
+pub const MAX_PIXELS: u64 = 1 << 28;
+/// Largest `motion_segments` (Embree takes at most [`MAX_TIME_STEPS`] keys).
+pub const MAX_SEGMENTS: u32 = MAX_TIME_STEPS as u32 - 1;
+/// Default vertical field of view: `2 atan(1/2)`, the paper scenes' camera.
+pub const DEFAULT_FOV_DEGREES: f64 = 53.13010235415598;
 
 /// Reads, parses and loads the scene file at `path`, applying `--set key=value`
 /// overrides (dotted keys into the scene document) before validation.
-pub fn load_scene(_path: &Path, _overrides: &[(String, String)]) -> Result<Scene> {
-    todo!("helper C")
+///
+/// A missing or unreadable scene file is [`Error::Io`]; everything else wrong with
+/// the input is [`Error::Invalid`] with the file and, where there is one, the line.
+pub fn load_scene(path: &Path, overrides: &[(String, String)]) -> Result<Scene> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let line = super::source::line_of_offset(&String::from_utf8_lossy(e.as_bytes()), e.utf8_error().valid_up_to());
+        Error::invalid_at(path, Some(line), "the scene file is not valid UTF-8")
+    })?;
+    load_scene_str(path, &text, overrides)
+}
+
+/// Loads scene `text` as if read from `path` (which names it in messages and anchors
+/// relative OBJ/PNG paths).
+pub fn load_scene_str(path: &Path, text: &str, overrides: &[(String, String)]) -> Result<Scene> {
+    let (doc, src) = read_document(path, text, overrides)?;
+    Loader { src, textures: HashMap::new(), objs: HashMap::new() }.load(&doc)
+}
+
+struct Loader {
+    src: Source,
+    textures: HashMap<PathBuf, Arc<Texture>>,
+    objs: HashMap<PathBuf, Arc<LocalMesh>>,
+}
+
+/// The camera sampled at its own keys.
+struct CameraSamples {
+    /// `camera_from_world` at `t_j = j / K_cam`; one entry when the camera is static.
+    samples: Vec<DAffine3>,
+}
+
+impl CameraSamples {
+    fn moving(&self) -> bool {
+        self.samples.len() > 1
+    }
+    fn segments(&self) -> u32 {
+        self.samples.len() as u32 - 1
+    }
+    fn at(&self, k: u32, fine: u32) -> DAffine3 {
+        sample_refined(&self.samples, k, fine, motion::lerp_affine)
+    }
+}
+
+fn v3(a: &Vec3Spec) -> DVec3 {
+    DVec3::new(a[0].0, a[1].0, a[2].0)
+}
+
+fn s3(a: &Splat3) -> DVec3 {
+    DVec3::from_array(a.0)
+}
+
+fn rgb(v: DVec3) -> Rgb {
+    v.as_vec3()
+}
+
+fn fmt3(v: DVec3) -> String {
+    format!("[{}, {}, {}]", v.x, v.y, v.z)
+}
+
+impl Loader {
+    fn err(&self, path: &KeyPath, message: impl std::fmt::Display) -> Error {
+        self.src.error(path, message)
+    }
+
+    fn load(mut self, doc: &SceneFile) -> Result<Scene> {
+        let root = KeyPath::root();
+        let settings = self.settings(&doc.render, &root.key("render"))?;
+        let shutter = self.shutter(doc)?;
+        let (camera, cam) = self.camera(&doc.camera, &shutter)?;
+
+        // Every named material is checked (and its texture read), used or not.
+        for (name, spec) in &doc.materials {
+            self.material(spec, &root.key("materials").key(name), None, None)?;
+        }
+
+        let mut objects = Vec::with_capacity(doc.objects.len());
+        let mut names: HashMap<String, usize> = HashMap::new();
+        for (i, spec) in doc.objects.iter().enumerate() {
+            let obj = self.object(doc, i, spec, &shutter, &cam)?;
+            if let Some(first) = names.insert(obj.name.clone(), i) {
+                return Err(self.err(
+                    &root.key("objects").index(i).key("name"),
+                    format!("object name `{}` is already used by object {first}", obj.name),
+                ));
+            }
+            objects.push(obj);
+        }
+
+        let mut lights = Vec::with_capacity(doc.lights.len());
+        for (i, spec) in doc.lights.iter().enumerate() {
+            lights.push(self.light(i, spec, &shutter, &cam)?);
+        }
+
+        let background = match &doc.background {
+            Some(b) => self.non_negative3(s3(b), &root.key("background"))?,
+            None => DVec3::ZERO,
+        };
+        let outputs = self.outputs(doc);
+
+        Ok(Scene {
+            source: self.src.file.clone(),
+            camera,
+            shutter,
+            objects,
+            lights,
+            background: rgb(background),
+            settings,
+            outputs,
+        })
+    }
+
+    // -----------------------------------------------------------------------
+    // Small checks
+
+    fn positive(&self, v: Option<u32>, default: u32, path: &KeyPath) -> Result<u32> {
+        match v {
+            Some(0) => Err(self.err(path, "must be at least 1")),
+            Some(v) => Ok(v),
+            None => Ok(default),
+        }
+    }
+
+    fn segments(&self, v: Option<u32>, path: &KeyPath) -> Result<u32> {
+        let k = self.positive(v, 1, path)?;
+        if k > MAX_SEGMENTS {
+            return Err(self.err(
+                path,
+                format!("{k} motion segments: at most {MAX_SEGMENTS} (Embree takes at most {MAX_TIME_STEPS} time steps)"),
+            ));
+        }
+        Ok(k)
+    }
+
+    fn non_negative(&self, v: f64, path: &KeyPath) -> Result<f64> {
+        if v < 0.0 {
+            Err(self.err(path, format!("must not be negative, found {v}")))
+        } else {
+            Ok(v)
+        }
+    }
+
+    fn non_negative3(&self, v: DVec3, path: &KeyPath) -> Result<DVec3> {
+        if v.min_element() < 0.0 {
+            Err(self.err(path, format!("must not be negative, found {}", fmt3(v))))
+        } else {
+            Ok(v)
+        }
+    }
+
+    fn unit(&self, v: DVec3, path: &KeyPath) -> Result<DVec3> {
+        let l = v.length();
+        if l == 0.0 || !l.is_finite() {
+            Err(self.err(path, format!("must be a non-zero vector, found {}", fmt3(v))))
+        } else {
+            Ok(v / l)
+        }
+    }
+
+    /// Key times must increase strictly.
+    fn sorted_times(&self, times: &[Num], path: impl Fn(usize) -> KeyPath) -> Result<Vec<f64>> {
+        for i in 1..times.len() {
+            if times[i].0 <= times[i - 1].0 {
+                return Err(self.err(
+                    &path(i),
+                    format!(
+                        "keys must be sorted by strictly increasing time: {} follows {}",
+                        times[i].0,
+                        times[i - 1].0
+                    ),
+                ));
+            }
+        }
+        Ok(times.iter().map(|t| t.0).collect())
+    }
+
+    // -----------------------------------------------------------------------
+    // [render], [shutter], [output]
+
+    fn settings(&self, r: &RenderSpec, path: &KeyPath) -> Result<RenderSettings> {
+        let d = RenderSettings::default();
+        let width = self.positive(r.width, d.width, &path.key("width"))?;
+        let height = self.positive(r.height, d.height, &path.key("height"))?;
+        for (v, k) in [(width, "width"), (height, "height")] {
+            if v > MAX_RESOLUTION {
+                return Err(self.err(&path.key(k), format!("{v} pixels: at most {MAX_RESOLUTION} per side")));
+            }
+        }
+        let pixels = width as u64 * height as u64;
+        if pixels > MAX_PIXELS {
+            let gib = pixels as f64 * 16.0 / (1u64 << 30) as f64;
+            return Err(self.err(
+                &path.key(if r.height.is_some() { "height" } else { "width" }),
+                format!(
+                    "{width} × {height} = {pixels} pixels would need {gib:.1} GiB for the RGBA float image alone; \
+                     at most {MAX_PIXELS} pixels"
+                ),
+            ));
+        }
+        let method = match r.method {
+            None => d.method,
+            Some(MethodSpec::Analytic) => Method::Analytic,
+            Some(MethodSpec::Stochastic) => Method::Stochastic,
+            Some(MethodSpec::Instantaneous) => Method::Instantaneous,
+        };
+        let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
+            match v {
+                Some(n) => Ok(self.non_negative(n.0, &path.key(k))? as f32),
+                None => Ok(def),
+            }
+        };
+        let shading_contrast = match &r.shading_contrast {
+            Some(c) => self.non_negative3(s3(c), &path.key("shading_contrast"))?.as_vec3().to_array(),
+            None => d.shading_contrast,
+        };
+        let pixel_filter = match &r.pixel_filter {
+            None => d.pixel_filter,
+            Some(p) => {
+                let (kind, default_width) = match p.kind {
+                    PixelFilterKindSpec::Box => (PixelFilterKind::Box, 1.0),
+                    PixelFilterKindSpec::Triangle => (PixelFilterKind::Triangle, 2.0),
+                    PixelFilterKindSpec::Gaussian => (PixelFilterKind::Gaussian, 3.0),
+                    PixelFilterKindSpec::Mitchell => (PixelFilterKind::Mitchell, 4.0),
+                };
+                let width = p.width.map_or(default_width, |w| w.0);
+                if !(width > 0.0 && width <= 64.0) {
+                    return Err(self.err(
+                        &path.key("pixel_filter").key("width"),
+                        format!("filter width {width}: must be in (0, 64] pixels"),
+                    ));
+                }
+                PixelFilter { kind, width: width as f32 }
+            }
+        };
+        let temporal_filter = match &r.temporal_filter {
+            None => d.temporal_filter.clone(),
+            Some(TemporalFilterSpec::Box) => TemporalFilter::Box,
+            Some(TemporalFilterSpec::Tent) => TemporalFilter::Tent,
+            Some(TemporalFilterSpec::Curve(points)) => {
+                TemporalFilter::Curve(self.curve(points, &path.key("temporal_filter").key("curve"))?)
+            }
+        };
+        let instant_time = match r.instant_time {
+            Some(n) if !(0.0..=1.0).contains(&n.0) => {
+                return Err(self.err(&path.key("instant_time"), format!("{}: must be in [0, 1]", n.0)))
+            }
+            Some(n) => n.0 as f32,
+            None => d.instant_time,
+        };
+        Ok(RenderSettings {
+            width,
+            height,
+            method,
+            spp: self.positive(r.spp, d.spp, &path.key("spp"))?,
+            visibility_samples: self.positive(r.visibility_samples, d.visibility_samples, &path.key("visibility_samples"))?,
+            shading_samples: self.positive(r.shading_samples, d.shading_samples, &path.key("shading_samples"))?,
+            visibility_adaptive: r.visibility_adaptive.unwrap_or(d.visibility_adaptive),
+            visibility_contrast: contrast(r.visibility_contrast, d.visibility_contrast, "visibility_contrast")?,
+            shading_adaptive: r.shading_adaptive.unwrap_or(d.shading_adaptive),
+            shading_contrast,
+            seed: r.seed.unwrap_or(d.seed),
+            pixel_filter,
+            temporal_filter,
+            instant_time,
+            accel: match r.accel {
+                None => d.accel,
+                Some(AccelSpec::Embree) => AccelKind::Embree,
+                Some(AccelSpec::Bvh) => AccelKind::Bvh,
+                Some(AccelSpec::Brute) => AccelKind::BruteForce,
+            },
+            tile_size: self.positive(r.tile_size, d.tile_size, &path.key("tile_size"))?,
+        })
+    }
+
+    /// A shutter curve: `(t, weight)` points from `t = 0` to `t = 1`, `t` not
+    /// decreasing, weights `>= 0` and not all zero.
+    fn curve(&self, points: &[[Num; 2]], path: &KeyPath) -> Result<Vec<(f32, f32)>> {
+        if points.len() < 2 {
+            return Err(self.err(path, "a shutter curve needs at least 2 points [t, weight]"));
+        }
+        for (i, p) in points.iter().enumerate() {
+            let (t, w) = (p[0].0, p[1].0);
+            if !(0.0..=1.0).contains(&t) {
+                return Err(self.err(&path.index(i), format!("t = {t}: must be in [0, 1]")));
+            }
+            if w < 0.0 {
+                return Err(self.err(&path.index(i), format!("weight {w} must not be negative")));
+            }
+            if i > 0 && t < points[i - 1][0].0 {
+                return Err(self.err(&path.index(i), "points must be sorted by t"));
+            }
+        }
+        if points[0][0].0 != 0.0 || points[points.len() - 1][0].0 != 1.0 {
+            return Err(self.err(path, "a shutter curve must start at t = 0 and end at t = 1"));
+        }
+        if points.iter().all(|p| p[1].0 == 0.0) {
+            return Err(self.err(path, "a shutter curve needs a positive weight somewhere"));
+        }
+        Ok(points.iter().map(|p| (p[0].0 as f32, p[1].0 as f32)).collect())
+    }
+
+    fn shutter(&self, doc: &SceneFile) -> Result<Shutter> {
+        let open = doc.shutter.open.map_or(0.0, |n| n.0);
+        let close = doc.shutter.close.map_or(1.0, |n| n.0);
+        if close < open {
+            return Err(self.err(
+                &KeyPath::root().key("shutter").key("close"),
+                format!("the shutter closes ({close}) before it opens ({open})"),
+            ));
+        }
+        Ok(Shutter { open, close })
+    }
+
+    fn outputs(&self, doc: &SceneFile) -> Outputs {
+        let mut aovs = Aovs::default();
+        for a in doc.output.aovs.iter().flatten() {
+            match a {
+                AovSpec::Depth => aovs.depth = true,
+                AovSpec::Motion => aovs.motion = true,
+                AovSpec::Id => aovs.id = true,
+                AovSpec::Coverage => aovs.coverage = true,
+                AovSpec::Samples => aovs.samples = true,
+            }
+        }
+        Outputs { path: doc.output.path.as_deref().map(|p| self.src.resolve(p)), aovs }
+    }
+
+    // -----------------------------------------------------------------------
+    // Camera
+
+    fn camera(&self, c: &CameraSpec, shutter: &Shutter) -> Result<(Camera, CameraSamples)> {
+        let path = KeyPath::root().key("camera");
+        let fov = c.fov.map_or(DEFAULT_FOV_DEGREES, |n| n.0);
+        if !(fov > 0.0 && fov < 180.0) {
+            return Err(self.err(&path.key("fov"), format!("{fov}°: the vertical field of view must be in (0, 180)")));
+        }
+        let position = c.position.as_ref().map_or(DVec3::ZERO, v3);
+        let base = CameraKey {
+            position,
+            look_at: c.look_at.as_ref().map_or(position - DVec3::Z, v3),
+            up: c.up.as_ref().map_or(DVec3::Y, v3),
+        };
+        let keys_path = path.key("keys");
+        let times = self.sorted_times(&c.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| {
+            keys_path.index(i).key("time")
+        })?;
+        let mut keys = Vec::with_capacity(c.keys.len());
+        let mut prev = base;
+        for k in &c.keys {
+            let key = CameraKey {
+                position: k.position.as_ref().map_or(prev.position, v3),
+                look_at: k.look_at.as_ref().map_or(prev.look_at, v3),
+                up: k.up.as_ref().map_or(prev.up, v3),
+            };
+            keys.push(key);
+            prev = key;
+        }
+        let track = if keys.is_empty() {
+            CameraTrack { times: vec![0.0], keys: vec![base] }
+        } else {
+            CameraTrack { times: times.clone(), keys }
+        };
+        let segments = self.segments(c.motion_segments, &path.key("motion_segments"))?;
+        let mut samples = Vec::with_capacity(segments as usize + 1);
+        for j in 0..=segments {
+            let s = shutter.scene_time(j as f64 / segments as f64);
+            let m = track.at(s).camera_from_world().map_err(|reason| {
+                let at = if c.keys.is_empty() {
+                    if c.look_at.is_some() {
+                        path.key("look_at")
+                    } else {
+                        path.clone()
+                    }
+                } else {
+                    keys_path.index(motion::locate(&times, s).0)
+                };
+                self.err(&at, format!("at scene time {s}: {reason}"))
+            })?;
+            samples.push(m);
+        }
+        if samples.iter().all(|m| *m == samples[0]) {
+            samples.truncate(1);
+        }
+        Ok((Camera { fov_y: fov.to_radians() as f32 }, CameraSamples { samples }))
+    }
+
+    // -----------------------------------------------------------------------
+    // Materials
+
+    /// Resolves a material for an object (`object` = its path, when resolving for
+    /// one; `quad_half` = the quad's half extents for the checker's default offset).
+    fn material(
+        &mut self,
+        spec: &MaterialSpec,
+        path: &KeyPath,
+        quad_half: Option<[f64; 2]>,
+        object: Option<(&KeyPath, &str, bool)>,
+    ) -> Result<Material> {
+        let apath = path.key("albedo");
+        let albedo = match &spec.albedo {
+            None => Albedo::Constant(Vec3::splat(0.5)),
+            Some(AlbedoSpec::Constant(c)) => Albedo::Constant(rgb(self.non_negative3(s3(c), &apath)?)),
+            Some(AlbedoSpec::Checker(ch)) => {
+                let cpath = apath.key("checker");
+                if ch.cell.0 <= 0.0 {
+                    return Err(self.err(&cpath.key("cell"), format!("cell size {} must be positive", ch.cell.0)));
+                }
+                let offset = match &ch.offset {
+                    Some(o) => [o[0].0, o[1].0],
+                    None => quad_half.unwrap_or([0.0, 0.0]),
+                };
+                Albedo::Checker {
+                    cell: ch.cell.0 as f32,
+                    offset: Vec2::new(offset[0] as f32, offset[1] as f32),
+                    even: rgb(self.non_negative3(s3(&ch.even), &cpath.key("even"))?),
+                    odd: rgb(self.non_negative3(s3(&ch.odd), &cpath.key("odd"))?),
+                }
+            }
+            Some(AlbedoSpec::Texture(name)) => {
+                let file = self.src.resolve(name);
+                let tex = match self.textures.get(&file) {
+                    Some(t) => t.clone(),
+                    None => {
+                        let t = Arc::new(load_png(&file).map_err(|reason| {
+                            self.err(&apath.key("texture"), format!("texture {}: {reason}", file.display()))
+                        })?);
+                        self.textures.insert(file, t.clone());
+                        t
+                    }
+                };
+                if let Some((opath, oname, false)) = object {
+                    return Err(self.err(
+                        &opath.key("material"),
+                        format!(
+                            "object `{oname}` has no texture coordinates for its texture \
+                             (a box needs `face_uvs = true`, an OBJ needs `vt`)"
+                        ),
+                    ));
+                }
+                Albedo::Texture(tex)
+            }
+        };
+        let specular = match &spec.specular {
+            None => None,
+            Some(s) => {
+                let spath = path.key("specular");
+                let color = self.non_negative3(s3(&s.color), &spath.key("color"))?;
+                if s.exponent.0 <= 0.0 {
+                    return Err(self.err(&spath.key("exponent"), format!("exponent {} must be positive", s.exponent.0)));
+                }
+                Some(Specular { color: rgb(color), exponent: s.exponent.0 as f32 })
+            }
+        };
+        Ok(Material { albedo, specular })
+    }
+
+    // -----------------------------------------------------------------------
+    // Geometry
+
+    fn read_obj(&mut self, name: &str, path: &KeyPath) -> Result<Arc<LocalMesh>> {
+        let file = self.src.resolve(name);
+        if let Some(m) = self.objs.get(&file) {
+            return Ok(m.clone());
+        }
+        let bytes = std::fs::read(&file).map_err(|e| self.err(path, format!("cannot read OBJ {}: {e}", file.display())))?;
+        let text = String::from_utf8_lossy(&bytes);
+        let mesh = parse_obj(&text).map_err(|e| match e.line {
+            Some(l) => self.err(path, format!("OBJ {}:{l}: {}", file.display(), e.message)),
+            None => self.err(path, format!("OBJ {}: {}", file.display(), e.message)),
+        })?;
+        let mesh = Arc::new(mesh);
+        self.objs.insert(file, mesh.clone());
+        Ok(mesh)
+    }
+
+    /// A built-in shape or OBJ; also the quad's half extents.
+    fn shape(&mut self, shape: &ShapeSpec, path: &KeyPath) -> Result<(Arc<LocalMesh>, Option<[f64; 2]>)> {
+        Ok(match shape {
+            ShapeSpec::Quad(q) => {
+                let (sx, sy) = (q.size[0].0, q.size[1].0);
+                if sx < 0.0 || sy < 0.0 {
+                    return Err(self.err(&path.key("quad").key("size"), format!("size [{sx}, {sy}] must not be negative")));
+                }
+                (Arc::new(shapes::quad(sx, sy)), Some([sx / 2.0, sy / 2.0]))
+            }
+            ShapeSpec::Box(b) => {
+                let (min, max) = (v3(&b.min), v3(&b.max));
+                if min.cmpgt(max).any() {
+                    return Err(self.err(
+                        &path.key("box").key("max"),
+                        format!("max {} is below min {} on some axis", fmt3(max), fmt3(min)),
+                    ));
+                }
+                (Arc::new(shapes::cuboid(min, max, b.face_uvs.unwrap_or(false))), None)
+            }
+            ShapeSpec::Sphere(s) => {
+                let sp = path.key("sphere");
+                if s.radius.0 <= 0.0 {
+                    return Err(self.err(&sp.key("radius"), format!("radius {} must be positive", s.radius.0)));
+                }
+                let rings = s.rings.unwrap_or(32);
+                let sectors = s.sectors.unwrap_or(64);
+                if rings < 2 {
+                    return Err(self.err(&sp.key("rings"), "a sphere needs at least 2 rings"));
+                }
+                if sectors < 3 {
+                    return Err(self.err(&sp.key("sectors"), "a sphere needs at least 3 sectors"));
+                }
+                if (rings as u64 + 1) * (sectors as u64 + 1) > 1 << 26 {
+                    return Err(self.err(&sp, format!("{rings} × {sectors}: at most 2^26 vertices")));
+                }
+                (Arc::new(shapes::sphere(s.radius.0, rings, sectors)), None)
+            }
+            ShapeSpec::Mesh(name) => (self.read_obj(name, &path.key("mesh"))?, None),
+        })
+    }
+
+    /// The object's local mesh keys in scene time: one shape, or OBJ deformation
+    /// keys with the same topology.
+    fn geometry(&mut self, spec: &ObjectSpec, path: &KeyPath) -> Result<(Vec<f64>, Vec<Arc<LocalMesh>>, Option<[f64; 2]>)> {
+        match (&spec.shape, &spec.deform) {
+            (Some(_), Some(_)) => Err(self.err(&path.key("deform"), "an object has either `shape` or `deform`, not both")),
+            (None, None) => Err(self.err(path, "an object needs a `shape` (or `deform` keys)")),
+            (Some(shape), None) => {
+                let (m, half) = self.shape(shape, &path.key("shape"))?;
+                Ok((vec![0.0], vec![m], half))
+            }
+            (None, Some(keys)) => {
+                let dpath = path.key("deform");
+                if keys.is_empty() {
+                    return Err(self.err(&dpath, "`deform` needs at least one key { time, mesh }"));
+                }
+                let times =
+                    self.sorted_times(&keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| dpath.index(i).key("time"))?;
+                let mut meshes: Vec<Arc<LocalMesh>> = Vec::with_capacity(keys.len());
+                for (k, key) in keys.iter().enumerate() {
+                    let kpath = dpath.index(k).key("mesh");
+                    let m = self.read_obj(&key.mesh, &kpath)?;
+                    if let Some(first) = meshes.first() {
+                        let what = topology_difference(first, &m);
+                        if let Some(what) = what {
+                            return Err(self.err(
+                                &kpath,
+                                format!(
+                                    "deformation key {k} ({}) does not match key 0 ({}): {what}; \
+                                     every key needs the same vertices and triangles",
+                                    key.mesh, keys[0].mesh
+                                ),
+                            ));
+                        }
+                    }
+                    meshes.push(m);
+                }
+                Ok((times, meshes, None))
+            }
+        }
+    }
+
+    fn rotation(&self, r: &RotateSpec, path: &KeyPath) -> Result<AxisAngle> {
+        let axis = self.unit(v3(&r.axis), &path.key("axis"))?;
+        Ok(AxisAngle { axis, angle: r.angle.0.to_radians() })
+    }
+
+    fn transform_track(&self, spec: &ObjectSpec, path: &KeyPath) -> Result<TransformTrack> {
+        let base = TransformKey {
+            translate: spec.translate.as_ref().map_or(DVec3::ZERO, v3),
+            rotate: match &spec.rotate {
+                Some(r) => self.rotation(r, &path.key("rotate"))?,
+                None => AxisAngle::IDENTITY,
+            },
+            scale: spec.scale.as_ref().map_or(DVec3::ONE, s3),
+        };
+        if spec.keys.is_empty() {
+            return Ok(TransformTrack::constant(base));
+        }
+        let kp = path.key("keys");
+        let times = self.sorted_times(&spec.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| kp.index(i).key("time"))?;
+        let mut keys = Vec::with_capacity(spec.keys.len());
+        let mut prev = base;
+        for (i, k) in spec.keys.iter().enumerate() {
+            let key = TransformKey {
+                translate: k.translate.as_ref().map_or(prev.translate, v3),
+                rotate: match &k.rotate {
+                    Some(r) => self.rotation(r, &kp.index(i).key("rotate"))?,
+                    None => prev.rotate,
+                },
+                scale: k.scale.as_ref().map_or(prev.scale, s3),
+            };
+            keys.push(key);
+            prev = key;
+        }
+        Ok(TransformTrack { times, keys })
+    }
+
+    fn object(&mut self, doc: &SceneFile, i: usize, spec: &ObjectSpec, shutter: &Shutter, cam: &CameraSamples) -> Result<Object> {
+        let path = KeyPath::root().key("objects").index(i);
+        let name = spec.name.clone().unwrap_or_else(|| format!("object{i}"));
+        let (deform_times, meshes, quad_half) = self.geometry(spec, &path)?;
+        let track = self.transform_track(spec, &path)?;
+        let segments = self.segments(spec.motion_segments, &path.key("motion_segments"))?;
+        let first = meshes[0].clone();
+
+        let material = match &spec.material {
+            None => Material { albedo: Albedo::Constant(Vec3::splat(0.5)), specular: None },
+            Some(MaterialRef::Named(m)) => match doc.materials.get(m) {
+                Some(ms) => self.material(ms, &KeyPath::root().key("materials").key(m), quad_half, Some((&path, &name, first.uvs.is_some())))?,
+                None => {
+                    let known: Vec<&str> = doc.materials.keys().map(String::as_str).collect();
+                    return Err(self.err(
+                        &path.key("material"),
+                        if known.is_empty() {
+                            format!("unknown material `{m}`: the scene defines no [materials]")
+                        } else {
+                            format!("unknown material `{m}` (defined: {})", known.join(", "))
+                        },
+                    ));
+                }
+            },
+            Some(MaterialRef::Inline(ms)) => {
+                self.material(ms, &path.key("material"), quad_half, Some((&path, &name, first.uvs.is_some())))?
+            }
+        };
+
+        // The object sampled at its own keys: world_from_object and the local pose.
+        let local_at = |s: f64| -> (usize, f64) { motion::locate(&deform_times, s) };
+        let world_at = |j: u32| -> (DAffine3, (usize, f64)) {
+            let s = shutter.scene_time(j as f64 / segments as f64);
+            (track.at(s), local_at(s))
+        };
+        let obj_samples: Vec<(DAffine3, (usize, f64))> = (0..=segments).map(world_at).collect();
+        let local_positions = |(a, u): (usize, f64), v: usize| -> DVec3 {
+            if u == 0.0 {
+                meshes[a].positions[v]
+            } else {
+                lerp3(meshes[a].positions[v], meshes[a + 1].positions[v], u)
+            }
+        };
+        let local_normal = |(a, u): (usize, f64), v: usize| -> Option<DVec3> {
+            let n0 = meshes[a].normals.as_ref()?[v];
+            if u == 0.0 {
+                Some(n0)
+            } else {
+                Some(lerp3(n0, meshes[a + 1].normals.as_ref()?[v], u))
+            }
+        };
+        let nv = first.positions.len();
+        let world_pos = |j: usize, v: usize| obj_samples[j].0.transform_point3(local_positions(obj_samples[j].1, v));
+        let world_nrm = |j: usize, v: usize| -> Option<DVec3> {
+            let n = local_normal(obj_samples[j].1, v)?;
+            Some((normal_matrix(&obj_samples[j].0.matrix3) * n).normalize_or_zero())
+        };
+        let obj_moving = (1..obj_samples.len()).any(|j| {
+            obj_samples[j].0 != obj_samples[0].0
+                || (obj_samples[j].1 != obj_samples[0].1
+                    && (0..nv).any(|v| {
+                        local_positions(obj_samples[j].1, v) != local_positions(obj_samples[0].1, v)
+                            || local_normal(obj_samples[j].1, v) != local_normal(obj_samples[0].1, v)
+                    }))
+        });
+
+        let k_obj = if obj_moving { segments } else { 1 };
+        let k_cam = if cam.moving() { cam.segments() } else { 1 };
+        let k = if obj_moving || cam.moving() {
+            lcm(k_obj, k_cam).unwrap_or(u32::MAX)
+        } else {
+            0
+        };
+        if k as u64 + 1 > MAX_TIME_STEPS as u64 {
+            return Err(self.err(
+                &path.key("motion_segments"),
+                format!(
+                    "object `{name}`: {k_obj} object segments seen by a camera with {k_cam} segments need \
+                     lcm = {k} render-space segments, {} keys; Embree takes at most {MAX_TIME_STEPS} \
+                     (make one count divide the other)",
+                    k as u64 + 1
+                ),
+            ));
+        }
+
+        // Render-space keys.
+        let mut keys: Vec<Vec<Vec3>> = Vec::with_capacity(k as usize + 1);
+        let mut normals: Option<Vec<Vec<Vec3>>> = first.normals.as_ref().map(|_| Vec::with_capacity(k as usize + 1));
+        for key in 0..=k {
+            let (j, u) = if obj_moving { motion::refine(key, k, segments) } else { (0, 0.0) };
+            let c = if k == 0 { cam.samples[0] } else { cam.at(key, k) };
+            let cn = normal_matrix(&c.matrix3);
+            let pos: Vec<Vec3> = (0..nv)
+                .map(|v| {
+                    let w = if u == 0.0 { world_pos(j, v) } else { lerp3(world_pos(j, v), world_pos(j + 1, v), u) };
+                    c.transform_point3(w).as_vec3()
+                })
+                .collect();
+            keys.push(pos);
+            if let Some(ns) = normals.as_mut() {
+                let nk: Vec<Vec3> = (0..nv)
+                    .map(|v| {
+                        let a = world_nrm(j, v).unwrap_or(DVec3::ZERO);
+                        let w = if u == 0.0 { a } else { lerp3(a, world_nrm(j + 1, v).unwrap_or(DVec3::ZERO), u) };
+                        (cn * w).normalize_or_zero().as_vec3()
+                    })
+                    .collect();
+                ns.push(nk);
+            }
+        }
+        if keys.len() > 1 && keys.iter().all(|kk| *kk == keys[0]) && normals.as_ref().is_none_or(|ns| ns.iter().all(|n| *n == ns[0])) {
+            keys.truncate(1);
+            if let Some(ns) = normals.as_mut() {
+                ns.truncate(1);
+            }
+        }
+
+        // A mirroring transform flips the winding: restore counter-clockwise fronts.
+        let mirrored = obj_samples[0].0.matrix3.determinant() < 0.0;
+        let triangles = if mirrored { first.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect() } else { first.triangles.clone() };
+
+        Ok(Object {
+            name,
+            mesh: MotionMesh {
+                keys,
+                normals,
+                rest: first.positions.iter().map(|p| p.as_vec3()).collect(),
+                uvs: first.uvs.clone(),
+                triangles,
+            },
+            material,
+            casts_shadows: spec.casts_shadows.unwrap_or(true),
+        })
+    }
+
+    // -----------------------------------------------------------------------
+    // Lights
+
+    fn light(&self, i: usize, spec: &LightSpec, shutter: &Shutter, cam: &CameraSamples) -> Result<Light> {
+        let path = KeyPath::root().key("lights").index(i);
+        let name = spec.name.clone().unwrap_or_else(|| format!("light{i}"));
+        let kind_name = match spec.kind {
+            LightKindSpec::Sun => "sun",
+            LightKindSpec::Point => "point",
+            LightKindSpec::Spot => "spot",
+        };
+        // Which keys each kind takes.
+        let (uses_position, uses_direction, uses_axis, uses_half, power_key) = match spec.kind {
+            LightKindSpec::Sun => (false, true, false, false, "irradiance"),
+            LightKindSpec::Point => (true, false, false, false, "intensity"),
+            LightKindSpec::Spot => (true, false, true, true, "intensity"),
+        };
+        let takes = match spec.kind {
+            LightKindSpec::Sun => "direction, irradiance",
+            LightKindSpec::Point => "position, intensity",
+            LightKindSpec::Spot => "position, axis, half_angle, intensity",
+        };
+        let deny = |present: bool, used: bool, key: &str, at: &KeyPath| -> Result<()> {
+            if present && !used {
+                Err(self.err(
+                    &at.key(key),
+                    format!("a {kind_name} light has no `{key}` (it takes {takes}, color, casts_shadows, motion_segments, keys)"),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        deny(spec.position.is_some(), uses_position, "position", &path)?;
+        deny(spec.direction.is_some(), uses_direction, "direction", &path)?;
+        deny(spec.axis.is_some(), uses_axis, "axis", &path)?;
+        deny(spec.half_angle.is_some(), uses_half, "half_angle", &path)?;
+        deny(spec.intensity.is_some(), power_key == "intensity", "intensity", &path)?;
+        deny(spec.irradiance.is_some(), power_key == "irradiance", "irradiance", &path)?;
+        for (k, key) in spec.keys.iter().enumerate() {
+            let kp = path.key("keys").index(k);
+            deny(key.position.is_some(), uses_position, "position", &kp)?;
+            deny(key.direction.is_some(), uses_direction, "direction", &kp)?;
+            deny(key.axis.is_some(), uses_axis, "axis", &kp)?;
+            deny(key.intensity.is_some(), power_key == "intensity", "intensity", &kp)?;
+            deny(key.irradiance.is_some(), power_key == "irradiance", "irradiance", &kp)?;
+        }
+
+        let color = match &spec.color {
+            Some(c) => self.non_negative3(s3(c), &path.key("color"))?,
+            None => DVec3::ONE,
+        };
+        let kind = match spec.kind {
+            LightKindSpec::Sun => LightKind::Sun,
+            LightKindSpec::Point => LightKind::Point,
+            LightKindSpec::Spot => {
+                let Some(h) = spec.half_angle else {
+                    return Err(self.err(&path, "a spot light needs `half_angle` (degrees)"));
+                };
+                if !(h.0 > 0.0 && h.0 < 180.0) {
+                    return Err(self.err(&path.key("half_angle"), format!("{}°: must be in (0, 180)", h.0)));
+                }
+                LightKind::Spot { cos_half_angle: h.0.to_radians().cos() as f32 }
+            }
+        };
+
+        // The state before the first key, with what is unset left as None.
+        let direction_of = |d: &Option<Vec3Spec>, a: &Option<Vec3Spec>| if uses_axis { a.as_ref().map(v3) } else { d.as_ref().map(v3) };
+        let power_of = |int: &Option<Splat3>, irr: &Option<Splat3>| if power_key == "intensity" { int.as_ref().map(s3) } else { irr.as_ref().map(s3) };
+        let mut position = spec.position.as_ref().map(v3);
+        let mut direction = direction_of(&spec.direction, &spec.axis);
+        let mut power = power_of(&spec.intensity, &spec.irradiance);
+
+        let dir_key = if uses_axis { "axis" } else { "direction" };
+        let kp = path.key("keys");
+        let times = self.sorted_times(&spec.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| kp.index(i).key("time"))?;
+        let mut states = Vec::new();
+        let check_state = |position: Option<DVec3>, direction: Option<DVec3>, power: Option<DVec3>, at: &KeyPath| -> Result<LightState> {
+            if uses_position && position.is_none() {
+                return Err(self.err(at, format!("a {kind_name} light needs `position`")));
+            }
+            let direction = match direction {
+                Some(d) => self.unit(d, &at.key(dir_key))?,
+                None if uses_direction || uses_axis => {
+                    return Err(self.err(at, format!("a {kind_name} light needs `{dir_key}`")));
+                }
+                None => DVec3::ZERO,
+            };
+            let power = self.non_negative3(power.unwrap_or(DVec3::ONE), &at.key(power_key))?;
+            Ok(LightState { position: position.unwrap_or(DVec3::ZERO), direction, intensity: power * color })
+        };
+        if spec.keys.is_empty() {
+            states.push(check_state(position, direction, power, &path)?);
+        }
+        for (k, key) in spec.keys.iter().enumerate() {
+            position = key.position.as_ref().map(v3).or(position);
+            direction = direction_of(&key.direction, &key.axis).or(direction);
+            power = power_of(&key.intensity, &key.irradiance).or(power);
+            states.push(check_state(position, direction, power, &kp.index(k))?);
+        }
+        let track = LightTrack { times: if spec.keys.is_empty() { vec![0.0] } else { times }, keys: states };
+
+        let segments = self.segments(spec.motion_segments, &path.key("motion_segments"))?;
+        let mut samples = Vec::with_capacity(segments as usize + 1);
+        for j in 0..=segments {
+            let s = shutter.scene_time(j as f64 / segments as f64);
+            let mut st = track.at(s);
+            if uses_direction || uses_axis {
+                let l = st.direction.length();
+                if l < 1e-12 {
+                    return Err(self.err(&kp, format!("the {dir_key} interpolates to zero at scene time {s}")));
+                }
+                st.direction /= l;
+            }
+            samples.push(st);
+        }
+        let light_moving = samples.iter().any(|s| *s != samples[0]);
+        if !light_moving {
+            samples.truncate(1);
+        }
+        let k_light = if light_moving { segments } else { 1 };
+        let k_cam = if cam.moving() { cam.segments() } else { 1 };
+        let k = if light_moving || cam.moving() { lcm(k_light, k_cam).unwrap_or(u32::MAX) } else { 0 };
+        if k as u64 + 1 > MAX_TIME_STEPS as u64 {
+            return Err(self.err(
+                &path.key("motion_segments"),
+                format!(
+                    "light `{name}`: {k_light} light segments seen by a camera with {k_cam} segments need \
+                     lcm = {k} segments, {} keys; at most {MAX_TIME_STEPS}",
+                    k as u64 + 1
+                ),
+            ));
+        }
+        let mut keys: Vec<LightKey> = (0..=k)
+            .map(|key| {
+                let st = if k == 0 { samples[0] } else { sample_refined(&samples, key, k, LightState::lerp) };
+                let c = if k == 0 { cam.samples[0] } else { cam.at(key, k) };
+                LightKey {
+                    position: c.transform_point3(st.position).as_vec3(),
+                    direction: c.transform_vector3(st.direction).normalize_or_zero().as_vec3(),
+                    intensity: st.intensity.as_vec3(),
+                }
+            })
+            .collect();
+        if keys.iter().all(|kk| *kk == keys[0]) {
+            keys.truncate(1);
+        }
+        Ok(Light { name, kind, keys, casts_shadows: spec.casts_shadows.unwrap_or(true) })
+    }
+}
+
+/// What differs between the topology of deformation key 0 and another key.
+fn topology_difference(a: &LocalMesh, b: &LocalMesh) -> Option<String> {
+    if a.positions.len() != b.positions.len() {
+        return Some(format!("{} vertices instead of {}", b.positions.len(), a.positions.len()));
+    }
+    if a.triangles.len() != b.triangles.len() {
+        return Some(format!("{} triangles instead of {}", b.triangles.len(), a.triangles.len()));
+    }
+    if let Some(t) = (0..a.triangles.len()).find(|&t| a.triangles[t] != b.triangles[t]) {
+        return Some(format!("triangle {t} has vertices {:?} instead of {:?}", b.triangles[t], a.triangles[t]));
+    }
+    if a.normals.is_some() != b.normals.is_some() {
+        return Some(if b.normals.is_some() { "it has normals, key 0 has none".into() } else { "it has no normals, key 0 has".into() });
+    }
+    if a.uvs.is_some() != b.uvs.is_some() {
+        return Some(if b.uvs.is_some() {
+            "it has texture coordinates, key 0 has none".into()
+        } else {
+            "it has no texture coordinates, key 0 has".into()
+        });
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(text: &str) -> Result<Scene> {
+        load_scene_str(Path::new("/nonexistent/test.toml"), text, &[])
+    }
+
+    fn close(a: Vec3, b: Vec3, eps: f32) -> bool {
+        (a - b).abs().max_element() <= eps
+    }
+
+    #[test]
+    fn empty_scene_is_valid_and_defaulted() {
+        let s = load("").unwrap();
+        assert!(s.objects.is_empty() && s.lights.is_empty());
+        assert_eq!(s.settings, RenderSettings::default());
+        assert_eq!(s.shutter, Shutter { open: 0.0, close: 1.0 });
+        assert_eq!(s.background, Vec3::ZERO);
+        assert!((s.camera.fov_y as f64 - 2.0 * 0.5f64.atan()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn static_object_has_one_key_in_camera_space() {
+        let s = load(
+            "[camera]\nposition = [0, 0, 4]\nlook_at = [0, 0, 0]\n\
+             [[objects]]\nshape = { quad = { size = [2, 2] } }\ntranslate = [0, 0, -2]\n",
+        )
+        .unwrap();
+        let m = &s.objects[0].mesh;
+        assert!(m.is_static());
+        assert_eq!(m.keys[0][0], Vec3::new(-1.0, -1.0, -6.0));
+        assert_eq!(m.rest[0], Vec3::new(-1.0, -1.0, 0.0));
+        assert!(m.normals.is_none());
+    }
+
+    #[test]
+    fn moving_camera_and_object_use_the_lcm() {
+        let text = "[camera]\nmotion_segments = 2\n[[camera.keys]]\ntime = 0\nposition = [0, 0, 0]\n\
+                    [[camera.keys]]\ntime = 1\nposition = [1, 0, 0]\nlook_at = [1, 0, -1]\n\
+                    [[objects]]\nshape = { quad = { size = [1, 1] } }\nmotion_segments = 3\n\
+                    [[objects.keys]]\ntime = 0\ntranslate = [0, 0, -5]\n[[objects.keys]]\ntime = 1\ntranslate = [0, 3, -5]\n\
+                    [[objects]]\nname = \"still\"\nshape = { quad = { size = [1, 1] } }\nmotion_segments = 5\ntranslate = [0, 0, -5]\n";
+        let s = load(text).unwrap();
+        let a = &s.objects[0].mesh;
+        assert_eq!(a.segments(), 6);
+        // Render-space centre at key k: world (0, 3t, -5) minus camera (t, 0, 0).
+        for k in 0..=6 {
+            let t = k as f32 / 6.0;
+            let c = (a.keys[k][0] + a.keys[k][2]) / 2.0;
+            assert!(close(c, Vec3::new(-t, 3.0 * t, -5.0), 1e-6), "key {k}: {c}");
+        }
+        // The static object follows only the camera: its own 5 segments do not count.
+        assert_eq!(s.objects[1].mesh.segments(), 2);
+    }
+
+    #[test]
+    fn too_many_keys_names_the_object() {
+        let text = "[camera]\nmotion_segments = 100\n[[camera.keys]]\ntime = 0\n[[camera.keys]]\ntime = 1\nposition = [1, 0, 0]\n\
+                    [[objects]]\nname = \"spinner\"\nshape = { quad = { size = [1, 1] } }\nmotion_segments = 3\n\
+                    [[objects.keys]]\ntime = 0\n[[objects.keys]]\ntime = 1\ntranslate = [1, 0, 0]\n";
+        let e = load(text).unwrap_err().to_string();
+        assert!(e.contains("spinner") && e.contains("300"), "{e}");
+        assert!(e.contains("test.toml:11:"), "{e}");
+    }
+
+    #[test]
+    fn rotation_keys_spin_by_angle() {
+        // 270° about Z over the shutter with 4 segments: key 2 is at 135°.
+        let text = "[[objects]]\nshape = { quad = { size = [2, 2] } }\nmotion_segments = 4\ntranslate = [0, 0, -3]\n\
+                    [[objects.keys]]\ntime = 0\nrotate = { axis = [0, 0, 1], angle = 0 }\n\
+                    [[objects.keys]]\ntime = 1\nrotate = { axis = [0, 0, 2], angle = 270 }\n";
+        let s = load(text).unwrap();
+        let m = &s.objects[0].mesh;
+        assert_eq!(m.segments(), 4);
+        let v = m.keys[2][1]; // local (1, -1, 0)
+        let a = 135f32.to_radians();
+        let want = Vec3::new(a.cos() + a.sin(), a.sin() - a.cos(), -3.0);
+        assert!(close(v, want, 1e-6), "{v} vs {want}");
+    }
+
+    #[test]
+    fn mirrored_objects_keep_front_faces_counter_clockwise() {
+        let s = load("[[objects]]\nshape = { quad = { size = [2, 2] } }\nscale = [-1, 1, 1]\ntranslate = [0, 0, -3]\n").unwrap();
+        let m = &s.objects[0].mesh;
+        let [a, b, c] = m.triangles[0].map(|i| m.keys[0][i as usize]);
+        // Still front-facing (+Z, towards the eye).
+        assert!((b - a).cross(c - a).z > 0.0);
+    }
+
+    #[test]
+    fn smooth_normals_follow_the_transform() {
+        let s = load(
+            "[[objects]]\nshape = { sphere = { radius = 1, rings = 4, sectors = 4 } }\nscale = [2, 1, 1]\n\
+             translate = [0, 0, -5]\nrotate = { axis = [0, 1, 0], angle = 90 }\n",
+        )
+        .unwrap();
+        let m = &s.objects[0].mesh;
+        let n = m.normals.as_ref().unwrap();
+        for v in 0..m.vertex_count() {
+            // The normal is perpendicular to the surface's tangents: check against the
+            // gradient of the implicit ellipsoid in render space.
+            let p = m.keys[0][v] - Vec3::new(0.0, 0.0, -5.0);
+            // Rotated 90° about Y: world x = local z, world z = -local x (scaled by 2).
+            let grad = Vec3::new(p.x, p.y, p.z / 4.0).normalize();
+            assert!(close(n[0][v], grad, 1e-5), "vertex {v}: {} vs {grad}", n[0][v]);
+        }
+    }
+
+    #[test]
+    fn light_keys_in_render_space() {
+        let text = "[camera]\nposition = [0, 0, 4]\nlook_at = [0, 0, 0]\n\
+                    [[lights]]\ntype = \"spot\"\nposition = [0, 0, 3]\naxis = [0, 0, -2]\nhalf_angle = 60\nintensity = 2\ncolor = [1, 0.5, 0]\n\
+                    [[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\nmotion_segments = 2\n\
+                    [[lights.keys]]\ntime = 0\nirradiance = 1\n[[lights.keys]]\ntime = 1\nirradiance = 3\n";
+        let s = load(text).unwrap();
+        let spot = &s.lights[0];
+        assert!(spot.is_static());
+        assert_eq!(spot.keys[0].position, Vec3::new(0.0, 0.0, -1.0));
+        assert_eq!(spot.keys[0].direction, Vec3::new(0.0, 0.0, -1.0));
+        assert_eq!(spot.keys[0].intensity, Vec3::new(2.0, 1.0, 0.0));
+        assert!(matches!(spot.kind, LightKind::Spot { cos_half_angle } if (cos_half_angle - 0.5).abs() < 1e-7));
+        let sun = &s.lights[1];
+        assert_eq!(sun.keys.len(), 3);
+        assert_eq!(sun.keys[1].intensity, Vec3::splat(2.0));
+        assert_eq!(sun.keys[2].direction, Vec3::Z);
+    }
+
+    #[test]
+    fn light_kinds_deny_foreign_keys() {
+        let e = load("[[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\nposition = [0, 0, 0]\n").unwrap_err().to_string();
+        assert!(e.contains(":4:") && e.contains("no `position`"), "{e}");
+        let e = load("[[lights]]\ntype = \"point\"\n").unwrap_err().to_string();
+        assert!(e.contains(":1:") && e.contains("needs `position`"), "{e}");
+        let e = load("[[lights]]\ntype = \"spot\"\nposition = [0, 0, 0]\naxis = [0, 0, 0]\nhalf_angle = 10\n").unwrap_err().to_string();
+        assert!(e.contains(":4:") && e.contains("non-zero"), "{e}");
+    }
+
+    #[test]
+    fn checker_offset_defaults_to_quad_half_extents() {
+        let s = load(
+            "[materials.c]\nalbedo = { checker = { cell = 0.25, even = 0.8, odd = 0.2 } }\n\
+             [[objects]]\nshape = { quad = { size = [2, 3] } }\nmaterial = \"c\"\n\
+             [[objects]]\nname = \"b\"\nshape = { box = { min = [0, 0, 0], max = [1, 1, 1] } }\nmaterial = \"c\"\n",
+        )
+        .unwrap();
+        match &s.objects[0].material.albedo {
+            Albedo::Checker { offset, cell, .. } => {
+                assert_eq!(*offset, Vec2::new(1.0, 1.5));
+                assert_eq!(*cell, 0.25);
+            }
+            other => panic!("{other:?}"),
+        }
+        match &s.objects[1].material.albedo {
+            Albedo::Checker { offset, .. } => assert_eq!(*offset, Vec2::ZERO),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn overrides_apply_and_are_named() {
+        let p = Path::new("/x/s.toml");
+        let text = "[render]\nspp = 4\n[[objects]]\nshape = { quad = { size = [1, 1] } }\n";
+        let set = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        let s = load_scene_str(p, text, &set("render.spp", "64")).unwrap();
+        assert_eq!(s.settings.spp, 64);
+        let s = load_scene_str(p, text, &set("render.pixel_filter.type", "gaussian")).unwrap();
+        assert_eq!(s.settings.pixel_filter, PixelFilter { kind: PixelFilterKind::Gaussian, width: 3.0 });
+        let s = load_scene_str(p, text, &set("objects.0.shape.quad.size", "[4, 2]")).unwrap();
+        assert_eq!(s.objects[0].mesh.rest[2], Vec3::new(2.0, 1.0, 0.0));
+        let s = load_scene_str(p, text, &set("render.method", "stochastic")).unwrap();
+        assert_eq!(s.settings.method, Method::Stochastic);
+        let s = load_scene_str(p, text, &set("objects.0.name", "floor")).unwrap();
+        assert_eq!(s.objects[0].name, "floor");
+        let s = load_scene_str(p, text, &set("shutter.close", "0.5")).unwrap();
+        assert_eq!(s.shutter.close, 0.5);
+
+        let e = load_scene_str(p, text, &set("render.spp", "0")).unwrap_err().to_string();
+        assert!(e.contains("--set render.spp=0") && e.starts_with("/x/s.toml: "), "{e}");
+        let e = load_scene_str(p, text, &set("render.spp", "many")).unwrap_err().to_string();
+        assert!(e.contains("--set render.spp=many"), "{e}");
+        let e = load_scene_str(p, text, &set("render.sppp", "4")).unwrap_err().to_string();
+        assert!(e.contains("--set render.sppp=4") && e.contains("unknown field"), "{e}");
+        let e = load_scene_str(p, text, &set("objects.3.name", "x")).unwrap_err().to_string();
+        assert!(e.contains("out of range"), "{e}");
+        let e = load_scene_str(p, text, &set("render.spp.x", "1")).unwrap_err().to_string();
+        assert!(e.contains("render.spp"), "{e}");
+        // An error elsewhere still gets its line in the file.
+        let bad = "[render]\nspp = 4\nwidth = 0\n";
+        let e = load_scene_str(p, bad, &set("render.spp", "8")).unwrap_err().to_string();
+        assert!(e.starts_with("/x/s.toml:3: "), "{e}");
+        let bad = "[render]\nspp = 4\nwidth = -1\n";
+        let e = load_scene_str(p, bad, &set("render.height", "8")).unwrap_err().to_string();
+        assert!(e.starts_with("/x/s.toml:3: "), "{e}");
+    }
+
+    #[test]
+    fn deformation_topology_difference_is_described() {
+        let a = shapes::quad(1.0, 1.0);
+        let mut b = a.clone();
+        assert_eq!(topology_difference(&a, &b), None);
+        b.triangles[1] = [0, 3, 2];
+        assert!(topology_difference(&a, &b).unwrap().contains("triangle 1"));
+        let c = shapes::cuboid(DVec3::ZERO, DVec3::ONE, false);
+        assert!(topology_difference(&a, &c).unwrap().contains("8 vertices instead of 4"));
+    }
 }

@@ -15,7 +15,14 @@
 //! solvers widen them to `f64`, so every backend starts from the same numbers.
 
 pub mod load;
+pub mod motion;
+pub mod obj;
 pub mod parse;
+pub mod shapes;
+pub mod source;
+pub mod texture;
+
+pub use load::{load_scene, load_scene_str};
 
 use glam::{Vec2, Vec3};
 use std::path::PathBuf;

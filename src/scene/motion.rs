@@ -1,0 +1,501 @@
+//! Motion in scene time and its sampling at the uniform shutter keys (DESIGN.md §1).
+//!
+//! A scene file describes motion by **keys in scene time** (frames): transforms
+//! (translate, rotate, scale), camera frames (position, look-at point, up) and light
+//! states. Between keys every component is linear in scene time; a rotation whose two
+//! keys share an axis interpolates its angle (so spins beyond 180° work), otherwise
+//! the quaternions are slerped. Outside the keys the first/last key holds.
+//!
+//! The loader samples that motion at `K + 1` uniform shutter times `t_k = k / K`
+//! (K = the object's, camera's or light's `motion_segments`); in between, the sampled
+//! quantity is linear in `t`. When two motions with different `K` meet (an object seen
+//! by a moving camera), the render-space keys are the common refinement (`lcm`), and
+//! each motion is evaluated on the finer keys by linear interpolation of its own
+//! samples ([`refine`]): so whatever is static in the world moves identically in
+//! render space, whichever object it belongs to.
+//!
+//! Pure math on `f64` glam types; no scene types, no errors beyond `String` reasons.
+
+use glam::{DAffine3, DMat3, DQuat, DVec3};
+
+/// Greatest common divisor (`gcd(0, b) = b`).
+pub fn gcd(mut a: u32, mut b: u32) -> u32 {
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a
+}
+
+/// Least common multiple of two positive numbers, `None` on overflow.
+pub fn lcm(a: u32, b: u32) -> Option<u32> {
+    if a == 0 || b == 0 {
+        return Some(a.max(b));
+    }
+    (a / gcd(a, b)).checked_mul(b)
+}
+
+/// Linear interpolation of `a` and `b`; exactly `a` at `u = 0` and `b` at `u = 1`.
+pub fn lerp(a: f64, b: f64, u: f64) -> f64 {
+    if u == 0.0 {
+        a
+    } else if u == 1.0 {
+        b
+    } else {
+        a + (b - a) * u
+    }
+}
+
+pub fn lerp3(a: DVec3, b: DVec3, u: f64) -> DVec3 {
+    DVec3::new(lerp(a.x, b.x, u), lerp(a.y, b.y, u), lerp(a.z, b.z, u))
+}
+
+/// Element-wise interpolation of two affine maps (exact at the ends).
+pub fn lerp_affine(a: &DAffine3, b: &DAffine3, u: f64) -> DAffine3 {
+    if u == 0.0 {
+        return *a;
+    }
+    if u == 1.0 {
+        return *b;
+    }
+    DAffine3 {
+        matrix3: DMat3::from_cols(
+            lerp3(a.matrix3.x_axis, b.matrix3.x_axis, u),
+            lerp3(a.matrix3.y_axis, b.matrix3.y_axis, u),
+            lerp3(a.matrix3.z_axis, b.matrix3.z_axis, u),
+        ),
+        translation: lerp3(a.translation, b.translation, u),
+    }
+}
+
+/// Where the key `k` of `fine` uniform segments falls among `coarse` uniform
+/// segments (`coarse` divides `fine`): segment index and local parameter, computed
+/// in integers so that shared keys are hit exactly (`u = 0`).
+pub fn refine(k: u32, fine: u32, coarse: u32) -> (usize, f64) {
+    debug_assert!(coarse > 0 && fine % coarse == 0);
+    let m = fine / coarse;
+    let j = k / m;
+    let r = k % m;
+    if j == coarse {
+        // The last key.
+        (j as usize, 0.0)
+    } else {
+        (j as usize, r as f64 / m as f64)
+    }
+}
+
+/// Evaluates `samples` (K + 1 values over K uniform segments) at key `k` of `fine`.
+pub fn sample_refined<T: Copy>(samples: &[T], k: u32, fine: u32, lerp: impl Fn(&T, &T, f64) -> T) -> T {
+    if samples.len() == 1 {
+        return samples[0];
+    }
+    let coarse = (samples.len() - 1) as u32;
+    let (j, u) = refine(k, fine, coarse);
+    if u == 0.0 {
+        samples[j]
+    } else {
+        lerp(&samples[j], &samples[j + 1], u)
+    }
+}
+
+/// The matrix that maps normals under the linear map `m`: the cofactor matrix with the
+/// sign of the determinant, i.e. the direction of the inverse transpose, defined even
+/// when `m` is singular (a zero scale).
+pub fn normal_matrix(m: &DMat3) -> DMat3 {
+    let (a, b, c) = (m.x_axis, m.y_axis, m.z_axis);
+    let cof = DMat3::from_cols(b.cross(c), c.cross(a), a.cross(b));
+    if m.determinant() < 0.0 {
+        -cof
+    } else {
+        cof
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Keys in scene time
+
+/// The segment of sorted key `times` containing scene time `s`: `(i, u)` with the
+/// value `lerp(key[i], key[i + 1], u)`, or `(i, 0)` when `s` is at or outside an end.
+pub fn locate(times: &[f64], s: f64) -> (usize, f64) {
+    let n = times.len();
+    if n <= 1 || s <= times[0] {
+        return (0, 0.0);
+    }
+    if s >= times[n - 1] {
+        return (n - 1, 0.0);
+    }
+    // First key after s (exists since s < last).
+    let hi = times.partition_point(|&t| t <= s);
+    let lo = hi - 1;
+    let u = (s - times[lo]) / (times[hi] - times[lo]);
+    (lo, u)
+}
+
+/// A rotation by `angle` radians about a unit `axis` (the angle is kept, not
+/// reduced, so that interpolating it spins as far as asked).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisAngle {
+    pub axis: DVec3,
+    pub angle: f64,
+}
+
+impl AxisAngle {
+    pub const IDENTITY: AxisAngle = AxisAngle { axis: DVec3::Y, angle: 0.0 };
+
+    pub fn quat(&self) -> DQuat {
+        DQuat::from_axis_angle(self.axis, self.angle)
+    }
+}
+
+/// Interpolates two rotation keys: by angle about the common axis when the axes agree
+/// (or are opposite, or one rotation is the identity), else by slerp.
+pub fn interpolate_rotation(a: AxisAngle, b: AxisAngle, u: f64) -> DQuat {
+    const SAME: f64 = 1.0 - 1e-12;
+    if a.angle == 0.0 {
+        return DQuat::from_axis_angle(b.axis, lerp(0.0, b.angle, u));
+    }
+    if b.angle == 0.0 {
+        return DQuat::from_axis_angle(a.axis, lerp(a.angle, 0.0, u));
+    }
+    let d = a.axis.dot(b.axis);
+    if d >= SAME {
+        DQuat::from_axis_angle(a.axis, lerp(a.angle, b.angle, u))
+    } else if d <= -SAME {
+        DQuat::from_axis_angle(a.axis, lerp(a.angle, -b.angle, u))
+    } else {
+        a.quat().slerp(b.quat(), u)
+    }
+}
+
+/// The transform of an object at one key: `world = translate + R · (scale ⊙ local)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TransformKey {
+    pub translate: DVec3,
+    pub rotate: AxisAngle,
+    pub scale: DVec3,
+}
+
+impl TransformKey {
+    pub const IDENTITY: TransformKey =
+        TransformKey { translate: DVec3::ZERO, rotate: AxisAngle::IDENTITY, scale: DVec3::ONE };
+
+    pub fn world_from_object(&self) -> DAffine3 {
+        compose(self.translate, self.rotate.quat(), self.scale)
+    }
+}
+
+fn compose(translate: DVec3, rotation: DQuat, scale: DVec3) -> DAffine3 {
+    DAffine3 { matrix3: DMat3::from_quat(rotation) * DMat3::from_diagonal(scale), translation: translate }
+}
+
+/// An object's transform over scene time: keys with strictly increasing times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransformTrack {
+    pub times: Vec<f64>,
+    pub keys: Vec<TransformKey>,
+}
+
+impl TransformTrack {
+    pub fn constant(key: TransformKey) -> Self {
+        TransformTrack { times: vec![0.0], keys: vec![key] }
+    }
+
+    /// `world_from_object` at scene time `s`.
+    pub fn at(&self, s: f64) -> DAffine3 {
+        let (i, u) = locate(&self.times, s);
+        if u == 0.0 {
+            return self.keys[i].world_from_object();
+        }
+        let (a, b) = (&self.keys[i], &self.keys[i + 1]);
+        compose(
+            lerp3(a.translate, b.translate, u),
+            interpolate_rotation(a.rotate, b.rotate, u),
+            lerp3(a.scale, b.scale, u),
+        )
+    }
+}
+
+/// A camera at one key, in world space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraKey {
+    pub position: DVec3,
+    pub look_at: DVec3,
+    pub up: DVec3,
+}
+
+impl CameraKey {
+    /// `camera_from_world`: eye at the origin, looking down `-Z`, `+Y` up, `+X` right.
+    pub fn camera_from_world(&self) -> Result<DAffine3, String> {
+        let forward = self.look_at - self.position;
+        let len = forward.length();
+        if len == 0.0 || !len.is_finite() {
+            return Err("`look_at` equals `position`: the camera looks nowhere".into());
+        }
+        let forward = forward / len;
+        let up_len = self.up.length();
+        if up_len == 0.0 {
+            return Err("`up` is the zero vector".into());
+        }
+        let right = forward.cross(self.up / up_len);
+        let rl = right.length();
+        if rl < 1e-9 {
+            return Err("`up` is parallel to the viewing direction".into());
+        }
+        let right = right / rl;
+        let true_up = right.cross(forward);
+        let world_from_camera = DAffine3 {
+            matrix3: DMat3::from_cols(right, true_up, -forward),
+            translation: self.position,
+        };
+        Ok(world_from_camera.inverse())
+    }
+
+    fn lerp(a: &CameraKey, b: &CameraKey, u: f64) -> CameraKey {
+        CameraKey {
+            position: lerp3(a.position, b.position, u),
+            look_at: lerp3(a.look_at, b.look_at, u),
+            up: lerp3(a.up, b.up, u),
+        }
+    }
+}
+
+/// The camera over scene time: every component linear between keys.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraTrack {
+    pub times: Vec<f64>,
+    pub keys: Vec<CameraKey>,
+}
+
+impl CameraTrack {
+    pub fn at(&self, s: f64) -> CameraKey {
+        let (i, u) = locate(&self.times, s);
+        if u == 0.0 {
+            self.keys[i]
+        } else {
+            CameraKey::lerp(&self.keys[i], &self.keys[i + 1], u)
+        }
+    }
+}
+
+/// A light at one key, in world space (unused fields are zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LightState {
+    pub position: DVec3,
+    /// Sun: towards the light; spot: the cone axis. Not necessarily unit length
+    /// between keys; normalised when sampled.
+    pub direction: DVec3,
+    pub intensity: DVec3,
+}
+
+impl LightState {
+    pub fn lerp(a: &LightState, b: &LightState, u: f64) -> LightState {
+        LightState {
+            position: lerp3(a.position, b.position, u),
+            direction: lerp3(a.direction, b.direction, u),
+            intensity: lerp3(a.intensity, b.intensity, u),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LightTrack {
+    pub times: Vec<f64>,
+    pub keys: Vec<LightState>,
+}
+
+impl LightTrack {
+    pub fn at(&self, s: f64) -> LightState {
+        let (i, u) = locate(&self.times, s);
+        if u == 0.0 {
+            self.keys[i]
+        } else {
+            LightState::lerp(&self.keys[i], &self.keys[i + 1], u)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn close(a: DVec3, b: DVec3, eps: f64) -> bool {
+        (a - b).abs().max_element() <= eps
+    }
+
+    #[test]
+    fn gcd_lcm() {
+        assert_eq!(gcd(12, 18), 6);
+        assert_eq!(lcm(4, 6), Some(12));
+        assert_eq!(lcm(1, 32), Some(32));
+        assert_eq!(lcm(32, 32), Some(32));
+        assert_eq!(lcm(7, 0), Some(7));
+        assert_eq!(lcm(u32::MAX, u32::MAX - 1), None);
+    }
+
+    #[test]
+    fn refine_hits_shared_keys_exactly() {
+        // coarse 2 inside fine 6: keys 0, 3, 6 are coarse keys 0, 1, 2.
+        assert_eq!(refine(0, 6, 2), (0, 0.0));
+        assert_eq!(refine(3, 6, 2), (1, 0.0));
+        assert_eq!(refine(6, 6, 2), (2, 0.0));
+        let (j, u) = refine(4, 6, 2);
+        assert_eq!(j, 1);
+        assert!((u - 1.0 / 3.0).abs() < 1e-15);
+        let s = [0.0_f64, 10.0, 40.0];
+        let v = sample_refined(&s, 5, 6, |a, b, u| lerp(*a, *b, u));
+        assert!((v - 30.0).abs() < 1e-12);
+        assert_eq!(sample_refined(&[7.0_f64], 3, 6, |a, _, _| *a), 7.0);
+    }
+
+    #[test]
+    fn locate_holds_outside_and_interpolates_inside() {
+        let t = [0.0, 1.0, 3.0];
+        assert_eq!(locate(&t, -5.0), (0, 0.0));
+        assert_eq!(locate(&t, 0.0), (0, 0.0));
+        assert_eq!(locate(&t, 0.5), (0, 0.5));
+        assert_eq!(locate(&t, 1.0), (1, 0.0));
+        assert_eq!(locate(&t, 2.0), (1, 0.5));
+        assert_eq!(locate(&t, 3.0), (2, 0.0));
+        assert_eq!(locate(&t, 9.0), (2, 0.0));
+        assert_eq!(locate(&[2.0], 9.0), (0, 0.0));
+    }
+
+    #[test]
+    fn angle_lerp_spins_beyond_half_a_turn() {
+        let a = AxisAngle { axis: DVec3::Z, angle: 0.0 };
+        let b = AxisAngle { axis: DVec3::Z, angle: 2.0 * std::f64::consts::PI * 0.75 };
+        // Halfway: 135°, which slerp (shortest way, -90° at the end) would not give.
+        let q = interpolate_rotation(a, b, 0.5);
+        let x = q * DVec3::X;
+        let want = DVec3::new((135f64).to_radians().cos(), (135f64).to_radians().sin(), 0.0);
+        assert!(close(x, want, 1e-12), "{x} vs {want}");
+        // Opposite axes: the same rotation, still by angle.
+        let c = AxisAngle { axis: -DVec3::Z, angle: -(270f64).to_radians() };
+        let q2 = interpolate_rotation(AxisAngle { axis: DVec3::Z, angle: 1e-300 }, c, 0.5);
+        assert!(close(q2 * DVec3::X, want, 1e-12));
+    }
+
+    #[test]
+    fn different_axes_slerp() {
+        let a = AxisAngle { axis: DVec3::X, angle: 0.5 };
+        let b = AxisAngle { axis: DVec3::Y, angle: 0.5 };
+        let q = interpolate_rotation(a, b, 0.5);
+        let want = a.quat().slerp(b.quat(), 0.5);
+        assert!(q.abs_diff_eq(want, 1e-15));
+        // Ends are the keys.
+        assert!(interpolate_rotation(a, b, 0.0).abs_diff_eq(a.quat(), 1e-15));
+        assert!(interpolate_rotation(a, b, 1.0).abs_diff_eq(b.quat(), 1e-15));
+    }
+
+    #[test]
+    fn door_formula() {
+        // PAPER_SCENES door_swing: hinge at (-0.75, 0, 0), φ = 0 → 90° about +Y.
+        let track = TransformTrack {
+            times: vec![0.0, 1.0],
+            keys: vec![
+                TransformKey {
+                    translate: DVec3::new(-0.75, 0.0, 0.0),
+                    rotate: AxisAngle { axis: DVec3::Y, angle: 0.0 },
+                    scale: DVec3::ONE,
+                },
+                TransformKey {
+                    translate: DVec3::new(-0.75, 0.0, 0.0),
+                    rotate: AxisAngle { axis: DVec3::Y, angle: 90f64.to_radians() },
+                    scale: DVec3::ONE,
+                },
+            ],
+        };
+        for i in 0..=16 {
+            let t = i as f64 / 16.0;
+            let phi = t * std::f64::consts::FRAC_PI_2;
+            let m = track.at(t);
+            for p in [DVec3::new(1.5, 1.25, 0.05), DVec3::new(0.3, -1.25, -0.05), DVec3::ZERO] {
+                let want = DVec3::new(-0.75 + p.x * phi.cos() + p.z * phi.sin(), p.y, -p.x * phi.sin() + p.z * phi.cos());
+                assert!(close(m.transform_point3(p), want, 1e-12), "t={t} p={p}");
+            }
+        }
+        let edge = track.at(1.0).transform_point3(DVec3::new(1.5, 0.0, 0.0));
+        assert!(close(edge, DVec3::new(-0.75, 0.0, -1.5), 1e-12));
+    }
+
+    #[test]
+    fn camera_frame_conventions() {
+        let cam = CameraKey { position: DVec3::new(0.0, 0.0, 4.0), look_at: DVec3::ZERO, up: DVec3::Y };
+        let m = cam.camera_from_world().unwrap();
+        assert!(close(m.transform_point3(DVec3::ZERO), DVec3::new(0.0, 0.0, -4.0), 1e-15));
+        assert!(close(m.transform_point3(DVec3::new(1.0, 2.0, 0.0)), DVec3::new(1.0, 2.0, -4.0), 1e-15));
+        // Looking along +X from the origin: world +X is camera -Z, world +Z is camera +X (right).
+        let side = CameraKey { position: DVec3::ZERO, look_at: DVec3::X, up: DVec3::Y };
+        let m = side.camera_from_world().unwrap();
+        assert!(close(m.transform_vector3(DVec3::X), -DVec3::Z, 1e-15));
+        assert!(close(m.transform_vector3(DVec3::Z), DVec3::X, 1e-15));
+        assert!(close(m.transform_vector3(DVec3::Y), DVec3::Y, 1e-15));
+        assert!(CameraKey { position: DVec3::ONE, look_at: DVec3::ONE, up: DVec3::Y }.camera_from_world().is_err());
+        assert!(CameraKey { position: DVec3::ZERO, look_at: DVec3::Y, up: DVec3::Y }.camera_from_world().is_err());
+    }
+
+    #[test]
+    fn normal_matrix_is_inverse_transpose_direction() {
+        let m = DMat3::from_cols(DVec3::new(2.0, 0.3, 0.0), DVec3::new(0.1, 1.0, 0.2), DVec3::new(0.0, -0.4, 3.0));
+        let n = normal_matrix(&m);
+        let it = m.inverse().transpose();
+        for v in [DVec3::X, DVec3::Y, DVec3::new(0.3, -0.7, 0.2)] {
+            assert!(close((n * v).normalize(), (it * v).normalize(), 1e-12));
+        }
+        // A mirror: still the inverse transpose's direction (the normal of the mirrored surface).
+        let mirror = DMat3::from_diagonal(DVec3::new(-1.0, 1.0, 1.0));
+        assert!(close(normal_matrix(&mirror) * DVec3::X, -DVec3::X, 0.0));
+        // Singular: defined, no NaN.
+        let flat = DMat3::from_diagonal(DVec3::new(1.0, 1.0, 0.0));
+        assert!(close(normal_matrix(&flat) * DVec3::Z, DVec3::Z, 0.0));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(
+            std::env::var("STAA_PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(256)))]
+
+        /// Same-axis keys: the interpolated rotation is the rotation by the lerped angle,
+        /// for any angles (also beyond ±180°).
+        #[test]
+        fn same_axis_lerps_angle(ax in -1.0f64..1.0, ay in -1.0f64..1.0, az in -1.0f64..1.0,
+                                 a0 in -20.0f64..20.0, a1 in -20.0f64..20.0, u in 0.0f64..1.0) {
+            let axis = DVec3::new(ax, ay, az);
+            prop_assume!(axis.length() > 0.1);
+            let axis = axis.normalize();
+            let q = interpolate_rotation(AxisAngle { axis, angle: a0 }, AxisAngle { axis, angle: a1 }, u);
+            let want = DQuat::from_axis_angle(axis, a0 + (a1 - a0) * u);
+            let p = DVec3::new(0.3, -1.2, 0.7);
+            prop_assert!(close(q * p, want * p, 1e-9));
+        }
+
+        /// Slerp keeps unit length and constant angular speed between different axes.
+        #[test]
+        fn slerp_constant_speed(b in -1.0f64..1.0, c in -1.0f64..1.0, a0 in 0.1f64..3.0, a1 in 0.1f64..3.0, u in 0.0f64..1.0) {
+            let ka = AxisAngle { axis: DVec3::X, angle: a0 };
+            let axis = DVec3::new(b, c, 0.5).normalize();
+            let kb = AxisAngle { axis, angle: a1 };
+            let q0 = interpolate_rotation(ka, kb, 0.0);
+            let q1 = interpolate_rotation(ka, kb, 1.0);
+            let qu = interpolate_rotation(ka, kb, u);
+            prop_assert!((qu.length() - 1.0).abs() < 1e-12);
+            let total = q0.angle_between(q1);
+            prop_assert!((q0.angle_between(qu) - u * total).abs() < 1e-7);
+        }
+
+        /// Refined sampling of a piecewise-linear track equals evaluating the track
+        /// (as a function of t) at the fine key times.
+        #[test]
+        fn refinement_is_exact_on_linear_pieces(coarse in 1u32..8, m in 1u32..8, vals in proptest::collection::vec(-10.0f64..10.0, 9)) {
+            let fine = coarse * m;
+            let samples = &vals[..=coarse as usize];
+            for k in 0..=fine {
+                let t = k as f64 / fine as f64;
+                let x = t * coarse as f64;
+                let j = (x.floor() as usize).min(coarse as usize - 1);
+                let want = samples[j] + (samples[j + 1] - samples[j]) * (x - j as f64);
+                let got = sample_refined(samples, k, fine, |a, b, u| lerp(*a, *b, u));
+                prop_assert!((got - want).abs() < 1e-12);
+            }
+        }
+    }
+}
