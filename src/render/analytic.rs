@@ -128,9 +128,22 @@ impl<'a> Analytic<'a> {
     }
 
     /// Shades one visible list (eq. 18) at its own ray or at a borrowing position.
-    /// `stream`/`index` key the temporal jitter. Per-object contributions
-    /// `(τ_l/N_l) Σ L` go to `contrib` (cleared first).
-    fn shade_list(&self, list: &VisibleList, at: ShadeAt, stream: &PixelStream, index: u32, contrib: &mut Vec<(u32, Rgb)>) -> Shaded {
+    /// `stream`/`index` key the temporal jitter. `sub = (i, m)`: this position takes
+    /// sub-stratum `i` of `m` inside every temporal stratum, so that the `m`
+    /// positions of a pixel together stratify time `m` times finer (the assignment
+    /// `i` is a random permutation per pixel, so each position alone is still
+    /// uniformly jittered in its strata). Per-object contributions `(τ_l/N_l) Σ L`
+    /// go to `contrib` (cleared first).
+    fn shade_list(
+        &self,
+        list: &VisibleList,
+        at: ShadeAt,
+        stream: &PixelStream,
+        index: u32,
+        sub: (u32, u32),
+        contrib: &mut Vec<(u32, Rgb)>,
+    ) -> Shaded {
+        let (sub_i, sub_m) = (sub.0 as f64, sub.1.max(1) as f64);
         let s = &self.scene.settings;
         let dir = match at {
             ShadeAt::Own => list.dir,
@@ -151,7 +164,7 @@ impl<'a> Analytic<'a> {
             };
             let mut sum = Rgb::ZERO;
             for k in 0..n {
-                let xi = stream.uniform(index, object, k);
+                let xi = (sub_i + stream.uniform(index, object, k)) / sub_m;
                 let p = (k as f64 + xi) / n as f64 * tau;
                 let (span, t) = self.time_at_measure(list, object, p);
                 sum += self.shade_at(list, &span, t, at, wo);
@@ -243,6 +256,13 @@ impl<'a> Analytic<'a> {
             out.push(VisPos { x, y, list });
         }
     }
+}
+
+/// A random permutation of `0..n`, a pure function of the stream.
+fn permutation(stream: &PixelStream, n: u32) -> Vec<u32> {
+    let mut keys: Vec<(f64, u32)> = (0..n).map(|j| (stream.uniform(j, u32::MAX, 0), j)).collect();
+    keys.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    keys.into_iter().map(|k| k.1).collect()
 }
 
 /// Mitchell's contrast `(max − min)/(max + min)`; 0 when both are 0.
@@ -426,13 +446,15 @@ impl RegionSampler for Analytic<'_> {
             let Some(i) = at(px, py) else { continue };
             let stream = PixelStream::new(s.seed, px, py, DOMAIN_SHADE);
             let w = &mut work[i];
+            let perm = permutation(&stream, w.vis.len() as u32);
+            let m = w.vis.len() as u32;
             w.shaded = w
                 .vis
                 .iter()
                 .enumerate()
                 .map(|(j, v)| {
                     let mut contrib = Vec::new();
-                    let sh = self.shade_list(&v.list, ShadeAt::Own, &stream, j as u32, &mut contrib);
+                    let sh = self.shade_list(&v.list, ShadeAt::Own, &stream, j as u32, (perm[j], m), &mut contrib);
                     (sh, contrib)
                 })
                 .collect();
@@ -469,6 +491,7 @@ impl RegionSampler for Analytic<'_> {
                     let pos = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_POS);
                     let jitter = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_EXTRA);
                     let mut contrib = Vec::new();
+                    let perm = permutation(&jitter, count);
                     for e in 0..count {
                         let x = px as f64 + pos.sobol_f64(e, 0);
                         let y = py as f64 + pos.sobol_f64(e, 1);
@@ -485,7 +508,7 @@ impl RegionSampler for Analytic<'_> {
                             .unwrap_or(0);
                         let list = &w.vis[nearest].list;
                         let dir = self.proj.dir(x, y).as_dvec3();
-                        let sh = self.shade_list(list, ShadeAt::Borrowed { dir }, &jitter, e, &mut contrib);
+                        let sh = self.shade_list(list, ShadeAt::Borrowed { dir }, &jitter, e, (perm[e as usize], count), &mut contrib);
                         extra_evals += sh.evaluations;
                         extra_samples.push(Sample { x: x as f32, y: y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion });
                     }
