@@ -221,7 +221,7 @@ impl SceneBuilder {
 fn embree_ray(ray: &Ray) -> Option<sys::RTCRay> {
     let finite = ray.origin.is_finite() && ray.dir.is_finite() && ray.dir != Vec3::ZERO;
     let tnear = ray.tmin.max(0.0);
-    if !finite || ray.tmax.is_nan() || ray.tmin.is_nan() || !(tnear <= ray.tmax) {
+    if !finite || ray.tmax.is_nan() || ray.tmin.is_nan() || tnear > ray.tmax {
         return None;
     }
     let time = if ray.time >= 0.0 { ray.time.min(1.0) } else { 0.0 };
