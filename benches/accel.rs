@@ -15,7 +15,10 @@
 //!
 //! Adding a backend (e.g. the pure-Rust BVH): push it in [`backends`]; everything
 //! else is generic over `&dyn Accel`. `STAA_BENCH_VARIANTS=1` adds Embree build
-//! variants (non-robust, high quality) used to choose [`EmbreeOptions`]' defaults.
+//! variants (non-robust, high quality) used to choose `EmbreeOptions`' defaults;
+//! `STAA_BENCH_COMPARE=1` replaces criterion by an interleaved best-of-15 table of
+//! all backends (fairer than sequential criterion runs on a shared machine):
+//! `STAA_BENCH_VARIANTS=1 STAA_BENCH_COMPARE=1 cargo bench --bench accel`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::Vec3;
@@ -269,8 +272,71 @@ fn bench_build(c: &mut Criterion, workload: &Workload, backend: &str, build: Bui
     group.finish();
 }
 
+/// Seconds for one pass of `f` over a batch: the best of `rounds` passes.
+fn best_of(rounds: usize, mut f: impl FnMut() -> usize) -> f64 {
+    (0..rounds)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            black_box(f());
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// `STAA_BENCH_COMPARE=1`: instead of criterion, an interleaved A/B comparison of
+/// every backend (variants included): each round times one batch of each query
+/// kind on each backend in turn, and the best of the rounds is printed in million
+/// rays per second. Interleaving keeps a shared, noisy machine fair to all.
+fn compare(workloads: &[Workload], backends: &[(&'static str, BuildFn)]) {
+    const ROUNDS: usize = 15;
+    eprintln!("{:<10} {:<18} {:>10} {:>10} {:>10} {:>10}", "workload", "backend", "cand M/s", "hit M/s", "occl M/s", "build ms");
+    for workload in workloads {
+        let accels: Vec<_> = backends.iter().map(|(name, build)| (*name, *build, build(&workload.scene).expect("build"))).collect();
+        let mut best = vec![[f64::INFINITY; 4]; accels.len()];
+        for _ in 0..ROUNDS {
+            for (i, (_, build, accel)) in accels.iter().enumerate() {
+                let mut out: Vec<Candidate> = Vec::with_capacity(256);
+                let times = [
+                    best_of(1, || {
+                        workload.eye_dirs.iter().map(|&d| {
+                            out.clear();
+                            accel.candidates(Vec3::ZERO, d, &mut out);
+                            out.len()
+                        }).sum()
+                    }),
+                    best_of(1, || workload.rays.iter().filter(|r| accel.intersect(r).is_some()).count()),
+                    best_of(1, || workload.shadow_rays.iter().filter(|r| accel.occluded(r)).count()),
+                    best_of(1, || {
+                        drop(build(&workload.scene).expect("build"));
+                        0
+                    }),
+                ];
+                for (b, t) in best[i].iter_mut().zip(times) {
+                    *b = b.min(t);
+                }
+            }
+        }
+        for ((name, _, _), t) in accels.iter().zip(&best) {
+            let rate = |secs: f64| BATCH as f64 / secs / 1e6;
+            eprintln!(
+                "{:<10} {:<18} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
+                workload.name,
+                name,
+                rate(t[0]),
+                rate(t[1]),
+                rate(t[2]),
+                t[3] * 1e3
+            );
+        }
+    }
+}
+
 fn accel_benches(c: &mut Criterion) {
     let backends = backends();
+    if std::env::var_os("STAA_BENCH_COMPARE").is_some() {
+        compare(&workloads(), &backends);
+        return;
+    }
     if backends.is_empty() {
         eprintln!("no accelerator backend is enabled (build with the `embree` feature)");
         return;

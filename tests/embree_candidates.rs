@@ -4,7 +4,7 @@
 //! both ends) — and every primitive whose exact swept box the ray meets — is among
 //! the candidates; no candidate is far from the ray; none is repeated.
 //!
-//! Case count: `STAA_PROPTEST_CASES` (default 16, a few seconds in release).
+//! Case count: `STAA_PROPTEST_CASES` (default 48, about two seconds in release).
 
 #![cfg(feature = "embree")]
 
@@ -143,7 +143,7 @@ fn check_seed(seed: u64) -> Result<Tally, TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(16), ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(48), ..ProptestConfig::default() })]
 
     #[test]
     fn candidates_contain_every_brute_force_hit(seed in any::<u64>()) {

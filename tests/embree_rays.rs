@@ -220,3 +220,60 @@ fn grazing_rays_disagree_only_as_grazes() {
     eprintln!("grazing_rays_disagree_only_as_grazes: {tally:?}");
     assert!(tally.disagree > 0, "aiming at edges should produce some grazes: {tally:?}");
 }
+
+/// Rays aimed exactly at the shared edges and vertices of a moving grid of
+/// triangles (two motion segments): with `RTC_SCENE_FLAG_ROBUST` (the default) no
+/// ray aimed at a shared edge slips through, at key times or between them. Rays
+/// exactly through a shared vertex may (Embree's robust test is watertight on
+/// edges, not always at vertices): at most 1 % of them. The non-robust leak counts
+/// are printed for the record; they are why robust is the default.
+#[test]
+fn shared_edges_are_watertight() {
+    use embree_support::{object, scene_of};
+    let n = 24u32;
+    let grid = |k: f32| -> Vec<Vec3> {
+        (0..=n)
+            .flat_map(|j| (0..=n).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let (x, y) = (i as f32 / n as f32 * 2.0 - 1.0, j as f32 / n as f32 * 2.0 - 1.0);
+                Vec3::new(x + 0.3 * k, y, -3.0 - 0.4 * x + 0.2 * y * k)
+            })
+            .collect()
+    };
+    let idx = |i: u32, j: u32| j * (n + 1) + i;
+    let triangles: Vec<[u32; 3]> = (0..n)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .flat_map(|(i, j)| [[idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)], [idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)]])
+        .collect();
+    let scene = scene_of(vec![object("grid".into(), vec![grid(0.0), grid(1.0), grid(0.5)], triangles, true)]);
+    let mesh = &scene.objects[0].mesh;
+    // [robust, non-robust] × [vertex rays, edge rays]: (rays, leaks).
+    let mut tally = [[(0usize, 0usize); 2]; 2];
+    for (v, robust) in [true, false].into_iter().enumerate() {
+        let accel = EmbreeAccel::with_options(&scene, EmbreeOptions { robust, ..EmbreeOptions::default() }).unwrap();
+        let mut rng = Rng::new(11);
+        for _ in 0..20_000 {
+            let time = [0.0, 0.5, 1.0, rng.f32()][rng.below(4)];
+            let (i, j) = (1 + rng.below(n as usize - 2) as u32, 1 + rng.below(n as usize - 2) as u32);
+            let p = |a: u32| mesh.position_at(a, time);
+            let kind = rng.below(4);
+            let target = match kind {
+                0 => p(idx(i, j)),
+                1 => p(idx(i, j)).lerp(p(idx(i + 1, j)), rng.f32()),
+                2 => p(idx(i, j)).lerp(p(idx(i, j + 1)), rng.f32()),
+                _ => p(idx(i, j)).lerp(p(idx(i + 1, j + 1)), rng.f32()),
+            };
+            let ray = Ray { origin: Vec3::ZERO, dir: target, tmin: 0.0, tmax: f32::INFINITY, time };
+            let leak = accel.intersect(&ray).is_none() || !accel.occluded(&ray);
+            let cell = &mut tally[v][(kind != 0) as usize];
+            cell.0 += 1;
+            cell.1 += leak as usize;
+        }
+    }
+    eprintln!(
+        "shared_edges_are_watertight: (rays, leaks) robust vertices {:?} edges {:?}; non-robust vertices {:?} edges {:?}",
+        tally[0][0], tally[0][1], tally[1][0], tally[1][1]
+    );
+    assert_eq!(tally[0][1].1, 0, "robust scenes must not leak through shared edges");
+    assert!(tally[0][0].1 * 100 <= tally[0][0].0, "robust vertex leaks over 1 %: {:?}", tally[0][0]);
+}

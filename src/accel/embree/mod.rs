@@ -25,7 +25,9 @@
 //!   crosses. Candidates are exactly the primitives whose padded box the ray meets
 //!   (Embree's traversal prunes, the callback's slab test decides).
 //!
-//! Scene flags: see [`EmbreeOptions`] for what was measured and chosen.
+//! Scene flags and build quality: see [`EmbreeOptions`] for what was measured and
+//! chosen. `build_stats().memory_bytes` is what Embree's memory monitor counts for
+//! the device (BVHs and the copied vertex and index buffers) plus the swept boxes.
 
 mod candidates;
 mod device;
@@ -46,9 +48,19 @@ use std::time::Instant;
 
 /// How the Embree scenes are built.
 ///
-/// Defaults (measured on the 100k-triangle moving sphere and a random soup, see
-/// `benches/accel.rs` and the module docs of this file's tests): `RTC_SCENE_FLAG_ROBUST`
-/// on both scenes, medium build quality.
+/// The defaults were measured (`STAA_BENCH_VARIANTS=1 STAA_BENCH_COMPARE=1 cargo
+/// bench --bench accel`: interleaved best-of-15 on 2 shared cores) and tested:
+///
+/// * `RTC_SCENE_FLAG_ROBUST` **on** for both scenes. On the ray scenes it makes
+///   shared edges watertight (`tests/embree_rays.rs`, `shared_edges_are_watertight`:
+///   0 of 15,027 edge-aimed rays leak, against 721 (4.8 %) without it; rays exactly
+///   through shared vertices: 18 of 4,973 against 950) — the stochastic reference
+///   and shadow rays must not leak. Cost: closest hit 0–30 % slower (moving sphere
+///   3.9 vs 4.4 M rays/s, soup 0.16 vs 0.23 M rays/s), occlusion and builds within
+///   noise. On the candidate scene it costs nothing measurable and adds a margin
+///   to the box padding (which alone passes the conservativeness tests).
+/// * Build quality **medium** (Embree's default) for both: high gave no consistent
+///   gain in query throughput on the moving sphere or the soup, and no faster builds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EmbreeOptions {
     /// `RTC_SCENE_FLAG_ROBUST` on the ray and candidate scenes.
