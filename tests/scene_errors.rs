@@ -127,7 +127,12 @@ fn zero_and_absurd_resolution() {
 #[test]
 fn nan_in_text_and_via_set() {
     invalid_marked("nan.toml", &["finite"]);
-    invalid("valid.toml", &set(&[("camera.position", "[0, nan, 4]")]), None, &["--set camera.position=[0, nan, 4]", "finite"]);
+    invalid(
+        "valid.toml",
+        &set(&[("camera.position", "[0, nan, 4]")]),
+        None,
+        &["--set camera.position=[0, nan, 4]", "finite"],
+    );
     invalid("valid.toml", &set(&[("objects.0.shape.quad.size", "[inf, 1]")]), None, &["--set", "finite"]);
 }
 
@@ -139,7 +144,12 @@ fn unsorted_keys() {
 #[test]
 fn too_many_motion_keys_names_the_object() {
     invalid_marked("too_many_keys.toml", &["spinner", "140", "129"]);
-    invalid("valid.toml", &set(&[("objects.0.motion_segments", "200")]), None, &["--set objects.0.motion_segments=200", "at most 128"]);
+    invalid(
+        "valid.toml",
+        &set(&[("objects.0.motion_segments", "200")]),
+        None,
+        &["--set objects.0.motion_segments=200", "at most 128"],
+    );
 }
 
 #[test]

@@ -186,8 +186,9 @@ fn door_swing() {
         assert!((door.keys[0][v].x - 0.75).abs() < 1e-6 && (door.keys[0][v].z - (z_local - 4.0)).abs() < 1e-6);
     }
     // Front face radiance: 0.5217 at φ = 0 and 2.3881 at φ = 90°.
-    let front: Vec<usize> =
-        (0..door.triangles.len()).filter(|&t| door.triangles[t].iter().all(|&i| door.rest[i as usize].z == 0.05)).collect();
+    let front: Vec<usize> = (0..door.triangles.len())
+        .filter(|&t| door.triangles[t].iter().all(|&i| door.rest[i as usize].z == 0.05))
+        .collect();
     assert_eq!(front.len(), 2);
     for &t in &front {
         let n0 = face_normal(door, t, 0);

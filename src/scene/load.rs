@@ -179,7 +179,9 @@ impl Loader {
         if k > MAX_SEGMENTS {
             return Err(self.err(
                 path,
-                format!("{k} motion segments: at most {MAX_SEGMENTS} (Embree takes at most {MAX_TIME_STEPS} time steps)"),
+                format!(
+                    "{k} motion segments: at most {MAX_SEGMENTS} (Embree takes at most {MAX_TIME_STEPS} time steps)"
+                ),
             ));
         }
         Ok(k)
@@ -269,7 +271,7 @@ impl Loader {
         let pixel_filter = match &r.pixel_filter {
             None => d.pixel_filter,
             Some(p) => {
-                let (kind, default_width) = match p.kind {
+                let (kind, default_width) = match p.kind.unwrap_or(PixelFilterKindSpec::Box) {
                     PixelFilterKindSpec::Box => (PixelFilterKind::Box, 1.0),
                     PixelFilterKindSpec::Triangle => (PixelFilterKind::Triangle, 2.0),
                     PixelFilterKindSpec::Gaussian => (PixelFilterKind::Gaussian, 3.0),
@@ -305,7 +307,11 @@ impl Loader {
             height,
             method,
             spp: self.positive(r.spp, d.spp, &path.key("spp"))?,
-            visibility_samples: self.positive(r.visibility_samples, d.visibility_samples, &path.key("visibility_samples"))?,
+            visibility_samples: self.positive(
+                r.visibility_samples,
+                d.visibility_samples,
+                &path.key("visibility_samples"),
+            )?,
             shading_samples: self.positive(r.shading_samples, d.shading_samples, &path.key("shading_samples"))?,
             visibility_adaptive: r.visibility_adaptive.unwrap_or(d.visibility_adaptive),
             visibility_contrast: contrast(r.visibility_contrast, d.visibility_contrast, "visibility_contrast")?,
@@ -394,9 +400,8 @@ impl Loader {
             up: c.up.as_ref().map_or(DVec3::Y, v3),
         };
         let keys_path = path.key("keys");
-        let times = self.sorted_times(&c.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| {
-            keys_path.index(i).key("time")
-        })?;
+        let times =
+            self.sorted_times(&c.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| keys_path.index(i).key("time"))?;
         let mut keys = Vec::with_capacity(c.keys.len());
         let mut prev = base;
         for k in &c.keys {
@@ -515,7 +520,8 @@ impl Loader {
         if let Some(m) = self.objs.get(&file) {
             return Ok(m.clone());
         }
-        let bytes = std::fs::read(&file).map_err(|e| self.err(path, format!("cannot read OBJ {}: {e}", file.display())))?;
+        let bytes =
+            std::fs::read(&file).map_err(|e| self.err(path, format!("cannot read OBJ {}: {e}", file.display())))?;
         let text = String::from_utf8_lossy(&bytes);
         let mesh = parse_obj(&text).map_err(|e| match e.line {
             Some(l) => self.err(path, format!("OBJ {}:{l}: {}", file.display(), e.message)),
@@ -532,7 +538,9 @@ impl Loader {
             ShapeSpec::Quad(q) => {
                 let (sx, sy) = (q.size[0].0, q.size[1].0);
                 if sx < 0.0 || sy < 0.0 {
-                    return Err(self.err(&path.key("quad").key("size"), format!("size [{sx}, {sy}] must not be negative")));
+                    return Err(
+                        self.err(&path.key("quad").key("size"), format!("size [{sx}, {sy}] must not be negative"))
+                    );
                 }
                 (Arc::new(shapes::quad(sx, sy)), Some([sx / 2.0, sy / 2.0]))
             }
@@ -570,21 +578,23 @@ impl Loader {
 
     /// The object's local mesh keys in scene time: one shape, or OBJ deformation
     /// keys with the same topology.
-    fn geometry(&mut self, spec: &ObjectSpec, path: &KeyPath) -> Result<(Vec<f64>, Vec<Arc<LocalMesh>>, Option<[f64; 2]>)> {
+    fn geometry(&mut self, spec: &ObjectSpec, path: &KeyPath) -> Result<Geometry> {
         match (&spec.shape, &spec.deform) {
-            (Some(_), Some(_)) => Err(self.err(&path.key("deform"), "an object has either `shape` or `deform`, not both")),
+            (Some(_), Some(_)) => {
+                Err(self.err(&path.key("deform"), "an object has either `shape` or `deform`, not both"))
+            }
             (None, None) => Err(self.err(path, "an object needs a `shape` (or `deform` keys)")),
             (Some(shape), None) => {
                 let (m, half) = self.shape(shape, &path.key("shape"))?;
-                Ok((vec![0.0], vec![m], half))
+                Ok(Geometry { times: vec![0.0], meshes: vec![m], quad_half: half })
             }
             (None, Some(keys)) => {
                 let dpath = path.key("deform");
                 if keys.is_empty() {
                     return Err(self.err(&dpath, "`deform` needs at least one key { time, mesh }"));
                 }
-                let times =
-                    self.sorted_times(&keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| dpath.index(i).key("time"))?;
+                let times = self
+                    .sorted_times(&keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| dpath.index(i).key("time"))?;
                 let mut meshes: Vec<Arc<LocalMesh>> = Vec::with_capacity(keys.len());
                 for (k, key) in keys.iter().enumerate() {
                     let kpath = dpath.index(k).key("mesh");
@@ -604,7 +614,7 @@ impl Loader {
                     }
                     meshes.push(m);
                 }
-                Ok((times, meshes, None))
+                Ok(Geometry { times, meshes, quad_half: None })
             }
         }
     }
@@ -627,7 +637,8 @@ impl Loader {
             return Ok(TransformTrack::constant(base));
         }
         let kp = path.key("keys");
-        let times = self.sorted_times(&spec.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| kp.index(i).key("time"))?;
+        let times =
+            self.sorted_times(&spec.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| kp.index(i).key("time"))?;
         let mut keys = Vec::with_capacity(spec.keys.len());
         let mut prev = base;
         for (i, k) in spec.keys.iter().enumerate() {
@@ -645,10 +656,17 @@ impl Loader {
         Ok(TransformTrack { times, keys })
     }
 
-    fn object(&mut self, doc: &SceneFile, i: usize, spec: &ObjectSpec, shutter: &Shutter, cam: &CameraSamples) -> Result<Object> {
+    fn object(
+        &mut self,
+        doc: &SceneFile,
+        i: usize,
+        spec: &ObjectSpec,
+        shutter: &Shutter,
+        cam: &CameraSamples,
+    ) -> Result<Object> {
         let path = KeyPath::root().key("objects").index(i);
         let name = spec.name.clone().unwrap_or_else(|| format!("object{i}"));
-        let (deform_times, meshes, quad_half) = self.geometry(spec, &path)?;
+        let Geometry { times: deform_times, meshes, quad_half } = self.geometry(spec, &path)?;
         let track = self.transform_track(spec, &path)?;
         let segments = self.segments(spec.motion_segments, &path.key("motion_segments"))?;
         let first = meshes[0].clone();
@@ -656,7 +674,12 @@ impl Loader {
         let material = match &spec.material {
             None => Material { albedo: Albedo::Constant(Vec3::splat(0.5)), specular: None },
             Some(MaterialRef::Named(m)) => match doc.materials.get(m) {
-                Some(ms) => self.material(ms, &KeyPath::root().key("materials").key(m), quad_half, Some((&path, &name, first.uvs.is_some())))?,
+                Some(ms) => self.material(
+                    ms,
+                    &KeyPath::root().key("materials").key(m),
+                    quad_half,
+                    Some((&path, &name, first.uvs.is_some())),
+                )?,
                 None => {
                     let known: Vec<&str> = doc.materials.keys().map(String::as_str).collect();
                     return Err(self.err(
@@ -713,11 +736,7 @@ impl Loader {
 
         let k_obj = if obj_moving { segments } else { 1 };
         let k_cam = if cam.moving() { cam.segments() } else { 1 };
-        let k = if obj_moving || cam.moving() {
-            lcm(k_obj, k_cam).unwrap_or(u32::MAX)
-        } else {
-            0
-        };
+        let k = if obj_moving || cam.moving() { lcm(k_obj, k_cam).unwrap_or(u32::MAX) } else { 0 };
         if k as u64 + 1 > MAX_TIME_STEPS as u64 {
             return Err(self.err(
                 &path.key("motion_segments"),
@@ -755,7 +774,10 @@ impl Loader {
                 ns.push(nk);
             }
         }
-        if keys.len() > 1 && keys.iter().all(|kk| *kk == keys[0]) && normals.as_ref().is_none_or(|ns| ns.iter().all(|n| *n == ns[0])) {
+        if keys.len() > 1
+            && keys.iter().all(|kk| *kk == keys[0])
+            && normals.as_ref().is_none_or(|ns| ns.iter().all(|n| *n == ns[0]))
+        {
             keys.truncate(1);
             if let Some(ns) = normals.as_mut() {
                 ns.truncate(1);
@@ -764,7 +786,11 @@ impl Loader {
 
         // A mirroring transform flips the winding: restore counter-clockwise fronts.
         let mirrored = obj_samples[0].0.matrix3.determinant() < 0.0;
-        let triangles = if mirrored { first.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect() } else { first.triangles.clone() };
+        let triangles = if mirrored {
+            first.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect()
+        } else {
+            first.triangles.clone()
+        };
 
         Ok(Object {
             name,
@@ -846,17 +872,34 @@ impl Loader {
         };
 
         // The state before the first key, with what is unset left as None.
-        let direction_of = |d: &Option<Vec3Spec>, a: &Option<Vec3Spec>| if uses_axis { a.as_ref().map(v3) } else { d.as_ref().map(v3) };
-        let power_of = |int: &Option<Splat3>, irr: &Option<Splat3>| if power_key == "intensity" { int.as_ref().map(s3) } else { irr.as_ref().map(s3) };
+        let direction_of = |d: &Option<Vec3Spec>, a: &Option<Vec3Spec>| {
+            if uses_axis {
+                a.as_ref().map(v3)
+            } else {
+                d.as_ref().map(v3)
+            }
+        };
+        let power_of = |int: &Option<Splat3>, irr: &Option<Splat3>| {
+            if power_key == "intensity" {
+                int.as_ref().map(s3)
+            } else {
+                irr.as_ref().map(s3)
+            }
+        };
         let mut position = spec.position.as_ref().map(v3);
         let mut direction = direction_of(&spec.direction, &spec.axis);
         let mut power = power_of(&spec.intensity, &spec.irradiance);
 
         let dir_key = if uses_axis { "axis" } else { "direction" };
         let kp = path.key("keys");
-        let times = self.sorted_times(&spec.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| kp.index(i).key("time"))?;
+        let times =
+            self.sorted_times(&spec.keys.iter().map(|k| k.time).collect::<Vec<_>>(), |i| kp.index(i).key("time"))?;
         let mut states = Vec::new();
-        let check_state = |position: Option<DVec3>, direction: Option<DVec3>, power: Option<DVec3>, at: &KeyPath| -> Result<LightState> {
+        let check_state = |position: Option<DVec3>,
+                           direction: Option<DVec3>,
+                           power: Option<DVec3>,
+                           at: &KeyPath|
+         -> Result<LightState> {
             if uses_position && position.is_none() {
                 return Err(self.err(at, format!("a {kind_name} light needs `position`")));
             }
@@ -930,6 +973,14 @@ impl Loader {
     }
 }
 
+/// An object's local mesh keys in scene time (one for a rigid shape).
+struct Geometry {
+    times: Vec<f64>,
+    meshes: Vec<Arc<LocalMesh>>,
+    /// The quad's half extents (the checker's default offset).
+    quad_half: Option<[f64; 2]>,
+}
+
 /// What differs between the topology of deformation key 0 and another key.
 fn topology_difference(a: &LocalMesh, b: &LocalMesh) -> Option<String> {
     if a.positions.len() != b.positions.len() {
@@ -942,7 +993,11 @@ fn topology_difference(a: &LocalMesh, b: &LocalMesh) -> Option<String> {
         return Some(format!("triangle {t} has vertices {:?} instead of {:?}", b.triangles[t], a.triangles[t]));
     }
     if a.normals.is_some() != b.normals.is_some() {
-        return Some(if b.normals.is_some() { "it has normals, key 0 has none".into() } else { "it has no normals, key 0 has".into() });
+        return Some(if b.normals.is_some() {
+            "it has normals, key 0 has none".into()
+        } else {
+            "it has no normals, key 0 has".into()
+        });
     }
     if a.uvs.is_some() != b.uvs.is_some() {
         return Some(if b.uvs.is_some() {
@@ -1037,7 +1092,8 @@ mod tests {
 
     #[test]
     fn mirrored_objects_keep_front_faces_counter_clockwise() {
-        let s = load("[[objects]]\nshape = { quad = { size = [2, 2] } }\nscale = [-1, 1, 1]\ntranslate = [0, 0, -3]\n").unwrap();
+        let s = load("[[objects]]\nshape = { quad = { size = [2, 2] } }\nscale = [-1, 1, 1]\ntranslate = [0, 0, -3]\n")
+            .unwrap();
         let m = &s.objects[0].mesh;
         let [a, b, c] = m.triangles[0].map(|i| m.keys[0][i as usize]);
         // Still front-facing (+Z, towards the eye).
@@ -1053,13 +1109,13 @@ mod tests {
         .unwrap();
         let m = &s.objects[0].mesh;
         let n = m.normals.as_ref().unwrap();
-        for v in 0..m.vertex_count() {
+        for (v, nv) in n[0].iter().enumerate() {
             // The normal is perpendicular to the surface's tangents: check against the
             // gradient of the implicit ellipsoid in render space.
             let p = m.keys[0][v] - Vec3::new(0.0, 0.0, -5.0);
             // Rotated 90° about Y: world x = local z, world z = -local x (scaled by 2).
             let grad = Vec3::new(p.x, p.y, p.z / 4.0).normalize();
-            assert!(close(n[0][v], grad, 1e-5), "vertex {v}: {} vs {grad}", n[0][v]);
+            assert!(close(*nv, grad, 1e-5), "vertex {v}: {nv} vs {grad}");
         }
     }
 
@@ -1084,11 +1140,14 @@ mod tests {
 
     #[test]
     fn light_kinds_deny_foreign_keys() {
-        let e = load("[[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\nposition = [0, 0, 0]\n").unwrap_err().to_string();
+        let e =
+            load("[[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\nposition = [0, 0, 0]\n").unwrap_err().to_string();
         assert!(e.contains(":4:") && e.contains("no `position`"), "{e}");
         let e = load("[[lights]]\ntype = \"point\"\n").unwrap_err().to_string();
         assert!(e.contains(":1:") && e.contains("needs `position`"), "{e}");
-        let e = load("[[lights]]\ntype = \"spot\"\nposition = [0, 0, 0]\naxis = [0, 0, 0]\nhalf_angle = 10\n").unwrap_err().to_string();
+        let e = load("[[lights]]\ntype = \"spot\"\nposition = [0, 0, 0]\naxis = [0, 0, 0]\nhalf_angle = 10\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(":4:") && e.contains("non-zero"), "{e}");
     }
 
@@ -1122,6 +1181,13 @@ mod tests {
         assert_eq!(s.settings.spp, 64);
         let s = load_scene_str(p, text, &set("render.pixel_filter.type", "gaussian")).unwrap();
         assert_eq!(s.settings.pixel_filter, PixelFilter { kind: PixelFilterKind::Gaussian, width: 3.0 });
+        let s = load_scene_str(p, text, &set("render.pixel_filter.width", "2")).unwrap();
+        assert_eq!(s.settings.pixel_filter, PixelFilter { kind: PixelFilterKind::Box, width: 2.0 });
+        let with_filter = "[render]\npixel_filter = { type = \"mitchell\" }\n";
+        let s = load_scene_str(p, with_filter, &set("render.pixel_filter.width", "6")).unwrap();
+        assert_eq!(s.settings.pixel_filter, PixelFilter { kind: PixelFilterKind::Mitchell, width: 6.0 });
+        let s = load_scene_str(p, with_filter, &[]).unwrap();
+        assert_eq!(s.settings.pixel_filter, PixelFilter { kind: PixelFilterKind::Mitchell, width: 4.0 });
         let s = load_scene_str(p, text, &set("objects.0.shape.quad.size", "[4, 2]")).unwrap();
         assert_eq!(s.objects[0].mesh.rest[2], Vec3::new(2.0, 1.0, 0.0));
         let s = load_scene_str(p, text, &set("render.method", "stochastic")).unwrap();
@@ -1131,6 +1197,22 @@ mod tests {
         let s = load_scene_str(p, text, &set("shutter.close", "0.5")).unwrap();
         assert_eq!(s.shutter.close, 0.5);
 
+        let rich = "[materials.\"my mat\"]\nalbedo = 0.1\n[[objects]]\nshape = { quad = { size = [1, 1] } }\n\
+                    material = \"my mat\"\n[[objects.keys]]\ntime = 0\n[[objects.keys]]\ntime = 1\n\
+                    rotate = { axis = [0, 0, 1], angle = 90 }\n[[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\n";
+        let many = vec![
+            ("materials.\"my mat\".albedo".to_string(), "0.3".to_string()),
+            ("objects.0.keys.1.rotate.angle".to_string(), "180".to_string()),
+            ("lights.0.color".to_string(), "[1, 0.5, 0.5]".to_string()),
+            ("render.spp".to_string(), "8".to_string()),
+            ("render.spp".to_string(), "9".to_string()),
+        ];
+        let s = load_scene_str(p, rich, &many).unwrap();
+        assert!(matches!(s.objects[0].material.albedo, Albedo::Constant(c) if c == Vec3::splat(0.3)));
+        let m = &s.objects[0].mesh;
+        assert!(close(m.keys[1][0], -m.keys[0][0], 1e-6), "180° about Z at t = 1");
+        assert_eq!(s.lights[0].keys[0].intensity, Vec3::new(1.0, 0.5, 0.5));
+        assert_eq!(s.settings.spp, 9, "later overrides win");
         let e = load_scene_str(p, text, &set("render.spp", "0")).unwrap_err().to_string();
         assert!(e.contains("--set render.spp=0") && e.starts_with("/x/s.toml: "), "{e}");
         let e = load_scene_str(p, text, &set("render.spp", "many")).unwrap_err().to_string();

@@ -242,10 +242,8 @@ impl CameraKey {
         }
         let right = right / rl;
         let true_up = right.cross(forward);
-        let world_from_camera = DAffine3 {
-            matrix3: DMat3::from_cols(right, true_up, -forward),
-            translation: self.position,
-        };
+        let world_from_camera =
+            DAffine3 { matrix3: DMat3::from_cols(right, true_up, -forward), translation: self.position };
         Ok(world_from_camera.inverse())
     }
 
@@ -410,7 +408,8 @@ mod tests {
             let phi = t * std::f64::consts::FRAC_PI_2;
             let m = track.at(t);
             for p in [DVec3::new(1.5, 1.25, 0.05), DVec3::new(0.3, -1.25, -0.05), DVec3::ZERO] {
-                let want = DVec3::new(-0.75 + p.x * phi.cos() + p.z * phi.sin(), p.y, -p.x * phi.sin() + p.z * phi.cos());
+                let want =
+                    DVec3::new(-0.75 + p.x * phi.cos() + p.z * phi.sin(), p.y, -p.x * phi.sin() + p.z * phi.cos());
                 assert!(close(m.transform_point3(p), want, 1e-12), "t={t} p={p}");
             }
         }

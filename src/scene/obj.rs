@@ -35,6 +35,9 @@ struct Corner {
     vn: Option<u32>,
 }
 
+/// A face corner as written: 0-based `(v, vt, vn)`, not yet checked against the counts.
+type RawCorner = (i64, Option<i64>, Option<i64>);
+
 fn parse_floats<const N: usize>(
     words: &mut std::str::SplitWhitespace<'_>,
     line: usize,
@@ -83,7 +86,7 @@ pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
     let mut texcoords: Vec<Vec2> = Vec::new();
     let mut normals: Vec<DVec3> = Vec::new();
     // Faces as resolved-but-unchecked corners, with their line for messages.
-    let mut faces: Vec<(usize, Vec<(i64, Option<i64>, Option<i64>)>)> = Vec::new();
+    let mut faces: Vec<(usize, Vec<RawCorner>)> = Vec::new();
 
     for (n, raw) in text.lines().enumerate() {
         let line = n + 1;
@@ -240,7 +243,16 @@ mod tests {
 
     #[test]
     fn never_panics_on_junk() {
-        for text in ["f", "f / / /", "f 1//", "f //1 //2 //3", "v 1 2 3\nf 1/2/3/4 1 1", "vt\nvn 1\n", "f -0 1 1", "\u{0}\u{ffff}"] {
+        for text in [
+            "f",
+            "f / / /",
+            "f 1//",
+            "f //1 //2 //3",
+            "v 1 2 3\nf 1/2/3/4 1 1",
+            "vt\nvn 1\n",
+            "f -0 1 1",
+            "\u{0}\u{ffff}",
+        ] {
             let _ = parse_obj(text);
         }
     }

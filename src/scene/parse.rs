@@ -150,8 +150,9 @@ pub enum PixelFilterKindSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PixelFilterSpec {
+    /// Default: box.
     #[serde(rename = "type")]
-    pub kind: PixelFilterKindSpec,
+    pub kind: Option<PixelFilterKindSpec>,
     /// Full support in pixels; defaults per kind (see the README).
     pub width: Option<Num>,
 }
@@ -512,7 +513,13 @@ fn apply_override(doc: &mut toml_edit::DocumentMut, o: &Override, value: &str) -
 }
 
 /// Continues an override inside a `[table]` (reached through an array of tables).
-fn set_in_table(t: &mut toml_edit::Table, rest: &[Seg], value: &str, full: &KeyPath, depth: usize) -> Result<(), String> {
+fn set_in_table(
+    t: &mut toml_edit::Table,
+    rest: &[Seg],
+    value: &str,
+    full: &KeyPath,
+    depth: usize,
+) -> Result<(), String> {
     use toml_edit::Item;
     let Some((first, tail)) = rest.split_first() else {
         return Err(format!("`{full}` is a table entry; set its keys instead"));
@@ -531,7 +538,13 @@ fn set_in_table(t: &mut toml_edit::Table, rest: &[Seg], value: &str, full: &KeyP
     set_in_item(item, tail, value, full, depth + 1)
 }
 
-fn set_in_item(item: &mut toml_edit::Item, rest: &[Seg], value: &str, full: &KeyPath, depth: usize) -> Result<(), String> {
+fn set_in_item(
+    item: &mut toml_edit::Item,
+    rest: &[Seg],
+    value: &str,
+    full: &KeyPath,
+    depth: usize,
+) -> Result<(), String> {
     use toml_edit::Item;
     match item {
         Item::Table(t) => set_in_table(t, rest, value, full, depth),
@@ -543,7 +556,10 @@ fn set_in_item(item: &mut toml_edit::Item, rest: &[Seg], value: &str, full: &Key
             let len = a.len();
             match a.get_mut(*i) {
                 Some(t) => set_in_table(t, tail, value, full, depth + 1),
-                None => Err(format!("`{}` has {len} entries, so index {i} is out of range", KeyPath(full.0[..depth].to_vec()))),
+                None => Err(format!(
+                    "`{}` has {len} entries, so index {i} is out of range",
+                    KeyPath(full.0[..depth].to_vec())
+                )),
             }
         }
         Item::None => Err(format!("cannot set `{full}`")),
@@ -551,7 +567,13 @@ fn set_in_item(item: &mut toml_edit::Item, rest: &[Seg], value: &str, full: &Key
 }
 
 /// Continues an override inside a value (inline table or array).
-fn set_in_value(v: &mut toml_edit::Value, rest: &[Seg], value: &str, full: &KeyPath, depth: usize) -> Result<(), String> {
+fn set_in_value(
+    v: &mut toml_edit::Value,
+    rest: &[Seg],
+    value: &str,
+    full: &KeyPath,
+    depth: usize,
+) -> Result<(), String> {
     use toml_edit::Value;
     let Some((first, tail)) = rest.split_first() else {
         *v = override_value(value);
@@ -608,8 +630,10 @@ pub fn read_document(file: &Path, text: &str, overrides: &[(String, String)]) ->
             .parse::<toml_edit::DocumentMut>()
             .map_err(|e| Error::invalid_at(file, None, e.message().to_string()))?;
         for (o, (_, v)) in parsed.iter().zip(overrides) {
-            apply_override(&mut doc, o, v)
-                .map_err(|m| Error::Invalid { at: Some(Location { file: file.to_path_buf(), line: None }), message: format!("--set {}: {m}", o.text) })?;
+            apply_override(&mut doc, o, v).map_err(|m| Error::Invalid {
+                at: Some(Location { file: file.to_path_buf(), line: None }),
+                message: format!("--set {}: {m}", o.text),
+            })?;
         }
         doc.to_string()
     };

@@ -83,10 +83,7 @@ pub fn cuboid(min: DVec3, max: DVec3, face_uvs: bool) -> LocalMesh {
     let faces = box_faces();
     if !face_uvs {
         let positions = (0..8).map(|c| corner(min, max, c)).collect();
-        let triangles = faces
-            .iter()
-            .flat_map(|f| [[f[0].0, f[1].0, f[2].0], [f[0].0, f[2].0, f[3].0]])
-            .collect();
+        let triangles = faces.iter().flat_map(|f| [[f[0].0, f[1].0, f[2].0], [f[0].0, f[2].0, f[3].0]]).collect();
         return LocalMesh { positions, normals: None, uvs: None, triangles };
     }
     let mut positions = Vec::with_capacity(24);

@@ -330,11 +330,7 @@ name = "b"
 "#;
 
     fn p(s: &str) -> KeyPath {
-        KeyPath(
-            s.split('.')
-                .map(|x| x.parse().map(Seg::Index).unwrap_or_else(|_| Seg::Key(x.to_string())))
-                .collect(),
-        )
+        KeyPath(s.split('.').map(|x| x.parse().map(Seg::Index).unwrap_or_else(|_| Seg::Key(x.to_string()))).collect())
     }
 
     #[test]
