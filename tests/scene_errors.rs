@@ -184,3 +184,99 @@ fn valid_fixture_loads() {
     assert_eq!(s.settings.spp, 4);
     assert_eq!(s.objects.len(), 1);
 }
+
+mod odd_values {
+    //! Odd values anywhere in a real scene give `Ok` or `Err`, never a panic, and an
+    //! `Err` from an override always names it.
+    use super::*;
+    use proptest::prelude::*;
+
+    const PATHS: &[&str] = &[
+        "background",
+        "render.width",
+        "render.spp",
+        "render.pixel_filter.width",
+        "render.pixel_filter",
+        "render.temporal_filter",
+        "render.instant_time",
+        "shutter.open",
+        "shutter.close",
+        "camera.fov",
+        "camera.position",
+        "camera.look_at",
+        "camera.up",
+        "camera.motion_segments",
+        "camera.keys",
+        "objects.0.shape",
+        "objects.0.translate",
+        "objects.0.material",
+        "objects.1.shape.box.min",
+        "objects.1.motion_segments",
+        "objects.1.keys.0.rotate.axis",
+        "objects.1.keys.1.rotate.angle",
+        "objects.1.keys.1.time",
+        "objects.1.scale",
+        "objects.1.deform",
+        "lights.0.direction",
+        "lights.0.type",
+        "lights.1.irradiance",
+        "lights.1.color",
+        "materials",
+        "output.aovs",
+    ];
+
+    const VALUES: &[&str] = &[
+        "0",
+        "-1",
+        "1e308",
+        "-1e308",
+        "1e-308",
+        "nan",
+        "-inf",
+        "\"x\"",
+        "[]",
+        "[0, 0, 0]",
+        "[1e308, -1e308, 1e308]",
+        "{}",
+        "true",
+        "4294967295",
+        "128",
+        "129",
+        "{ quad = { size = [0, 0] } }",
+        "{ sphere = { radius = 1e-300, rings = 2, sectors = 3 } }",
+        "{ box = { min = [0, 0, 0], max = [0, 0, 0] } }",
+        "{ mesh = \"/dev/null\" }",
+        "{ curve = [[0, 0], [1, 0]] }",
+        "[{ time = 0, mesh = \"../deform/pose0.obj\" }]",
+        "[{ time = 0, position = [0, 0, 4] }, { time = 1, position = [0, 0, 4], look_at = [0, 0, 4] }]",
+        "{ type = \"mitchell\" }",
+        "{ albedo = { texture = \"missing.png\" } }",
+        "[\"Z\", \"nope\"]",
+    ];
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(
+            std::env::var("STAA_PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(256)))]
+
+        #[test]
+        fn never_panics(picks in proptest::collection::vec((0..PATHS.len(), 0..VALUES.len()), 1..4)) {
+            let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/door_swing.toml");
+            let sets: Vec<(String, String)> =
+                picks.iter().map(|&(p, v)| (PATHS[p].to_string(), VALUES[v].to_string())).collect();
+            match load_scene(&path, &sets) {
+                Ok(s) => {
+                    for o in &s.objects {
+                        prop_assert!(o.mesh.keys.iter().flatten().all(|p| p.is_finite()));
+                        prop_assert!(o.mesh.keys.len() <= 129);
+                    }
+                }
+                Err(Error::Invalid { at, message }) => {
+                    // Either a line in the file, or the override is named.
+                    let line = at.as_ref().and_then(|l| l.line);
+                    prop_assert!(line.is_some() || message.contains("--set"), "{:?}: {}", at, message);
+                }
+                Err(other) => prop_assert!(false, "unexpected {:?}", other),
+            }
+        }
+    }
+}

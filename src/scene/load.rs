@@ -367,6 +367,12 @@ impl Loader {
                 format!("the shutter closes ({close}) before it opens ({open})"),
             ));
         }
+        if !(close - open).is_finite() {
+            return Err(self.err(
+                &KeyPath::root().key("shutter").key("close"),
+                format!("the shutter length {close} - {open} is too large"),
+            ));
+        }
         Ok(Shutter { open, close })
     }
 
@@ -784,6 +790,13 @@ impl Loader {
             }
         }
 
+        if keys.iter().flatten().any(|p| !p.is_finite()) {
+            return Err(self.err(
+                &path,
+                format!("object `{name}`: render-space positions are not finite (coordinates too large for f32)"),
+            ));
+        }
+
         // A mirroring transform flips the winding: restore counter-clockwise fronts.
         let mirrored = obj_samples[0].0.matrix3.determinant() < 0.0;
         let triangles = if mirrored {
@@ -966,6 +979,9 @@ impl Loader {
                 }
             })
             .collect();
+        if keys.iter().any(|k| !(k.position.is_finite() && k.direction.is_finite() && k.intensity.is_finite())) {
+            return Err(self.err(&path, format!("light `{name}`: values are not finite (too large for f32)")));
+        }
         if keys.iter().all(|kk| *kk == keys[0]) {
             keys.truncate(1);
         }
@@ -1230,6 +1246,26 @@ mod tests {
         let bad = "[render]\nspp = 4\nwidth = -1\n";
         let e = load_scene_str(p, bad, &set("render.height", "8")).unwrap_err().to_string();
         assert!(e.starts_with("/x/s.toml:3: "), "{e}");
+    }
+
+    #[test]
+    fn overflowing_numbers_are_errors_not_panics() {
+        let e = load("[shutter]\nopen = -1e308\nclose = 1e308\n").unwrap_err().to_string();
+        assert!(e.contains(":3:") && e.contains("too large"), "{e}");
+        let e = load("[[objects]]\nshape = { quad = { size = [1, 1] } }\nscale = 1e300\n").unwrap_err().to_string();
+        assert!(e.contains(":1:") && e.contains("not finite"), "{e}");
+        let e = load("[[lights]]\ntype = \"point\"\nposition = [1e300, 0, 0]\n").unwrap_err().to_string();
+        assert!(e.contains(":1:") && e.contains("not finite"), "{e}");
+        let e =
+            load("[[lights]]\ntype = \"point\"\nposition = [0, 0, 0]\nintensity = 1e300\n").unwrap_err().to_string();
+        assert!(e.contains("not finite"), "{e}");
+        // Keys 2e308 apart: the interval length overflows; no panic, no NaN (the first key holds).
+        let s = load(
+            "[[objects]]\nshape = { quad = { size = [1, 1] } }\n[[objects.keys]]\ntime = -1e308\n\
+             [[objects.keys]]\ntime = 1e308\ntranslate = [1, 0, 0]\n",
+        )
+        .unwrap();
+        assert!(s.objects[0].mesh.keys.iter().flatten().all(|p| p.is_finite()));
     }
 
     #[test]

@@ -117,7 +117,8 @@ pub fn normal_matrix(m: &DMat3) -> DMat3 {
 /// value `lerp(key[i], key[i + 1], u)`, or `(i, 0)` when `s` is at or outside an end.
 pub fn locate(times: &[f64], s: f64) -> (usize, f64) {
     let n = times.len();
-    if n <= 1 || s <= times[0] {
+    // (`!(s > first)` also catches a NaN `s`, so the search below always finds a key.)
+    if n <= 1 || !(s > times[0]) {
         return (0, 0.0);
     }
     if s >= times[n - 1] {
@@ -356,6 +357,7 @@ mod tests {
         assert_eq!(locate(&t, 3.0), (2, 0.0));
         assert_eq!(locate(&t, 9.0), (2, 0.0));
         assert_eq!(locate(&[2.0], 9.0), (0, 0.0));
+        assert_eq!(locate(&t, f64::NAN), (0, 0.0));
     }
 
     #[test]
