@@ -117,8 +117,8 @@ pub fn normal_matrix(m: &DMat3) -> DMat3 {
 /// value `lerp(key[i], key[i + 1], u)`, or `(i, 0)` when `s` is at or outside an end.
 pub fn locate(times: &[f64], s: f64) -> (usize, f64) {
     let n = times.len();
-    // (`!(s > first)` also catches a NaN `s`, so the search below always finds a key.)
-    if n <= 1 || !(s > times[0]) {
+    // (A NaN `s` also returns here, so the search below always finds a key.)
+    if n <= 1 || s.is_nan() || s <= times[0] {
         return (0, 0.0);
     }
     if s >= times[n - 1] {
