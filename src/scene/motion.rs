@@ -117,7 +117,8 @@ pub fn normal_matrix(m: &DMat3) -> DMat3 {
 /// value `lerp(key[i], key[i + 1], u)`, or `(i, 0)` when `s` is at or outside an end.
 pub fn locate(times: &[f64], s: f64) -> (usize, f64) {
     let n = times.len();
-    if n <= 1 || s <= times[0] {
+    // (A NaN `s` also returns here, so the search below always finds a key.)
+    if n <= 1 || s.is_nan() || s <= times[0] {
         return (0, 0.0);
     }
     if s >= times[n - 1] {
@@ -242,10 +243,8 @@ impl CameraKey {
         }
         let right = right / rl;
         let true_up = right.cross(forward);
-        let world_from_camera = DAffine3 {
-            matrix3: DMat3::from_cols(right, true_up, -forward),
-            translation: self.position,
-        };
+        let world_from_camera =
+            DAffine3 { matrix3: DMat3::from_cols(right, true_up, -forward), translation: self.position };
         Ok(world_from_camera.inverse())
     }
 
@@ -358,6 +357,7 @@ mod tests {
         assert_eq!(locate(&t, 3.0), (2, 0.0));
         assert_eq!(locate(&t, 9.0), (2, 0.0));
         assert_eq!(locate(&[2.0], 9.0), (0, 0.0));
+        assert_eq!(locate(&t, f64::NAN), (0, 0.0));
     }
 
     #[test]
@@ -410,7 +410,8 @@ mod tests {
             let phi = t * std::f64::consts::FRAC_PI_2;
             let m = track.at(t);
             for p in [DVec3::new(1.5, 1.25, 0.05), DVec3::new(0.3, -1.25, -0.05), DVec3::ZERO] {
-                let want = DVec3::new(-0.75 + p.x * phi.cos() + p.z * phi.sin(), p.y, -p.x * phi.sin() + p.z * phi.cos());
+                let want =
+                    DVec3::new(-0.75 + p.x * phi.cos() + p.z * phi.sin(), p.y, -p.x * phi.sin() + p.z * phi.cos());
                 assert!(close(m.transform_point3(p), want, 1e-12), "t={t} p={p}");
             }
         }
