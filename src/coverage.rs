@@ -102,6 +102,9 @@ struct Edge {
     pq: [DVec3; 4],
     /// `Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`.
     mag: [f64; 3],
+    /// `k[i]` is exactly the zero vector (in exact arithmetic): `c_i = 0` for every
+    /// direction, no per-ray exact evaluation (static edges, pure translation).
+    zero: [bool; 3],
     /// `+1` when the triangle's winding runs along the canonical order, else `-1`.
     orient: i8,
 }
@@ -125,42 +128,95 @@ impl Edge {
                 dp.cross(dq),
             ],
             pq: [p0, q0, dp, dq],
+            zero: [
+                exact::cross_sum_is_zero(&[(p0, q0)]),
+                exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
+                exact::cross_sum_is_zero(&[(dp, dq)]),
+            ],
             mag: [n(p0) * n(q0), n(p0) * n(dq) + n(dp) * n(q0), n(dp) * n(dq)],
             orient,
         }
     }
 
-    /// Canonical edge polynomial for direction `d`. Coefficients within rounding of
-    /// zero are recomputed exactly (so an identically-zero edge function is detected
-    /// exactly, and every coefficient has its exact sign).
+    /// Canonical edge polynomial for direction `d`. When every coefficient is within
+    /// rounding of zero (the edge function may be identically zero: a ray in the
+    /// plane of the eye and a static edge), they are recomputed exactly, so an
+    /// identically-zero edge function is detected exactly and a static edge's sign is
+    /// exact. Otherwise the polynomial is clearly nonzero and the plain values are used.
     #[inline]
     fn poly(&self, d: DVec3) -> Poly<3> {
+        self.poly_ex(d).0
+    }
+
+    /// [`Self::poly`] and whether its coefficients were computed exactly.
+    #[inline]
+    fn poly_ex(&self, d: DVec3) -> (Poly<3>, bool) {
         let mut c = [d.dot(self.k[0]), d.dot(self.k[1]), d.dot(self.k[2])];
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
-        let [p0, q0, dp, dq] = self.pq;
+        let mut small = true;
         for i in 0..3 {
-            if c[i].abs() <= exact::ERR * nd * self.mag[i] + f64::MIN_POSITIVE {
-                c[i] = match i {
-                    0 => exact::det_sum(&[(d, p0, q0)]),
-                    1 => exact::det_sum(&[(d, p0, dq), (d, dp, q0)]),
-                    _ => exact::det_sum(&[(d, dp, dq)]),
-                };
+            if self.zero[i] {
+                c[i] = 0.0;
+            } else {
+                small &= c[i].abs() <= exact::ERR * nd * self.mag[i] + f64::MIN_POSITIVE;
             }
         }
-        Poly::new(c)
+        if small {
+            let [p0, q0, dp, dq] = self.pq;
+            if !self.zero[0] {
+                c[0] = exact::det_sum(&[(d, p0, q0)]);
+            }
+            if !self.zero[1] {
+                c[1] = exact::det_sum(&[(d, p0, dq), (d, dp, q0)]);
+            }
+            if !self.zero[2] {
+                c[2] = exact::det_sum(&[(d, dp, dq)]);
+            }
+        }
+        (Poly::new(c), small)
+    }
+
+    /// The constant coefficient of [`Self::poly`] alone, for a static edge
+    /// (`zero[1] && zero[2]`: then it equals `poly(d).c[0]`).
+    #[inline]
+    fn coeff0(&self, d: DVec3) -> f64 {
+        if self.zero[0] {
+            return 0.0;
+        }
+        let c = d.dot(self.k[0]);
+        let nd = d.x.abs() + d.y.abs() + d.z.abs();
+        if c.abs() <= exact::ERR * nd * self.mag[0] + f64::MIN_POSITIVE {
+            exact::det_sum(&[(d, self.pq[0], self.pq[1])])
+        } else {
+            c
+        }
     }
 
     /// Sign description of the canonical edge for direction `d` (with `canon` its
     /// polynomial), including the symbolic perturbation.
-    fn runs(&self, canon: &Poly<3>) -> SignRuns {
+    fn runs(&self, dir: DVec3, canon: &Poly<3>, exact_coeffs: bool) -> SignRuns {
         if !canon.is_zero() {
-            return canon.sign_runs(0.0, 1.0);
+            // The caller found no fixed sign (`fixed_sign_unit` = 0).
+            return canon.sign_runs_unit_unfixed(&self.coeff_noise(dir, exact_coeffs));
         }
-        let p = self.poly(PERTURB_P);
+        let (p, ex) = self.poly_ex(PERTURB_P);
         if !p.is_zero() {
-            return p.sign_runs(0.0, 1.0);
+            return p.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_P, ex));
         }
-        self.poly(PERTURB_Q).sign_runs(0.0, 1.0)
+        let (q, ex) = self.poly_ex(PERTURB_Q);
+        q.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_Q, ex))
+    }
+
+    /// Uncertainty of the coefficients computed from the geometry (cancellation in
+    /// the cross and dot products), used by the noise rule for tangencies; zero when
+    /// they were computed exactly.
+    #[inline]
+    fn coeff_noise(&self, d: DVec3, exact_coeffs: bool) -> [f64; 3] {
+        if exact_coeffs {
+            return [0.0; 3];
+        }
+        let nd = d.x.abs() + d.y.abs() + d.z.abs();
+        self.mag.map(|m| exact::ERR * nd * m)
     }
 }
 
@@ -174,10 +230,9 @@ mod exact {
     /// of a sum of at most two cross products), with margin.
     pub const ERR: f64 = 16.0 * f64::EPSILON;
 
-    const CAP: usize = 96;
-
-    struct Expansion {
-        e: [f64; CAP],
+    /// A nonoverlapping expansion with room for `C` components.
+    struct Expansion<const C: usize> {
+        e: [f64; C],
         n: usize,
     }
 
@@ -195,9 +250,9 @@ mod exact {
         (p, a.mul_add(b, -p))
     }
 
-    impl Expansion {
+    impl<const C: usize> Expansion<C> {
         fn new() -> Self {
-            Self { e: [0.0; CAP], n: 0 }
+            Self { e: [0.0; C], n: 0 }
         }
         /// Adds `x` exactly (grow-expansion with zero elimination).
         fn add(&mut self, x: f64) {
@@ -214,7 +269,7 @@ mod exact {
                     m += 1;
                 }
             }
-            if q != 0.0 && m < CAP {
+            if q != 0.0 && m < C {
                 self.e[m] = q;
                 m += 1;
             }
@@ -247,11 +302,35 @@ mod exact {
     /// `Σ det(x, y, z) = Σ x · (y × z)`, with the exact sign (0 exactly when the sum
     /// is exactly zero).
     pub fn det_sum(terms: &[(DVec3, DVec3, DVec3)]) -> f64 {
-        let mut e = Expansion::new();
+        // At most 3 determinants × 6 triple products × 4 components.
+        let mut e = Expansion::<80>::new();
         for &(x, y, z) in terms {
             e.add_det(x, y, z);
         }
         e.value()
+    }
+
+    /// Whether `Σ x × y` is exactly the zero vector. Only a sum that rounds to the
+    /// zero vector is checked exactly; a nonzero rounded sum counts as nonzero (then
+    /// the coefficient is merely tiny and handled by the per-ray rule).
+    pub fn cross_sum_is_zero(pairs: &[(DVec3, DVec3)]) -> bool {
+        let approx: DVec3 = pairs.iter().map(|&(x, y)| x.cross(y)).sum();
+        if approx != DVec3::ZERO {
+            return false;
+        }
+        let comp = |i: usize, j: usize| {
+            let mut e = Expansion::<16>::new();
+            for &(x, y) in pairs {
+                let (p, q) = two_prod(x[i], y[j]);
+                e.add(p);
+                e.add(q);
+                let (p, q) = two_prod(x[j], y[i]);
+                e.add(-p);
+                e.add(-q);
+            }
+            e.n == 0
+        };
+        comp(1, 2) && comp(2, 0) && comp(0, 1)
     }
 
     /// `|x|₁ |y|₁ |z|₁` summed: bounds the terms of [`det_sum`].
@@ -260,13 +339,10 @@ mod exact {
         terms.iter().map(|&(x, y, z)| n(x) * n(y) * n(z)).sum()
     }
 
-    /// `approx` when it is clear of rounding, else the exact value.
-    pub fn corrected(approx: f64, terms: &[(DVec3, DVec3, DVec3)]) -> f64 {
-        if approx.abs() > 2.0 * ERR * det_mag(terms) + f64::MIN_POSITIVE {
-            approx
-        } else {
-            det_sum(terms)
-        }
+    /// Whether `approx` (a plain evaluation of the sum of determinants `terms`) is
+    /// within rounding of zero.
+    pub fn is_small(approx: f64, terms: &[(DVec3, DVec3, DVec3)]) -> bool {
+        approx.abs() <= 2.0 * ERR * det_mag(terms) + f64::MIN_POSITIVE
     }
 }
 
@@ -304,7 +380,7 @@ fn sign(x: f64) -> i8 {
 /// `D(u) = a(u) · (b(u) × c(u))` as a cubic. The constant term is computed exactly as
 /// [`static_covers`] computes `a · (b × c)`; coefficients within rounding of zero are
 /// recomputed exactly (so `D ≡ 0` is detected exactly).
-fn orientation_cubic(tri: &MovingTriangle) -> Poly<4> {
+fn orientation_cubic(tri: &MovingTriangle) -> (Poly<4>, [f64; 4]) {
     let [a0, b0, c0] = tri.start;
     let da = tri.end[0] - a0;
     let db = tri.end[1] - b0;
@@ -312,18 +388,40 @@ fn orientation_cubic(tri: &MovingTriangle) -> Poly<4> {
     let bc0 = b0.cross(c0);
     let bc1 = b0.cross(dc) + db.cross(c0);
     let bc2 = db.cross(dc);
-    Poly::new([
-        exact::corrected(a0.dot(bc0), &[(a0, b0, c0)]),
-        exact::corrected(
-            a0.dot(bc1) + da.dot(bc0),
-            &[(a0, b0, dc), (a0, db, c0), (da, b0, c0)],
-        ),
-        exact::corrected(
-            a0.dot(bc2) + da.dot(bc1),
-            &[(a0, db, dc), (da, b0, dc), (da, db, c0)],
-        ),
-        exact::corrected(da.dot(bc2), &[(da, db, dc)]),
-    ])
+    let t0 = [(a0, b0, c0)];
+    let t1 = [(a0, b0, dc), (a0, db, c0), (da, b0, c0)];
+    let t2 = [(a0, db, dc), (da, b0, dc), (da, db, c0)];
+    let t3 = [(da, db, dc)];
+    let mut c = [
+        a0.dot(bc0),
+        a0.dot(bc1) + da.dot(bc0),
+        a0.dot(bc2) + da.dot(bc1),
+        da.dot(bc2),
+    ];
+    // Exact values only when D may be identically zero (all coefficients within
+    // rounding of zero): `D ≡ 0` is then detected exactly, and a static triangle's sign
+    // is exact (as in `static_covers`, which applies the same rule to its one term).
+    let all_small = c
+        .iter()
+        .zip([&t0[..], &t1[..], &t2[..], &t3[..]])
+        .all(|(&x, t)| exact::is_small(x, t));
+    if all_small {
+        c = [
+            exact::det_sum(&t0),
+            exact::det_sum(&t1),
+            exact::det_sum(&t2),
+            exact::det_sum(&t3),
+        ];
+    }
+    let poly = Poly::new(c);
+    let noise = [
+        exact::det_mag(&t0),
+        exact::det_mag(&t1),
+        exact::det_mag(&t2),
+        exact::det_mag(&t3),
+    ]
+    .map(|m| if all_small { 0.0 } else { 2.0 * exact::ERR * m });
+    (poly, noise)
 }
 
 /// The direction-independent part of the solver for one triangle on one segment:
@@ -352,14 +450,14 @@ impl PreparedTriangle {
             Edge::new(tri, 2, 0),
             Edge::new(tri, 0, 1),
         ];
-        let d_poly = orientation_cubic(tri);
+        let (d_poly, d_noise) = orientation_cubic(tri);
         let valid = finite
             && d_poly.is_finite()
             && edges
                 .iter()
                 .all(|e| e.k.iter().all(|k| k.is_finite()));
         let d_runs = if valid {
-            d_poly.sign_runs(0.0, 1.0)
+            d_poly.sign_runs_with_noise(0.0, 1.0, &d_noise)
         } else {
             SignRuns::constant(0, 0.0, 1.0)
         };
@@ -398,6 +496,15 @@ impl PreparedTriangle {
         ]
     }
 
+    /// [`Self::canonical`] with the exact-coefficient flags.
+    #[inline]
+    fn canonical_ex(&self, dir: DVec3) -> ([Poly<3>; 3], [bool; 3]) {
+        let a = self.edges[0].poly_ex(dir);
+        let b = self.edges[1].poly_ex(dir);
+        let c = self.edges[2].poly_ex(dir);
+        ([a.0, b.0, c.0], [a.1, b.1, c.1])
+    }
+
     /// Oriented edge polynomials `(e_bc, e_ca, e_ab)` for direction `dir`.
     pub fn edge_polys(&self, dir: DVec3) -> [Poly<3>; 3] {
         let c = self.canonical(dir);
@@ -422,8 +529,8 @@ impl PreparedTriangle {
             }
             return;
         }
-        let canon = self.canonical(dir);
-        self.covered_general(&canon, out);
+        let (canon, ex) = self.canonical_ex(dir);
+        self.covered_general(dir, &canon, ex, out);
     }
 
     /// The static predicate on the `u = 0` geometry.
@@ -433,19 +540,25 @@ impl PreparedTriangle {
             return false;
         }
         self.edges.iter().all(|e| {
-            let mut s = sign(e.poly(dir).c[0]);
+            let mut s = sign(e.coeff0(dir));
             if s == 0 {
-                s = sign(e.poly(PERTURB_P).c[0]);
+                s = sign(e.coeff0(PERTURB_P));
             }
             if s == 0 {
-                s = sign(e.poly(PERTURB_Q).c[0]);
+                s = sign(e.coeff0(PERTURB_Q));
             }
             s * e.orient == sd
         })
     }
 
     /// The general path (root solving), without the static shortcut.
-    fn covered_general(&self, canon: &[Poly<3>; 3], out: &mut impl Extend<(f64, f64)>) {
+    fn covered_general(
+        &self,
+        dir: DVec3,
+        canon: &[Poly<3>; 3],
+        exact_coeffs: [bool; 3],
+        out: &mut impl Extend<(f64, f64)>,
+    ) {
         // Fixed signs: D's from its precomputed runs, the edges' from their bounds.
         let mut fixed = [0i8; 4];
         let (mut pos, mut neg) = (false, false);
@@ -475,50 +588,75 @@ impl PreparedTriangle {
             out.extend(std::iter::once((0.0, 1.0)));
             return;
         }
-        // Full sign descriptions.
-        let mut runs = [self.d_runs; 4];
-        for k in 0..3 {
-            runs[k] = if fixed[k] != 0 {
-                SignRuns::constant(fixed[k], 0.0, 1.0)
-            } else {
-                let r = self.edges[k].runs(&canon[k]);
-                if self.edges[k].orient > 0 {
-                    r
-                } else {
-                    r.negated()
-                }
-            };
-            match runs[k].single_sign() {
-                Some(0) => return,
-                Some(s) => {
-                    pos |= s > 0;
-                    neg |= s < 0;
-                    if pos && neg {
-                        return;
-                    }
-                }
-                None => {}
+        // Full sign descriptions of the edges without a fixed sign; the fixed ones
+        // only require their sign.
+        let mut req: i8 = 0;
+        for &s in &fixed {
+            if s != 0 {
+                req = s;
             }
         }
-        sweep(&runs, out);
+        let mut edge_runs = [SignRuns::constant(0, 0.0, 1.0); 3];
+        let mut ne = 0usize;
+        for k in 0..3 {
+            if fixed[k] != 0 {
+                continue;
+            }
+            let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k]);
+            let r = if self.edges[k].orient > 0 { r } else { r.negated() };
+            match r.single_sign() {
+                Some(0) => return,
+                Some(s) => {
+                    if req != 0 && s != req {
+                        return;
+                    }
+                    req = s;
+                }
+                None => {
+                    edge_runs[ne] = r;
+                    ne += 1;
+                }
+            }
+        }
+        let mut vr: [&SignRuns; 4] = [&self.d_runs; 4];
+        let mut nv = 0usize;
+        if fixed[3] == 0 {
+            nv = 1; // D varies: vr[0] is d_runs
+        }
+        for r in edge_runs.iter().take(ne) {
+            vr[nv] = r;
+            nv += 1;
+        }
+        if nv == 0 {
+            if req != 0 {
+                out.extend(std::iter::once((0.0, 1.0)));
+            }
+            return;
+        }
+        sweep(&vr[..nv], req, out);
     }
 }
 
-/// Intervals of `[0, 1]` where all four sign descriptions agree on a nonzero sign,
-/// touching pieces merged.
-fn sweep(runs: &[SignRuns; 4], out: &mut impl Extend<(f64, f64)>) {
+/// Intervals of `[0, 1]` where all of `runs` have the same nonzero sign, equal to
+/// `req` when `req != 0`; touching pieces merged.
+#[inline]
+fn sweep(runs: &[&SignRuns], req: i8, out: &mut impl Extend<(f64, f64)>) {
     let mut idx = [0usize; 4];
     let mut x = 0.0f64;
     let mut buf = [(0.0f64, 0.0f64); MAX_INTERVALS + 3];
     let mut n = 0usize;
     loop {
-        let s0 = runs[0].signs()[idx[0]];
-        let mut all = s0 != 0;
+        let mut s0 = req;
+        let mut all = true;
         let mut next = 1.0f64;
-        for k in 0..4 {
-            let s = runs[k].signs()[idx[k]];
-            all &= s == s0;
-            next = next.min(runs[k].breaks()[idx[k] + 1]);
+        for (k, r) in runs.iter().enumerate() {
+            let s = r.sign_of(idx[k]);
+            if s == 0 || (s0 != 0 && s != s0) {
+                all = false;
+            } else {
+                s0 = s;
+            }
+            next = next.min(r.break_at(idx[k] + 1));
         }
         if all && next > x {
             if n > 0 && buf[n - 1].1 == x {
@@ -531,8 +669,8 @@ fn sweep(runs: &[SignRuns; 4], out: &mut impl Extend<(f64, f64)>) {
         if next >= 1.0 {
             break;
         }
-        for k in 0..4 {
-            if runs[k].breaks()[idx[k] + 1] == next {
+        for (k, r) in runs.iter().enumerate() {
+            if r.break_at(idx[k] + 1) == next {
                 idx[k] += 1;
             }
         }
@@ -590,17 +728,22 @@ impl TrianglePolys {
         if !self.prep.valid || !self.dir.is_finite() {
             return;
         }
-        self.prep.covered_general(&self.canon, out);
+        let (canon, ex) = self.prep.canonical_ex(self.dir);
+        self.prep.covered_general(self.dir, &canon, ex, out);
     }
 
     /// Hit distance `s(u) = D(u) / N(u)` along the ray, in units of `|dir|`. Meaningful
-    /// inside the covered set (positive there); `+∞` where `N(u) = 0`.
+    /// inside the covered set (positive there). Never NaN or infinite: where it is
+    /// undefined or overflows (`N(u) = 0`: a triangle degenerate to a segment seen
+    /// edge-on) it is `f64::MAX`.
     pub fn distance(&self, u: f64) -> f64 {
         let n = self.edges[0].eval(u) + self.edges[1].eval(u) + self.edges[2].eval(u);
-        if n == 0.0 {
-            return f64::INFINITY;
+        let s = self.prep.d_poly.eval(u) / n;
+        if s.is_finite() {
+            s
+        } else {
+            f64::MAX
         }
-        self.prep.d_poly.eval(u) / n
     }
 
     /// Barycentrics of `(a, b, c)` at `u`: `(e_bc, e_ca, e_ab) / N`, clamped to `>= 0`
@@ -655,7 +798,13 @@ pub fn static_covers(dir: DVec3, tri: [DVec3; 3], ids: [u32; 3]) -> bool {
         return false;
     }
     let t = MovingTriangle::fixed(tri, ids);
-    let d0 = exact::corrected(tri[0].dot(tri[1].cross(tri[2])), &[(tri[0], tri[1], tri[2])]);
+    // As `orientation_cubic` with zero motion (its other coefficients are exact zeros,
+    // always "small").
+    let t0 = [(tri[0], tri[1], tri[2])];
+    let mut d0 = tri[0].dot(tri[1].cross(tri[2]));
+    if exact::is_small(d0, &t0) {
+        d0 = exact::det_sum(&t0);
+    }
     let sd = sign(d0);
     if sd == 0 || !d0.is_finite() {
         return false;
@@ -674,7 +823,11 @@ pub fn static_covers(dir: DVec3, tri: [DVec3; 3], ids: [u32; 3]) -> bool {
         let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
         let m = n(p0) * n(q0);
         // The constant coefficient exactly as `Edge::poly` computes it.
+        let zero = exact::cross_sum_is_zero(&[(p0, q0)]);
         let coeff = |d: DVec3| {
+            if zero {
+                return 0.0;
+            }
             let c = d.dot(k0);
             if c.abs() <= exact::ERR * n(d) * m + f64::MIN_POSITIVE {
                 exact::det_sum(&[(d, p0, q0)])

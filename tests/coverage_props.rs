@@ -234,6 +234,12 @@ struct Reference {
 /// (opposite vertex `k`) so that its edge function is identically zero: its sign is
 /// then defined by the perturbation `p`, then `q`.
 fn brute(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Reference {
+    let funcs = brute_funcs(tri, d, zero_edges);
+    brute_with(&funcs)
+}
+
+/// The four functions (edges opposite a, b, c, then `D`) of the reference.
+fn brute_funcs(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Vec<Func> {
     let lin = |i: usize| Lin {
         p0: tri.start[i],
         dp: tri.end[i] - tri.start[i],
@@ -255,9 +261,13 @@ fn brute(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Reference {
         funcs.push(Func::Edge { dir, p: lin(i), q: lin(j) });
     }
     funcs.push(Func::Orient { a: lin(0), b: lin(1), c: lin(2) });
+    funcs
+}
+
+fn brute_with(funcs: &[Func]) -> Reference {
     let mut windows = Vec::new();
     let mut cuts = vec![0.0, 1.0];
-    for f in &funcs {
+    for f in funcs {
         cuts.extend(brute_roots(f, &mut windows));
     }
     cuts.sort_by(f64::total_cmp);
@@ -269,6 +279,7 @@ fn brute(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Reference {
         }
         let m = 0.5 * (w[0] + w[1]);
         let s: Vec<f64> = funcs.iter().map(|f| f.eval(m)).collect();
+        let _ = &s;
         let inside = s.iter().all(|&x| x > 0.0) || s.iter().all(|&x| x < 0.0);
         if inside {
             match covered.last_mut() {
@@ -296,15 +307,12 @@ fn solve(tri: &MovingTriangle, d: DVec3) -> Result<Vec<(f64, f64)>, TestCaseErro
         prop_assert!(a > prev, "unsorted or touching: {:?}", out);
         prev = b;
         for u in [a, 0.5 * (a + b), b] {
-            prop_assert!(tp.distance(u).is_finite() || u == a || u == b);
+            prop_assert!(tp.distance(u).is_finite());
             let w = tp.barycentrics(u);
             prop_assert!(w.iter().all(|x| x.is_finite() && *x >= 0.0));
             prop_assert!((w[0] + w[1] + w[2] - 1.0).abs() < 1e-12);
         }
-        let m = 0.5 * (a + b);
-        if b - a > 1e-6 {
-            prop_assert!(tp.distance(m) > 0.0, "covered but not in front: s = {}", tp.distance(m));
-        }
+
     }
     Ok(out)
 }
@@ -357,6 +365,25 @@ fn check(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Result<(), Te
         );
     }
     let _ = measure(&diff);
+    // Where the reference is clearly covered (every function well clear of its
+    // noise at an interval's midpoint), the hit is in front and the barycentrics
+    // reproduce the hit point.
+    let tp = TrianglePolys::new(d, tri);
+    let funcs = brute_funcs(tri, d, zero_edges);
+    for &(a, b) in &got {
+        let m = 0.5 * (a + b);
+        if funcs.iter().all(|f| f.eval(m).abs() > 1e-6 * f.magnitude()) {
+            let s = tp.distance(m);
+            prop_assert!(s > 0.0, "covered at {} but not in front: s = {}", m, s);
+            if !zero_edges.iter().any(|&z| z) {
+                let w = tp.barycentrics(m);
+                let p = tri.at(m);
+                let hit = w[0] * p[0] + w[1] * p[1] + w[2] * p[2];
+                let scale = p.iter().map(|v| v.length()).fold(0.0, f64::max);
+                prop_assert!((hit - s * d).length() <= 1e-4 * scale, "hit point {:?} vs {:?}", hit, s * d);
+            }
+        }
+    }
     Ok(())
 }
 
@@ -980,4 +1007,117 @@ fn non_finite_input_covers_nothing() {
     let ok = MovingTriangle::fixed(tri.start, [0, 1, 2]);
     assert!(covered(&ok, DVec3::new(f64::INFINITY, 0.0, 1.0)).is_empty());
     assert_eq!(covered(&ok, DVec3::Z), vec![(0.0, 1.0)]);
+}
+
+/// Fans around a static vertex with arbitrary (non-dyadic) coordinates, ray exactly
+/// through the vertex: the edge functions of the spokes are zero only in exact
+/// arithmetic, which the solver detects; exactly one triangle claims the sample,
+/// moving rim or not.
+#[test]
+fn fan_through_vertex_non_dyadic() {
+    let mut rng = Rng(99);
+    for _ in 0..3000 {
+        let v = DVec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(1.0, 8.0));
+        let n = 4 + rng.pick(6) as usize;
+        // Fan in a plane through v whose normal faces the eye roughly.
+        let nrm = (-v.normalize() + 0.2 * rng.v(1.0)).normalize();
+        let t1 = nrm.any_orthonormal_vector();
+        let t2 = nrm.cross(t1);
+        let r = rng.range(0.1, 1.0);
+        let mut ang: Vec<f64> = (0..n).map(|k| (k as f64 + rng.range(-0.25, 0.25)) * std::f64::consts::TAU / n as f64).collect();
+        ang.sort_by(f64::total_cmp);
+        let rim: Vec<DVec3> = ang.iter().map(|&a| v + r * (a.cos() * t1 + a.sin() * t2)).collect();
+        let moving = rng.pick(2) == 0;
+        let rim1: Vec<DVec3> = rim.iter().map(|&p| if moving { p + 0.05 * r * rng.v(1.0) } else { p }).collect();
+        let mut items = Vec::new();
+        for k in 0..n {
+            let k1 = (k + 1) % n;
+            let ids = [1000, k as u32, k1 as u32];
+            let tri = MovingTriangle { start: [v, rim[k], rim[k1]], end: [v, rim1[k], rim1[k1]], ids };
+            let c = covered(&tri, v);
+            if !moving {
+                assert_eq!(static_covers(v, tri.start, ids), !c.is_empty());
+            }
+            items.push((c, 1));
+        }
+        let bad = bad_measure(&items, |c| c != 1);
+        assert!(bad <= 1e-9, "fan of {n} around {v:?} (moving {moving}): bad measure {bad:e}: {items:?}");
+    }
+}
+
+/// Exact tangency with rounded coefficients: an edge touches the ray at u* (double
+/// root). On the covering side the triangle covers all of [0, 1] (no gap around u*);
+/// on the other side it covers nothing (no sliver). Without the noise rule the
+/// rounding splits the double root into two roots ~1e-8 apart.
+#[test]
+fn tangency_creates_no_sliver_or_gap() {
+    let mut rng = Rng(5);
+    let mut checked = 0;
+    for _ in 0..4000 {
+        let s = 10f64.powf(rng.range(-3.0, 3.0));
+        let x = DVec3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), 2.0) * s;
+        let h = DVec3::new(rng.range(0.5, 1.0), rng.range(-0.2, 0.2), rng.range(-0.2, 0.2)) * s;
+        let us = rng.range(0.1, 0.9);
+        let da = rng.v(0.3) * s;
+        let db = -da + rng.range(-0.3, 0.3) * x + rng.range(-0.3, 0.3) * h;
+        let a0 = x + h - us * da;
+        let b0 = x - h - us * db;
+        // c: well to one side of the edge line in the plane-ish of the triangle at u*,
+        // far enough that the other edges stay clear of the ray.
+        let side = if rng.pick(2) == 0 { 1.0 } else { -1.0 };
+        let up = (x.cross(h)).normalize() * s;
+        let c = x + side * 3.0 * up;
+        let tri = MovingTriangle { start: [a0, b0, c], end: [a0 + da, b0 + db, c], ids: [0, 1, 2] };
+        // Only configurations where the other two edges and D keep a fixed sign.
+        let tp = TrianglePolys::new(x, &tri);
+        let e = tp.edge_polys();
+        let (dpoly, _) = tp.depth_poly();
+        let fixed = [e[0].fixed_sign(0.0, 1.0), e[1].fixed_sign(0.0, 1.0), dpoly.fixed_sign(0.0, 1.0)];
+        if fixed.iter().any(|&f| f == 0) || fixed[0] != fixed[1] || fixed[1] != fixed[2] {
+            continue;
+        }
+        // Sign of the tangent edge away from u*.
+        let away = e[2].eval(if us < 0.5 { 1.0 } else { 0.0 }).signum() as i8;
+        let got = covered(&tri, x);
+        let len: f64 = got.iter().map(|&(a, b)| b - a).sum();
+        if away == fixed[0] {
+            assert!(got == vec![(0.0, 1.0)], "gap at the tangency: {got:?} (u* = {us})");
+        } else {
+            assert!(len == 0.0, "sliver at the tangency: {got:?} (u* = {us})");
+        }
+        checked += 1;
+    }
+    assert!(checked > 500, "only {checked} usable configurations");
+}
+
+#[test]
+#[ignore]
+fn debug_seed() {
+    let seed: u64 = std::env::var("SEED").unwrap().parse().unwrap();
+    let mut rng = Rng(seed);
+    let mut tri = random_triangle(&mut rng);
+    let t0 = rng.range(-1.0, 2.0);
+    let t1 = if rng.pick(2) == 0 { t0 } else { rng.range(-1.0, 2.0) };
+    let k = rng.pick(3);
+    match k {
+        0 => {
+            tri.start[2] = tri.start[0] + t0 * (tri.start[1] - tri.start[0]);
+            tri.end[2] = tri.end[0] + t1 * (tri.end[1] - tri.end[0]);
+        }
+        1 => {
+            tri.start[2] = tri.start[0];
+            tri.end[2] = tri.end[0];
+        }
+        _ => {
+            tri.start[1] = tri.start[0];
+        }
+    }
+    let d = aim(&mut rng, &tri);
+    let tp = TrianglePolys::new(d, &tri);
+    let mut out = Vec::new();
+    tp.covered(&mut out);
+    println!("kind {k} {tri:?}\nd {d:?}\nout {out:?}");
+    println!("edges {:?}\nD {:?}", tp.edge_polys(), tp.depth_poly());
+    for &(a, b) in &out { let m = 0.5 * (a + b); println!("mid {m}: e {:?} D {} s {}", tp.edge_polys().map(|e| e.eval(m)), tp.depth_poly().0.eval(m), tp.distance(m)); }
+    println!("D runs {:?}", tp.prepared().d_runs());
 }

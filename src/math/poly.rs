@@ -215,7 +215,7 @@ impl<const N: usize> Poly<N> {
         for (k, bk) in b.iter_mut().enumerate() {
             let mut acc = 0.0;
             for (i, qi) in q.iter().enumerate().take(k + 1) {
-                acc += binom(k, i) / binom(n, i) * qi;
+                acc += bernstein_weight(n, k, i) * qi;
             }
             *bk = acc;
         }
@@ -290,9 +290,19 @@ impl<const N: usize> Poly<N> {
     /// The sign description of `p` on `[lo, hi]` (`lo < hi`); see [`SignRuns`].
     /// Degree at most [`MAX_DEGREE`] (checked at compile time).
     pub fn sign_runs(&self, lo: f64, hi: f64) -> SignRuns {
+        self.sign_runs_with_noise(lo, hi, &[0.0; N])
+    }
+
+    /// [`Self::sign_runs`] for a polynomial whose coefficients are known only to
+    /// `±coeff_noise[i]` (for example computed from geometry with cancellation): the
+    /// noise rule then uses `Σ coeff_noise[i] |x|^i` on top of the evaluation noise, so
+    /// a dip or bump that the coefficients cannot resolve is a touch.
+    pub fn sign_runs_with_noise(&self, lo: f64, hi: f64, coeff_noise: &[f64; N]) -> SignRuns {
         const { assert!(N <= MAX_COEFFS, "sign_runs: degree above MAX_DEGREE") };
         let mut c = [0.0; MAX_COEFFS];
         c[..N].copy_from_slice(&self.c);
+        let mut cn = [0.0; MAX_COEFFS];
+        cn[..N].copy_from_slice(coeff_noise);
         if !self.is_finite() || !(lo < hi) || !lo.is_finite() || !hi.is_finite() {
             return SignRuns::constant(0, lo, hi);
         }
@@ -307,7 +317,28 @@ impl<const N: usize> Poly<N> {
         if s != 0 {
             return SignRuns::constant(s, lo, hi);
         }
-        runs_rec(&c, deg, lo, hi)
+        runs_rec(&c, &cn, deg, lo, hi)
+    }
+
+    /// [`Self::sign_runs_with_noise`] on `[0, 1]` for a caller that has already
+    /// checked [`Self::fixed_sign_unit`] (it returned 0).
+    pub(crate) fn sign_runs_unit_unfixed(&self, coeff_noise: &[f64; N]) -> SignRuns {
+        const { assert!(N <= MAX_COEFFS, "sign_runs: degree above MAX_DEGREE") };
+        let mut c = [0.0; MAX_COEFFS];
+        c[..N].copy_from_slice(&self.c);
+        let mut cn = [0.0; MAX_COEFFS];
+        cn[..N].copy_from_slice(coeff_noise);
+        if !self.is_finite() {
+            return SignRuns::constant(0, 0.0, 1.0);
+        }
+        match self.degree() {
+            None => SignRuns::constant(0, 0.0, 1.0),
+            Some(0) => SignRuns::constant(sign(c[0]), 0.0, 1.0),
+            Some(deg) if deg <= 2 => {
+                quadratic_sign_runs([c[0], c[1], c[2]], [cn[0], cn[1], cn[2]], 0.0, 1.0)
+            }
+            Some(deg) => runs_rec(&c, &cn, deg, 0.0, 1.0),
+        }
     }
 
     /// The points of `(lo, hi)` where `p` changes sign, ascending (the interior
@@ -355,6 +386,7 @@ pub struct SignRuns {
 
 impl SignRuns {
     /// One piece `[lo, hi]` of sign `s`.
+    #[inline]
     pub fn constant(s: i8, lo: f64, hi: f64) -> Self {
         let mut breaks = [0.0; MAX_DEGREE + 2];
         breaks[0] = lo;
@@ -370,16 +402,19 @@ impl SignRuns {
 
     /// Number of pieces (`m >= 1`).
     #[allow(clippy::len_without_is_empty)]
+    #[inline]
     pub fn len(&self) -> usize {
         self.len as usize
     }
 
     /// The `m + 1` breakpoints `x0 = lo, ..., xm = hi`.
+    #[inline]
     pub fn breaks(&self) -> &[f64] {
         &self.breaks[..self.len as usize + 1]
     }
 
     /// The `m` signs, one per piece.
+    #[inline]
     pub fn signs(&self) -> &[i8] {
         &self.signs[..self.len as usize]
     }
@@ -389,7 +424,20 @@ impl SignRuns {
         (0..self.len as usize).map(|i| (self.breaks[i], self.breaks[i + 1], self.signs[i]))
     }
 
+    /// Breakpoint `i` (`0 <= i <= len()`).
+    #[inline]
+    pub fn break_at(&self, i: usize) -> f64 {
+        self.breaks[i]
+    }
+
+    /// Sign of piece `i` (`0 <= i < len()`).
+    #[inline]
+    pub fn sign_of(&self, i: usize) -> i8 {
+        self.signs[i]
+    }
+
     /// The sign when it is the same on the whole interval.
+    #[inline]
     pub fn single_sign(&self) -> Option<i8> {
         (self.len == 1).then_some(self.signs[0])
     }
@@ -402,6 +450,7 @@ impl SignRuns {
     }
 
     /// The description of `-p`: same breakpoints, opposite signs.
+    #[inline]
     pub fn negated(&self) -> Self {
         let mut r = *self;
         for s in r.signs.iter_mut() {
@@ -494,11 +543,43 @@ fn sign(x: f64) -> i8 {
     }
 }
 
+/// `C(k, i) / C(n, i)` for `n, k, i <= MAX_DEGREE` (computed at compile time).
+const BERNSTEIN_WEIGHTS: [[[f64; MAX_COEFFS]; MAX_COEFFS]; MAX_COEFFS] = {
+    const fn c(n: usize, k: usize) -> f64 {
+        let mut r = 1.0;
+        let mut i = 0;
+        while i < k {
+            r = r * (n - i) as f64 / (i + 1) as f64;
+            i += 1;
+        }
+        r
+    }
+    let mut w = [[[0.0; MAX_COEFFS]; MAX_COEFFS]; MAX_COEFFS];
+    let mut n = 0;
+    while n < MAX_COEFFS {
+        let mut k = 0;
+        while k <= n {
+            let mut i = 0;
+            while i <= k {
+                w[n][k][i] = c(k, i) / c(n, i);
+                i += 1;
+            }
+            k += 1;
+        }
+        n += 1;
+    }
+    w
+};
+
 /// `C(k, i) / C(n, i)`: weight of power coefficient `i` in Bernstein coefficient `k`
 /// of a degree-`n` polynomial on `[0, 1]`.
-#[inline]
+#[inline(always)]
 fn bernstein_weight(n: usize, k: usize, i: usize) -> f64 {
-    binom(k, i) / binom(n, i)
+    if n < MAX_COEFFS {
+        BERNSTEIN_WEIGHTS[n][k][i]
+    } else {
+        binom(k, i) / binom(n, i)
+    }
 }
 
 #[inline]
@@ -536,11 +617,17 @@ fn eval_raw_noise(c: &[f64; MAX_COEFFS], deg: usize, x: f64) -> (f64, f64) {
     (acc, 4.0 * (deg + 1) as f64 * f64::EPSILON * mag)
 }
 
-/// `v`, or 0 when within the local noise.
+/// `v`, or 0 when within the local noise (evaluation noise plus the coefficient
+/// noise `cn`).
 #[inline]
-fn eval_snapped(c: &[f64; MAX_COEFFS], deg: usize, x: f64) -> f64 {
+fn eval_snapped(c: &[f64; MAX_COEFFS], cn: &[f64; MAX_COEFFS], deg: usize, x: f64) -> f64 {
     let (v, n) = eval_raw_noise(c, deg, x);
-    if v.abs() <= n {
+    let ax = x.abs();
+    let mut m = 0.0;
+    for i in (0..=deg).rev() {
+        m = m * ax + cn[i];
+    }
+    if v.abs() <= n + m {
         0.0
     } else {
         v
@@ -574,27 +661,33 @@ pub fn discriminant(a: f64, b: f64, c: f64) -> f64 {
 
 /// Sign runs of the polynomial `c` of exact degree `deg >= 1` on `[lo, hi]`; values
 /// within the local evaluation noise count as zero.
-fn runs_rec(c: &[f64; MAX_COEFFS], deg: usize, lo: f64, hi: f64) -> SignRuns {
+fn runs_rec(
+    c: &[f64; MAX_COEFFS],
+    cn: &[f64; MAX_COEFFS],
+    deg: usize,
+    lo: f64,
+    hi: f64,
+) -> SignRuns {
     match deg {
-        1 => {
-            // c0 + c1 x: root -c0/c1, sign(c1) to its right.
-            let r = [-c[0] / c[1]];
-            formula_runs(&r, sign(c[1]), c, deg, lo, hi)
-        }
-        2 => quadratic_runs(c[2], c[1], c[0], lo, hi),
+        1 => quadratic_sign_runs([c[0], c[1], 0.0], [cn[0], cn[1], 0.0], lo, hi),
+        2 => quadratic_runs(c, cn, lo, hi),
         _ => {
             // Critical points: sign changes of the derivative.
             let mut dc = [0.0; MAX_COEFFS];
             for i in 1..=deg {
                 dc[i - 1] = c[i] * i as f64;
             }
-            let druns = runs_rec(&dc, deg - 1, lo, hi);
+            let mut dcn = [0.0; MAX_COEFFS];
+            for i in 1..=deg {
+                dcn[i - 1] = cn[i] * i as f64;
+            }
+            let druns = runs_rec(&dc, &dcn, deg - 1, lo, hi);
             let pts = druns.breaks();
             let mut b = RunsBuilder::new(lo);
             let mut x0 = pts[0];
-            let mut v0 = eval_snapped(c, deg, x0);
+            let mut v0 = eval_snapped(c, cn, deg, x0);
             for &x1 in &pts[1..] {
-                let v1 = eval_snapped(c, deg, x1);
+                let v1 = eval_snapped(c, cn, deg, x1);
                 let (s0, s1) = (sign(v0), sign(v1));
                 if s0 * s1 < 0 {
                     let r = bracketed_newton(c, deg, x0, x1, v0, v1);
@@ -615,76 +708,120 @@ fn runs_rec(c: &[f64; MAX_COEFFS], deg: usize, lo: f64, hi: f64) -> SignRuns {
     }
 }
 
-/// Sign runs from all real roots `roots` (ascending, each a sign change) and the sign
-/// `s_right` to the right of all of them. A root strictly inside next to an end whose
-/// value is within the evaluation noise counts as at that end (no sliver piece).
-fn formula_runs(
-    roots: &[f64],
-    s_right: i8,
-    c: &[f64; MAX_COEFFS],
-    deg: usize,
-    lo: f64,
-    hi: f64,
-) -> SignRuns {
-    let n = roots.len();
-    // Pieces: ends and the interior roots.
-    let mut pts = [0.0f64; 4];
-    let mut sg = [0i8; 3];
-    let mut m = 0usize;
-    pts[0] = lo;
-    let before_lo = roots.iter().filter(|&&r| r <= lo).count();
-    let sign_after = |k: usize| if (n - k) % 2 == 0 { s_right } else { -s_right };
-    let mut k = before_lo;
-    sg[0] = sign_after(k);
-    for &r in roots {
-        if r > lo && r < hi {
-            m += 1;
-            pts[m] = r;
-            k += 1;
-            sg[m] = sign_after(k);
-        }
-    }
-    m += 1;
-    pts[m] = hi;
-    // Snap only the root that explains the near-zero end value: the real root nearest
-    // to that end, when it is interior (a root at or beyond the end needs no snap).
-    let nearest = |x: f64| {
-        roots
-            .iter()
-            .copied()
-            .min_by(|p, q| (p - x).abs().total_cmp(&(q - x).abs()))
-    };
-    if m >= 2 && eval_snapped(c, deg, lo) == 0.0 && nearest(lo) == Some(pts[1]) {
-        sg[0] = sg[1];
-    }
-    if m >= 2 && eval_snapped(c, deg, hi) == 0.0 && nearest(hi) == Some(pts[m - 1]) {
-        sg[m - 1] = sg[m - 2];
-    }
-    let mut b = RunsBuilder::new(lo);
-    for j in 0..m {
-        b.push(pts[j + 1], sg[j]);
-    }
-    b.finish(hi)
+/// Closed-form quadratic `c[2] x² + c[1] x + c[0]` (`c[2] != 0`) on `[lo, hi]`.
+#[inline]
+fn quadratic_runs(cc: &[f64; MAX_COEFFS], cn: &[f64; MAX_COEFFS], lo: f64, hi: f64) -> SignRuns {
+    quadratic_sign_runs([cc[0], cc[1], cc[2]], [cn[0], cn[1], cn[2]], lo, hi)
 }
 
-/// Closed-form quadratic `a x² + b x + c` (`a != 0`) on `[lo, hi]`.
-fn quadratic_runs(a: f64, b: f64, c: f64, lo: f64, hi: f64) -> SignRuns {
-    let cc = [c, b, a, 0.0, 0.0, 0.0];
-    let sa = sign(a);
-    let disc = discriminant(a, b, c);
-    // The extremum value is -disc / (4a) at -b / (2a): a dip within the noise there
-    // is a touch.
-    let xv = -b / (2.0 * a);
-    let noise = 12.0 * f64::EPSILON * (c.abs() + (b * xv).abs() + (a * xv * xv).abs());
-    if disc <= 0.0 || disc <= 4.0 * a.abs() * noise {
-        return formula_runs(&[], sa, &cc, 2, lo, hi);
+/// Sign runs of `c[0] + c[1] x + c[2] x²` on `[lo, hi]` (any degree ≤ 2; `lo < hi`;
+/// finite coefficients), with coefficient noise `cn` (see
+/// [`Poly::sign_runs_with_noise`]; no fixed-sign shortcut here). Straight-line code:
+/// the hot path of the coverage solver. Same rules as the general path: closed form,
+/// a dip within noise is a touch, an interior root nearest to an end whose value is
+/// within noise counts as at that end.
+#[inline]
+pub(crate) fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> SignRuns {
+    let [c0, c1, c2] = c;
+    // |p(x)| within the evaluation plus coefficient noise at x.
+    let snapped = |x: f64| {
+        let ax = x.abs();
+        let v = (c2 * x + c1) * x + c0;
+        let mag = (c2.abs() * ax + c1.abs()) * ax + c0.abs();
+        let n = (cn[2] * ax + cn[1]) * ax + cn[0];
+        v.abs() <= 12.0 * f64::EPSILON * mag + n
+    };
+    let (r1, r2, s_left, n_roots) = if c2 != 0.0 {
+        let sa = sign(c2);
+        let disc = discriminant(c2, c1, c0);
+        let xv = -c1 / (2.0 * c2);
+        let ax = xv.abs();
+        let noise = 12.0 * f64::EPSILON * (c0.abs() + (c1 * xv).abs() + (c2 * xv * xv).abs())
+            + cn[0]
+            + cn[1] * ax
+            + cn[2] * ax * ax;
+        if disc <= 0.0 || disc <= 4.0 * c2.abs() * noise {
+            return SignRuns::constant(sa, lo, hi);
+        }
+        let q = -0.5 * (c1 + disc.sqrt().copysign(c1));
+        let (a, b) = (q / c2, c0 / q);
+        let (r1, r2) = if a <= b { (a, b) } else { (b, a) };
+        (r1, r2, sa, 2)
+    } else if c1 != 0.0 {
+        let r = -c0 / c1;
+        (r, f64::INFINITY, -sign(c1), 1)
+    } else {
+        return SignRuns::constant(sign(c0), lo, hi);
+    };
+    // Signs: s_left left of r1, -s_left between, s_left right of r2 (two roots); for
+    // one root r2 = +inf, so "between" is right of r1.
+    let in1 = r1 > lo && r1 < hi;
+    let in2 = n_roots == 2 && r2 > lo && r2 < hi;
+    let mut pts = [lo, 0.0, 0.0, hi];
+    let mut sg = [0i8; 3];
+    let m: usize;
+    if in1 {
+        sg[0] = s_left;
+        pts[1] = r1;
+        sg[1] = -s_left;
+        if in2 {
+            m = 2;
+            pts[2] = r2;
+            sg[2] = s_left;
+        } else {
+            m = 1;
+        }
+        // lo: r1 is the nearest root (nothing at or left of lo).
+        if snapped(lo) {
+            sg[0] = sg[1];
+        }
+        // hi: the last interior root unless r2 (outside) is strictly nearer.
+        let last = pts[m];
+        let hi_nearest = in2 || n_roots == 1 || hi - last <= r2 - hi;
+        if hi_nearest && snapped(hi) {
+            sg[m] = sg[m - 1];
+        }
+    } else if in2 {
+        // r1 <= lo < r2 < hi.
+        sg[0] = -s_left;
+        m = 1;
+        pts[1] = r2;
+        sg[1] = s_left;
+        if r2 - lo < lo - r1 && snapped(lo) {
+            sg[0] = sg[1];
+        }
+        if snapped(hi) {
+            sg[1] = sg[0];
+        }
+    } else {
+        let s = if r1 <= lo && (n_roots == 1 || r2 >= hi) { -s_left } else { s_left };
+        return SignRuns::constant(s, lo, hi);
     }
-    let q = -0.5 * (b + disc.sqrt().copysign(b));
-    let (mut r1, mut r2) = (q / a, c / q);
-    if r1 > r2 {
-        std::mem::swap(&mut r1, &mut r2);
+    pts[m + 1] = hi;
+    let mut out = SignRuns {
+        breaks: [lo; MAX_DEGREE + 2],
+        signs: [0; MAX_DEGREE + 1],
+        len: 0,
+    };
+    let mut len = 0usize;
+    for j in 0..=m {
+        let to = pts[j + 1];
+        if !(to > out.breaks[len]) {
+            continue;
+        }
+        if len > 0 && out.signs[len - 1] == sg[j] {
+            out.breaks[len] = to;
+        } else {
+            out.signs[len] = sg[j];
+            len += 1;
+            out.breaks[len] = to;
+        }
     }
-    formula_runs(&[r1, r2], sa, &cc, 2, lo, hi)
+    if len == 0 {
+        return SignRuns::constant(sg[0], lo, hi);
+    }
+    out.len = len as u8;
+    out
 }
 
 /// One root of the monotone polynomial `c` on `[a, b]`, where `fa` and `fb` have
