@@ -37,7 +37,11 @@ fn plane(rng: &mut Rng, n: usize, motion: DVec3, jitter: f64) -> Vec<MovingTrian
     let mut e = Vec::new();
     for i in 0..=n {
         for j in 0..=n {
-            let p = DVec3::new(-2.0 + h * j as f64, -2.0 + h * i as f64, 4.0 + 0.3 * (i as f64 * 0.1).sin());
+            let p = DVec3::new(
+                -2.0 + h * j as f64,
+                -2.0 + h * i as f64,
+                4.0 + 0.3 * (i as f64 * 0.1).sin(),
+            );
             s.push(p);
             let jit = DVec3::new(rng.r(-1.0, 1.0), rng.r(-1.0, 1.0), rng.r(-1.0, 1.0)) * jitter * h;
             e.push(p + motion * h + jit);
@@ -80,7 +84,11 @@ fn swept_box_hit(tri: &MovingTriangle, d: DVec3) -> bool {
 }
 
 /// (prepared triangles, pairs (ray, triangle index)).
-fn candidates(tris: &[MovingTriangle], rays: usize, rng: &mut Rng) -> (Vec<PreparedTriangle>, Vec<(DVec3, usize)>) {
+fn candidates(
+    tris: &[MovingTriangle],
+    rays: usize,
+    rng: &mut Rng,
+) -> (Vec<PreparedTriangle>, Vec<(DVec3, usize)>) {
     let preps: Vec<PreparedTriangle> = tris.iter().map(PreparedTriangle::new).collect();
     let mut pairs = Vec::new();
     for _ in 0..rays {
@@ -117,7 +125,13 @@ fn describe(name: &str, preps: &[PreparedTriangle], pairs: &[(DVec3, usize)]) {
     );
 }
 
-fn bench_set(c: &mut Criterion, name: &str, tris: &[MovingTriangle], preps: &[PreparedTriangle], pairs: &[(DVec3, usize)]) {
+fn bench_set(
+    c: &mut Criterion,
+    name: &str,
+    tris: &[MovingTriangle],
+    preps: &[PreparedTriangle],
+    pairs: &[(DVec3, usize)],
+) {
     describe(name, preps, pairs);
     let mut g = c.benchmark_group(name);
     g.throughput(Throughput::Elements(pairs.len() as u64));
@@ -166,8 +180,16 @@ fn coverage(c: &mut Criterion) {
         let z = rng.r(2.0, 8.0);
         let c0 = d * z;
         let m = DVec3::new(rng.r(-0.2, 0.2), rng.r(-0.2, 0.2), rng.r(-0.2, 0.2));
-        let start = [c0 + DVec3::new(-3.0, -3.0, 0.1), c0 + DVec3::new(3.0, -3.0, -0.1), c0 + DVec3::new(0.0, 3.0, 0.0)];
-        big.push(MovingTriangle { start, end: start.map(|v| v + m), ids: [0, 1, 2] });
+        let start = [
+            c0 + DVec3::new(-3.0, -3.0, 0.1),
+            c0 + DVec3::new(3.0, -3.0, -0.1),
+            c0 + DVec3::new(0.0, 3.0, 0.0),
+        ];
+        big.push(MovingTriangle {
+            start,
+            end: start.map(|v| v + m),
+            ids: [0, 1, 2],
+        });
         bpairs.push((d, i));
     }
     let bp: Vec<PreparedTriangle> = big.iter().map(PreparedTriangle::new).collect();

@@ -21,19 +21,25 @@
 //!   polynomial only and then negated, so two triangles sharing an edge see the same
 //!   breakpoints with opposite signs, and their covered sets tile time with no gap and
 //!   no overlap.
+//! * **Exact near-zero coefficients.** When every coefficient of an edge polynomial
+//!   (or of `D`) is within rounding of zero, the coefficients are recomputed exactly
+//!   (sums of 3×3 determinants in expansion arithmetic, module `exact`), so an
+//!   identically-zero edge function is recognised exactly — also for arbitrary,
+//!   non-dyadic coordinates, e.g. a ray exactly through a static vertex whose
+//!   neighbours move — and a static edge's sign is exact (like an exact `orient3d`).
 //! * **Symbolic perturbation.** Where an edge polynomial is identically zero (the ray
 //!   lies in the plane of the eye and a static edge: a sample exactly on an edge or a
 //!   vertex), the ray direction is taken as `d + ε p + ε² q` for the fixed generic
 //!   vectors [`PERTURB_P`], [`PERTURB_Q`]: the edge's sign is that of `p · (a × b)`,
 //!   else `q · (a × b)`, else 0 (coincident vertices: the triangle covers nothing). The
 //!   same `p`, `q` serve every triangle, so exactly one triangle of a watertight fan
-//!   claims a sample through a shared vertex or edge. Only *exact* zeros are perturbed:
-//!   a ray through a vertex whose products round to tiny nonzero values is decided by
-//!   those values (consistently per edge, but a fan around the vertex may then claim the
-//!   sample zero or two times; such rays have measure zero unless constructed).
+//!   claims a sample through a shared vertex or edge.
 //! * `D ≡ 0` (the triangle's plane contains the eye throughout) covers nothing.
 //! * Tangential roots, roots at the segment ends, static edges: see the noise rule of
-//!   [`crate::math::poly`]: no slivers, no dropped coverage. Intervals are sorted,
+//!   [`crate::math::poly`]; the edge polynomials pass their coefficient uncertainty
+//!   (`16 ε |d|₁ Σ |p|₁ |q|₁` per coefficient, from the cancellation in the cross and
+//!   dot products; zero for exactly computed coefficients) so that a tangency the
+//!   input cannot resolve is a touch: no slivers, no dropped coverage. Intervals are sorted,
 //!   disjoint, inside `[0, 1]`, with `u0 < u1`, touching ones merged, never NaN/Inf.
 //!   Non-finite input covers nothing.
 //! * **Fast rejects.** `D`'s sign description is computed once per triangle
@@ -46,7 +52,7 @@
 
 use glam::DVec3;
 
-use crate::math::poly::{Poly, SignRuns};
+use crate::math::poly::{quadratic_sign_runs, Poly, SignRuns};
 
 /// A triangle whose vertices move linearly over one motion segment, parametrised
 /// by the local segment parameter `u ∈ [0, 1]`.
@@ -82,13 +88,13 @@ impl MovingTriangle {
 pub const PERTURB_P: DVec3 = DVec3::new(
     0.754_877_666_246_692_7,
     -0.569_840_290_998_053_2,
-    0.324_717_957_244_746_0,
+    0.324_717_957_244_746,
 );
 /// Second symbolic perturbation direction (used where `p · (a × b) ≡ 0` too).
 pub const PERTURB_Q: DVec3 = DVec3::new(
     0.236_067_977_499_789_7,
     0.618_033_988_749_894_8,
-    -0.414_213_562_373_095_0,
+    -0.414_213_562_373_095,
 );
 
 /// Most intervals one triangle can cover on one segment (9 breakpoints at most).
@@ -102,6 +108,8 @@ struct Edge {
     pq: [DVec3; 4],
     /// `Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`.
     mag: [f64; 3],
+    /// `exact::ERR * mag[i]`.
+    err_mag: [f64; 3],
     /// `k[i]` is exactly the zero vector (in exact arithmetic): `c_i = 0` for every
     /// direction, no per-ray exact evaluation (static edges, pure translation).
     zero: [bool; 3],
@@ -121,19 +129,17 @@ impl Edge {
         let dp = tri.end[p] - p0;
         let dq = tri.end[q] - q0;
         let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
+        let mag = [n(p0) * n(q0), n(p0) * n(dq) + n(dp) * n(q0), n(dp) * n(dq)];
         Self {
-            k: [
-                p0.cross(q0),
-                p0.cross(dq) + dp.cross(q0),
-                dp.cross(dq),
-            ],
+            k: [p0.cross(q0), p0.cross(dq) + dp.cross(q0), dp.cross(dq)],
             pq: [p0, q0, dp, dq],
             zero: [
                 exact::cross_sum_is_zero(&[(p0, q0)]),
                 exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
                 exact::cross_sum_is_zero(&[(dp, dq)]),
             ],
-            mag: [n(p0) * n(q0), n(p0) * n(dq) + n(dp) * n(q0), n(dp) * n(dq)],
+            mag,
+            err_mag: mag.map(|m| exact::ERR * m),
             orient,
         }
     }
@@ -154,11 +160,11 @@ impl Edge {
         let mut c = [d.dot(self.k[0]), d.dot(self.k[1]), d.dot(self.k[2])];
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
         let mut small = true;
-        for i in 0..3 {
-            if self.zero[i] {
-                c[i] = 0.0;
+        for ((ci, &zero), &err) in c.iter_mut().zip(&self.zero).zip(&self.err_mag) {
+            if zero {
+                *ci = 0.0;
             } else {
-                small &= c[i].abs() <= exact::ERR * nd * self.mag[i] + f64::MIN_POSITIVE;
+                small &= ci.abs() <= nd * err + f64::MIN_POSITIVE;
             }
         }
         if small {
@@ -185,7 +191,7 @@ impl Edge {
         }
         let c = d.dot(self.k[0]);
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
-        if c.abs() <= exact::ERR * nd * self.mag[0] + f64::MIN_POSITIVE {
+        if c.abs() <= nd * self.err_mag[0] + f64::MIN_POSITIVE {
             exact::det_sum(&[(d, self.pq[0], self.pq[1])])
         } else {
             c
@@ -197,7 +203,10 @@ impl Edge {
     fn runs(&self, dir: DVec3, canon: &Poly<3>, exact_coeffs: bool) -> SignRuns {
         if !canon.is_zero() {
             // The caller found no fixed sign (`fixed_sign_unit` = 0).
-            return canon.sign_runs_unit_unfixed(&self.coeff_noise(dir, exact_coeffs));
+            if !canon.is_finite() {
+                return SignRuns::constant(0, 0.0, 1.0);
+            }
+            return quadratic_sign_runs(canon.c, self.coeff_noise(dir, exact_coeffs), 0.0, 1.0);
         }
         let (p, ex) = self.poly_ex(PERTURB_P);
         if !p.is_zero() {
@@ -451,11 +460,8 @@ impl PreparedTriangle {
             Edge::new(tri, 0, 1),
         ];
         let (d_poly, d_noise) = orientation_cubic(tri);
-        let valid = finite
-            && d_poly.is_finite()
-            && edges
-                .iter()
-                .all(|e| e.k.iter().all(|k| k.is_finite()));
+        let valid =
+            finite && d_poly.is_finite() && edges.iter().all(|e| e.k.iter().all(|k| k.is_finite()));
         let d_runs = if valid {
             d_poly.sign_runs_with_noise(0.0, 1.0, &d_noise)
         } else {
@@ -496,15 +502,6 @@ impl PreparedTriangle {
         ]
     }
 
-    /// [`Self::canonical`] with the exact-coefficient flags.
-    #[inline]
-    fn canonical_ex(&self, dir: DVec3) -> ([Poly<3>; 3], [bool; 3]) {
-        let a = self.edges[0].poly_ex(dir);
-        let b = self.edges[1].poly_ex(dir);
-        let c = self.edges[2].poly_ex(dir);
-        ([a.0, b.0, c.0], [a.1, b.1, c.1])
-    }
-
     /// Oriented edge polynomials `(e_bc, e_ca, e_ab)` for direction `dir`.
     pub fn edge_polys(&self, dir: DVec3) -> [Poly<3>; 3] {
         let c = self.canonical(dir);
@@ -529,8 +526,7 @@ impl PreparedTriangle {
             }
             return;
         }
-        let (canon, ex) = self.canonical_ex(dir);
-        self.covered_general(dir, &canon, ex, out);
+        self.covered_general(dir, out);
     }
 
     /// The static predicate on the `u = 0` geometry.
@@ -552,14 +548,9 @@ impl PreparedTriangle {
     }
 
     /// The general path (root solving), without the static shortcut.
-    fn covered_general(
-        &self,
-        dir: DVec3,
-        canon: &[Poly<3>; 3],
-        exact_coeffs: [bool; 3],
-        out: &mut impl Extend<(f64, f64)>,
-    ) {
-        // Fixed signs: D's from its precomputed runs, the edges' from their bounds.
+    fn covered_general(&self, dir: DVec3, out: &mut impl Extend<(f64, f64)>) {
+        // Fixed signs: D's from its precomputed runs, the edges' from their bounds,
+        // edge by edge so that a contradiction rejects before the next edge is built.
         let mut fixed = [0i8; 4];
         let (mut pos, mut neg) = (false, false);
         match self.d_runs.single_sign() {
@@ -571,17 +562,22 @@ impl PreparedTriangle {
             }
             None => {}
         }
+        let mut canon = [Poly::zero(); 3];
+        let mut exact_coeffs = [false; 3];
         for k in 0..3 {
-            if canon[k].is_zero() {
+            let (p, ex) = self.edges[k].poly_ex(dir);
+            canon[k] = p;
+            exact_coeffs[k] = ex;
+            if p.is_zero() {
                 continue; // perturbed below
             }
-            let s = canon[k].fixed_sign_unit() * self.edges[k].orient;
+            let s = p.fixed_sign_unit() * self.edges[k].orient;
             fixed[k] = s;
             pos |= s > 0;
             neg |= s < 0;
-        }
-        if pos && neg {
-            return;
+            if pos && neg {
+                return;
+            }
         }
         if fixed.iter().all(|&s| s != 0) {
             // All fixed and (no contradiction) equal.
@@ -603,7 +599,11 @@ impl PreparedTriangle {
                 continue;
             }
             let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k]);
-            let r = if self.edges[k].orient > 0 { r } else { r.negated() };
+            let r = if self.edges[k].orient > 0 {
+                r
+            } else {
+                r.negated()
+            };
             match r.single_sign() {
                 Some(0) => return,
                 Some(s) => {
@@ -728,8 +728,7 @@ impl TrianglePolys {
         if !self.prep.valid || !self.dir.is_finite() {
             return;
         }
-        let (canon, ex) = self.prep.canonical_ex(self.dir);
-        self.prep.covered_general(self.dir, &canon, ex, out);
+        self.prep.covered_general(self.dir, out);
     }
 
     /// Hit distance `s(u) = D(u) / N(u)` along the ray, in units of `|dir|`. Meaningful
@@ -829,7 +828,7 @@ pub fn static_covers(dir: DVec3, tri: [DVec3; 3], ids: [u32; 3]) -> bool {
                 return 0.0;
             }
             let c = d.dot(k0);
-            if c.abs() <= exact::ERR * n(d) * m + f64::MIN_POSITIVE {
+            if c.abs() <= n(d) * (exact::ERR * m) + f64::MIN_POSITIVE {
                 exact::det_sum(&[(d, p0, q0)])
             } else {
                 c

@@ -20,7 +20,9 @@
 
 use glam::DVec3;
 use proptest::prelude::*;
-use staa::coverage::{static_covers, MovingTriangle, PreparedTriangle, TrianglePolys, PERTURB_P, PERTURB_Q};
+use staa::coverage::{
+    static_covers, MovingTriangle, PreparedTriangle, TrianglePolys, PERTURB_P, PERTURB_Q,
+};
 
 fn cases() -> u32 {
     std::env::var("STAA_PROPTEST_CASES")
@@ -108,7 +110,9 @@ impl Func {
             Func::Edge { dir, p, q } => 2.0 * dir.dot(p.dp.cross(q.dp)),
             Func::Orient { a, b, c } => {
                 let (a_, b_, c_) = (a.at(u), b.at(u), c.at(u));
-                2.0 * (a.dp.dot(b.dp.cross(c_)) + a.dp.dot(b_.cross(c.dp)) + a_.dot(b.dp.cross(c.dp)))
+                2.0 * (a.dp.dot(b.dp.cross(c_))
+                    + a.dp.dot(b_.cross(c.dp))
+                    + a_.dot(b.dp.cross(c.dp)))
             }
         }
     }
@@ -245,10 +249,14 @@ fn brute_funcs(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Vec<Fun
         dp: tri.end[i] - tri.start[i],
     };
     let mut funcs: Vec<Func> = Vec::new();
-    for k in 0..3 {
+    for (k, &zero) in zero_edges.iter().enumerate() {
         let (i, j) = ((k + 1) % 3, (k + 2) % 3);
-        let dir = if zero_edges[k] {
-            let fp = Func::Edge { dir: PERTURB_P, p: lin(i), q: lin(j) };
+        let dir = if zero {
+            let fp = Func::Edge {
+                dir: PERTURB_P,
+                p: lin(i),
+                q: lin(j),
+            };
             let all_zero = (0..=8).all(|s| fp.eval(s as f64 / 8.0) == 0.0);
             if all_zero {
                 PERTURB_Q
@@ -258,9 +266,17 @@ fn brute_funcs(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Vec<Fun
         } else {
             d
         };
-        funcs.push(Func::Edge { dir, p: lin(i), q: lin(j) });
+        funcs.push(Func::Edge {
+            dir,
+            p: lin(i),
+            q: lin(j),
+        });
     }
-    funcs.push(Func::Orient { a: lin(0), b: lin(1), c: lin(2) });
+    funcs.push(Func::Orient {
+        a: lin(0),
+        b: lin(1),
+        c: lin(2),
+    });
     funcs
 }
 
@@ -301,8 +317,16 @@ fn solve(tri: &MovingTriangle, d: DVec3) -> Result<Vec<(f64, f64)>, TestCaseErro
     prop_assert_eq!(&out, &general, "static shortcut and general path differ");
     let mut prev = f64::NEG_INFINITY;
     for &(a, b) in &out {
-        prop_assert!(a.is_finite() && b.is_finite(), "non-finite interval {:?}", out);
-        prop_assert!((0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b), "outside [0,1]: {:?}", out);
+        prop_assert!(
+            a.is_finite() && b.is_finite(),
+            "non-finite interval {:?}",
+            out
+        );
+        prop_assert!(
+            (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b),
+            "outside [0,1]: {:?}",
+            out
+        );
         prop_assert!(a < b, "empty interval: {:?}", out);
         prop_assert!(a > prev, "unsorted or touching: {:?}", out);
         prev = b;
@@ -312,14 +336,17 @@ fn solve(tri: &MovingTriangle, d: DVec3) -> Result<Vec<(f64, f64)>, TestCaseErro
             prop_assert!(w.iter().all(|x| x.is_finite() && *x >= 0.0));
             prop_assert!((w[0] + w[1] + w[2] - 1.0).abs() < 1e-12);
         }
-
     }
     Ok(out)
 }
 
 /// `A △ B` as intervals.
 fn sym_diff(a: &[(f64, f64)], b: &[(f64, f64)]) -> Vec<(f64, f64)> {
-    let mut ev: Vec<f64> = a.iter().chain(b.iter()).flat_map(|&(x, y)| [x, y]).collect();
+    let mut ev: Vec<f64> = a
+        .iter()
+        .chain(b.iter())
+        .flat_map(|&(x, y)| [x, y])
+        .collect();
     ev.push(0.0);
     ev.push(1.0);
     ev.sort_by(f64::total_cmp);
@@ -380,7 +407,12 @@ fn check(tri: &MovingTriangle, d: DVec3, zero_edges: [bool; 3]) -> Result<(), Te
                 let p = tri.at(m);
                 let hit = w[0] * p[0] + w[1] * p[1] + w[2] * p[2];
                 let scale = p.iter().map(|v| v.length()).fold(0.0, f64::max);
-                prop_assert!((hit - s * d).length() <= 1e-4 * scale, "hit point {:?} vs {:?}", hit, s * d);
+                prop_assert!(
+                    (hit - s * d).length() <= 1e-4 * scale,
+                    "hit point {:?} vs {:?}",
+                    hit,
+                    s * d
+                );
             }
         }
     }
@@ -412,7 +444,11 @@ fn random_triangle(rng: &mut Rng) -> MovingTriangle {
     let scale = 10f64.powf(rng.range(-6.0, 6.0));
     let size = rng.range(0.05, 1.0);
     let motion = size * 10f64.powf(rng.range(-9.0, 3.0));
-    let centre = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-0.5, 3.0));
+    let centre = DVec3::new(
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+        rng.range(-0.5, 3.0),
+    );
     let shift = rng.v(motion);
     let mut start = [DVec3::ZERO; 3];
     let mut end = [DVec3::ZERO; 3];
@@ -421,7 +457,11 @@ fn random_triangle(rng: &mut Rng) -> MovingTriangle {
         // Mostly rigid translation plus some deformation.
         end[i] = start[i] + (shift + 0.3 * rng.v(motion)) * scale;
     }
-    MovingTriangle { start, end, ids: ids(rng) }
+    MovingTriangle {
+        start,
+        end,
+        ids: ids(rng),
+    }
 }
 
 fn ids(rng: &mut Rng) -> [u32; 3] {
@@ -658,7 +698,11 @@ fn tangent_triangle(rng: &mut Rng) -> (MovingTriangle, DVec3) {
     let c0 = x + rng.v(1.0) * s;
     let c1 = c0 + rng.v(1.0) * s * 0.2;
     (
-        MovingTriangle { start: [a0, b0, c0], end: [a0 + da, b0 + db, c1], ids: ids(rng) },
+        MovingTriangle {
+            start: [a0, b0, c0],
+            end: [a0 + da, b0 + db, c1],
+            ids: ids(rng),
+        },
         x,
     )
 }
@@ -707,8 +751,16 @@ fn translating_square_closed_form() {
         };
         let (s, e) = (corners(0.0), corners(1.0));
         let ids = [10u32, 11, 12, 13];
-        let t1 = MovingTriangle { start: [s[0], s[1], s[2]], end: [e[0], e[1], e[2]], ids: [ids[0], ids[1], ids[2]] };
-        let t2 = MovingTriangle { start: [s[0], s[2], s[3]], end: [e[0], e[2], e[3]], ids: [ids[0], ids[2], ids[3]] };
+        let t1 = MovingTriangle {
+            start: [s[0], s[1], s[2]],
+            end: [e[0], e[1], e[2]],
+            ids: [ids[0], ids[1], ids[2]],
+        };
+        let t2 = MovingTriangle {
+            start: [s[0], s[2], s[3]],
+            end: [e[0], e[2], e[3]],
+            ids: [ids[0], ids[2], ids[3]],
+        };
         let x_r = rng.range(-1.0, 3.0);
         let d = DVec3::new(x_r, y_r, z);
         // Covered while x0 + speed u <= x_r <= x0 + speed u + w.
@@ -720,7 +772,10 @@ fn translating_square_closed_form() {
         let len: f64 = all.iter().map(|&(a, b)| b - a).sum();
         if tb > ta {
             assert_eq!(u.len(), 1, "{u:?} vs [{ta}, {tb}]");
-            assert!((u[0].0 - ta).abs() < 1e-9 && (u[0].1 - tb).abs() < 1e-9, "{u:?} vs [{ta}, {tb}]");
+            assert!(
+                (u[0].0 - ta).abs() < 1e-9 && (u[0].1 - tb).abs() < 1e-9,
+                "{u:?} vs [{ta}, {tb}]"
+            );
             assert!((len - (tb - ta)).abs() < 1e-9, "overlap: {all:?}");
         } else {
             assert!(u.is_empty(), "{u:?}");
@@ -735,8 +790,16 @@ fn receding_through_eye_plane() {
     // Triangle in the plane z = 1 - 2u (passes z = 0 at u = 1/2), big enough to
     // contain the ray direction's projection throughout.
     let tri = |z0: f64, z1: f64| MovingTriangle {
-        start: [DVec3::new(-5.0, -5.0, z0), DVec3::new(5.0, -5.0, z0), DVec3::new(0.0, 5.0, z0)],
-        end: [DVec3::new(-5.0, -5.0, z1), DVec3::new(5.0, -5.0, z1), DVec3::new(0.0, 5.0, z1)],
+        start: [
+            DVec3::new(-5.0, -5.0, z0),
+            DVec3::new(5.0, -5.0, z0),
+            DVec3::new(0.0, 5.0, z0),
+        ],
+        end: [
+            DVec3::new(-5.0, -5.0, z1),
+            DVec3::new(5.0, -5.0, z1),
+            DVec3::new(0.0, 5.0, z1),
+        ],
         ids: [0, 1, 2],
     };
     let d = DVec3::new(0.1, 0.2, 1.0);
@@ -765,8 +828,16 @@ fn sliding_vertex_known_answer() {
     // plane at (0, 0). At y = 0 the triangle spans x in [-2 + 2u, -1 + 2u] (midpoints
     // of ca and bc), which contains 0 iff u in [1/2, 1].
     let tri = MovingTriangle {
-        start: [DVec3::new(-1.0, -1.0, 2.0), DVec3::new(1.0, -1.0, 2.0), DVec3::new(-3.0, 1.0, 2.0)],
-        end: [DVec3::new(-1.0, -1.0, 2.0), DVec3::new(1.0, -1.0, 2.0), DVec3::new(1.0, 1.0, 2.0)],
+        start: [
+            DVec3::new(-1.0, -1.0, 2.0),
+            DVec3::new(1.0, -1.0, 2.0),
+            DVec3::new(-3.0, 1.0, 2.0),
+        ],
+        end: [
+            DVec3::new(-1.0, -1.0, 2.0),
+            DVec3::new(1.0, -1.0, 2.0),
+            DVec3::new(1.0, 1.0, 2.0),
+        ],
         ids: [3, 1, 2],
     };
     let d = DVec3::new(0.0, 0.0, 1.0);
@@ -980,7 +1051,11 @@ fn fan_through_shared_vertex_claimed_once() {
         .map(|k| {
             let a = k as f64 * std::f64::consts::TAU / 7.0;
             // Dyadic-rounded ring points (exact products).
-            let r = DVec3::new((a.cos() * 64.0).round() / 64.0, (a.sin() * 64.0).round() / 64.0, 0.0);
+            let r = DVec3::new(
+                (a.cos() * 64.0).round() / 64.0,
+                (a.sin() * 64.0).round() / 64.0,
+                0.0,
+            );
             v + r
         })
         .collect();
@@ -1001,7 +1076,14 @@ fn fan_through_shared_vertex_claimed_once() {
 
 #[test]
 fn non_finite_input_covers_nothing() {
-    let mut tri = MovingTriangle::fixed([DVec3::new(-1.0, -1.0, 2.0), DVec3::new(1.0, -1.0, 2.0), DVec3::new(0.0, 1.0, 2.0)], [0, 1, 2]);
+    let mut tri = MovingTriangle::fixed(
+        [
+            DVec3::new(-1.0, -1.0, 2.0),
+            DVec3::new(1.0, -1.0, 2.0),
+            DVec3::new(0.0, 1.0, 2.0),
+        ],
+        [0, 1, 2],
+    );
     tri.end[1].x = f64::NAN;
     assert!(covered(&tri, DVec3::Z).is_empty());
     let ok = MovingTriangle::fixed(tri.start, [0, 1, 2]);
@@ -1017,23 +1099,39 @@ fn non_finite_input_covers_nothing() {
 fn fan_through_vertex_non_dyadic() {
     let mut rng = Rng(99);
     for _ in 0..3000 {
-        let v = DVec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(1.0, 8.0));
+        let v = DVec3::new(
+            rng.range(-2.0, 2.0),
+            rng.range(-2.0, 2.0),
+            rng.range(1.0, 8.0),
+        );
         let n = 4 + rng.pick(6) as usize;
         // Fan in a plane through v whose normal faces the eye roughly.
         let nrm = (-v.normalize() + 0.2 * rng.v(1.0)).normalize();
         let t1 = nrm.any_orthonormal_vector();
         let t2 = nrm.cross(t1);
         let r = rng.range(0.1, 1.0);
-        let mut ang: Vec<f64> = (0..n).map(|k| (k as f64 + rng.range(-0.25, 0.25)) * std::f64::consts::TAU / n as f64).collect();
+        let mut ang: Vec<f64> = (0..n)
+            .map(|k| (k as f64 + rng.range(-0.25, 0.25)) * std::f64::consts::TAU / n as f64)
+            .collect();
         ang.sort_by(f64::total_cmp);
-        let rim: Vec<DVec3> = ang.iter().map(|&a| v + r * (a.cos() * t1 + a.sin() * t2)).collect();
+        let rim: Vec<DVec3> = ang
+            .iter()
+            .map(|&a| v + r * (a.cos() * t1 + a.sin() * t2))
+            .collect();
         let moving = rng.pick(2) == 0;
-        let rim1: Vec<DVec3> = rim.iter().map(|&p| if moving { p + 0.05 * r * rng.v(1.0) } else { p }).collect();
+        let rim1: Vec<DVec3> = rim
+            .iter()
+            .map(|&p| if moving { p + 0.05 * r * rng.v(1.0) } else { p })
+            .collect();
         let mut items = Vec::new();
         for k in 0..n {
             let k1 = (k + 1) % n;
             let ids = [1000, k as u32, k1 as u32];
-            let tri = MovingTriangle { start: [v, rim[k], rim[k1]], end: [v, rim1[k], rim1[k1]], ids };
+            let tri = MovingTriangle {
+                start: [v, rim[k], rim[k1]],
+                end: [v, rim1[k], rim1[k1]],
+                ids,
+            };
             let c = covered(&tri, v);
             if !moving {
                 assert_eq!(static_covers(v, tri.start, ids), !c.is_empty());
@@ -1041,7 +1139,10 @@ fn fan_through_vertex_non_dyadic() {
             items.push((c, 1));
         }
         let bad = bad_measure(&items, |c| c != 1);
-        assert!(bad <= 1e-9, "fan of {n} around {v:?} (moving {moving}): bad measure {bad:e}: {items:?}");
+        assert!(
+            bad <= 1e-9,
+            "fan of {n} around {v:?} (moving {moving}): bad measure {bad:e}: {items:?}"
+        );
     }
 }
 
@@ -1056,7 +1157,11 @@ fn tangency_creates_no_sliver_or_gap() {
     for _ in 0..4000 {
         let s = 10f64.powf(rng.range(-3.0, 3.0));
         let x = DVec3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), 2.0) * s;
-        let h = DVec3::new(rng.range(0.5, 1.0), rng.range(-0.2, 0.2), rng.range(-0.2, 0.2)) * s;
+        let h = DVec3::new(
+            rng.range(0.5, 1.0),
+            rng.range(-0.2, 0.2),
+            rng.range(-0.2, 0.2),
+        ) * s;
         let us = rng.range(0.1, 0.9);
         let da = rng.v(0.3) * s;
         let db = -da + rng.range(-0.3, 0.3) * x + rng.range(-0.3, 0.3) * h;
@@ -1067,13 +1172,21 @@ fn tangency_creates_no_sliver_or_gap() {
         let side = if rng.pick(2) == 0 { 1.0 } else { -1.0 };
         let up = (x.cross(h)).normalize() * s;
         let c = x + side * 3.0 * up;
-        let tri = MovingTriangle { start: [a0, b0, c], end: [a0 + da, b0 + db, c], ids: [0, 1, 2] };
+        let tri = MovingTriangle {
+            start: [a0, b0, c],
+            end: [a0 + da, b0 + db, c],
+            ids: [0, 1, 2],
+        };
         // Only configurations where the other two edges and D keep a fixed sign.
         let tp = TrianglePolys::new(x, &tri);
         let e = tp.edge_polys();
         let (dpoly, _) = tp.depth_poly();
-        let fixed = [e[0].fixed_sign(0.0, 1.0), e[1].fixed_sign(0.0, 1.0), dpoly.fixed_sign(0.0, 1.0)];
-        if fixed.iter().any(|&f| f == 0) || fixed[0] != fixed[1] || fixed[1] != fixed[2] {
+        let fixed = [
+            e[0].fixed_sign(0.0, 1.0),
+            e[1].fixed_sign(0.0, 1.0),
+            dpoly.fixed_sign(0.0, 1.0),
+        ];
+        if fixed.contains(&0) || fixed[0] != fixed[1] || fixed[1] != fixed[2] {
             continue;
         }
         // Sign of the tangent edge away from u*.
@@ -1081,43 +1194,14 @@ fn tangency_creates_no_sliver_or_gap() {
         let got = covered(&tri, x);
         let len: f64 = got.iter().map(|&(a, b)| b - a).sum();
         if away == fixed[0] {
-            assert!(got == vec![(0.0, 1.0)], "gap at the tangency: {got:?} (u* = {us})");
+            assert!(
+                got == vec![(0.0, 1.0)],
+                "gap at the tangency: {got:?} (u* = {us})"
+            );
         } else {
             assert!(len == 0.0, "sliver at the tangency: {got:?} (u* = {us})");
         }
         checked += 1;
     }
     assert!(checked > 500, "only {checked} usable configurations");
-}
-
-#[test]
-#[ignore]
-fn debug_seed() {
-    let seed: u64 = std::env::var("SEED").unwrap().parse().unwrap();
-    let mut rng = Rng(seed);
-    let mut tri = random_triangle(&mut rng);
-    let t0 = rng.range(-1.0, 2.0);
-    let t1 = if rng.pick(2) == 0 { t0 } else { rng.range(-1.0, 2.0) };
-    let k = rng.pick(3);
-    match k {
-        0 => {
-            tri.start[2] = tri.start[0] + t0 * (tri.start[1] - tri.start[0]);
-            tri.end[2] = tri.end[0] + t1 * (tri.end[1] - tri.end[0]);
-        }
-        1 => {
-            tri.start[2] = tri.start[0];
-            tri.end[2] = tri.end[0];
-        }
-        _ => {
-            tri.start[1] = tri.start[0];
-        }
-    }
-    let d = aim(&mut rng, &tri);
-    let tp = TrianglePolys::new(d, &tri);
-    let mut out = Vec::new();
-    tp.covered(&mut out);
-    println!("kind {k} {tri:?}\nd {d:?}\nout {out:?}");
-    println!("edges {:?}\nD {:?}", tp.edge_polys(), tp.depth_poly());
-    for &(a, b) in &out { let m = 0.5 * (a + b); println!("mid {m}: e {:?} D {} s {}", tp.edge_polys().map(|e| e.eval(m)), tp.depth_poly().0.eval(m), tp.distance(m)); }
-    println!("D runs {:?}", tp.prepared().d_runs());
 }

@@ -303,7 +303,7 @@ impl<const N: usize> Poly<N> {
         c[..N].copy_from_slice(&self.c);
         let mut cn = [0.0; MAX_COEFFS];
         cn[..N].copy_from_slice(coeff_noise);
-        if !self.is_finite() || !(lo < hi) || !lo.is_finite() || !hi.is_finite() {
+        if !self.is_finite() || !lo.is_finite() || !hi.is_finite() || lo >= hi {
             return SignRuns::constant(0, lo, hi);
         }
         let deg = match self.degree() {
@@ -318,27 +318,6 @@ impl<const N: usize> Poly<N> {
             return SignRuns::constant(s, lo, hi);
         }
         runs_rec(&c, &cn, deg, lo, hi)
-    }
-
-    /// [`Self::sign_runs_with_noise`] on `[0, 1]` for a caller that has already
-    /// checked [`Self::fixed_sign_unit`] (it returned 0).
-    pub(crate) fn sign_runs_unit_unfixed(&self, coeff_noise: &[f64; N]) -> SignRuns {
-        const { assert!(N <= MAX_COEFFS, "sign_runs: degree above MAX_DEGREE") };
-        let mut c = [0.0; MAX_COEFFS];
-        c[..N].copy_from_slice(&self.c);
-        let mut cn = [0.0; MAX_COEFFS];
-        cn[..N].copy_from_slice(coeff_noise);
-        if !self.is_finite() {
-            return SignRuns::constant(0, 0.0, 1.0);
-        }
-        match self.degree() {
-            None => SignRuns::constant(0, 0.0, 1.0),
-            Some(0) => SignRuns::constant(sign(c[0]), 0.0, 1.0),
-            Some(deg) if deg <= 2 => {
-                quadratic_sign_runs([c[0], c[1], c[2]], [cn[0], cn[1], cn[2]], 0.0, 1.0)
-            }
-            Some(deg) => runs_rec(&c, &cn, deg, 0.0, 1.0),
-        }
     }
 
     /// The points of `(lo, hi)` where `p` changes sign, ascending (the interior
@@ -485,7 +464,7 @@ impl RunsBuilder {
 
     #[inline]
     fn push(&mut self, to: f64, s: i8) {
-        if !(to > self.end) {
+        if to.partial_cmp(&self.end) != Some(std::cmp::Ordering::Greater) {
             return;
         }
         if s == UNKNOWN || s == self.cur || self.cur == UNKNOWN {
@@ -721,7 +700,7 @@ fn quadratic_runs(cc: &[f64; MAX_COEFFS], cn: &[f64; MAX_COEFFS], lo: f64, hi: f
 /// a dip within noise is a touch, an interior root nearest to an end whose value is
 /// within noise counts as at that end.
 #[inline]
-pub(crate) fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> SignRuns {
+pub fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> SignRuns {
     let [c0, c1, c2] = c;
     // |p(x)| within the evaluation plus coefficient noise at x.
     let snapped = |x: f64| {
@@ -794,7 +773,11 @@ pub(crate) fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -
             sg[1] = sg[0];
         }
     } else {
-        let s = if r1 <= lo && (n_roots == 1 || r2 >= hi) { -s_left } else { s_left };
+        let s = if r1 <= lo && (n_roots == 1 || r2 >= hi) {
+            -s_left
+        } else {
+            s_left
+        };
         return SignRuns::constant(s, lo, hi);
     }
     pts[m + 1] = hi;
@@ -806,7 +789,7 @@ pub(crate) fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -
     let mut len = 0usize;
     for j in 0..=m {
         let to = pts[j + 1];
-        if !(to > out.breaks[len]) {
+        if to.partial_cmp(&out.breaks[len]) != Some(std::cmp::Ordering::Greater) {
             continue;
         }
         if len > 0 && out.signs[len - 1] == sg[j] {
@@ -1006,19 +989,17 @@ mod tests {
         fn poly(&self) -> Poly<6> {
             let mut c = [0.0; 6];
             c[0] = self.scale;
-            let mut deg = 0;
             let mut factors: Vec<(f64, f64)> = self.roots.iter().map(|&r| (-r, 1.0)).collect();
             if self.tail != 0.0 {
                 factors.push((1.0, self.tail));
             }
-            for (f0, f1) in factors {
+            for (deg, (f0, f1)) in factors.into_iter().enumerate() {
                 let mut n = [0.0; 6];
                 for i in 0..=deg {
                     n[i] += c[i] * f0;
                     n[i + 1] += c[i] * f1;
                 }
                 c = n;
-                deg += 1;
             }
             Poly::new(c)
         }
