@@ -736,31 +736,13 @@ impl TrianglePolys {
     /// undefined or overflows (`N(u) = 0`: a triangle degenerate to a segment seen
     /// edge-on) it is `f64::MAX`.
     pub fn distance(&self, u: f64) -> f64 {
-        let n = self.edges[0].eval(u) + self.edges[1].eval(u) + self.edges[2].eval(u);
-        let s = self.prep.d_poly.eval(u) / n;
-        if s.is_finite() {
-            s
-        } else {
-            f64::MAX
-        }
+        distance_from(self.prep.d_poly.eval(u), self.edges.map(|e| e.eval(u)))
     }
 
     /// Barycentrics of `(a, b, c)` at `u`: `(e_bc, e_ca, e_ab) / N`, clamped to `>= 0`
     /// and normalised to sum 1 (equal thirds where that is undefined).
     pub fn barycentrics(&self, u: f64) -> [f64; 3] {
-        let e = [
-            self.edges[0].eval(u),
-            self.edges[1].eval(u),
-            self.edges[2].eval(u),
-        ];
-        let n = e[0] + e[1] + e[2];
-        let w = e.map(|x| if n != 0.0 { (x / n).max(0.0) } else { 0.0 });
-        let s = w[0] + w[1] + w[2];
-        if s > 0.0 && s.is_finite() {
-            w.map(|x| x / s)
-        } else {
-            [1.0 / 3.0; 3]
-        }
+        barycentrics_from_edges(self.edges.map(|e| e.eval(u)))
     }
 
     /// `(D, N)`: the hit distance is `D(u) / N(u)` with `D = a · (b × c)` (cubic) and
@@ -785,6 +767,31 @@ impl TrianglePolys {
     /// The ray direction.
     pub fn dir(&self) -> DVec3 {
         self.dir
+    }
+}
+
+/// Barycentrics of `(a, b, c)` from the oriented edge values `(e_bc, e_ca, e_ab)`
+/// at one time: `e / N`, clamped to `>= 0` and normalised to sum 1 (equal thirds
+/// where that is undefined).
+pub fn barycentrics_from_edges(e: [f64; 3]) -> [f64; 3] {
+    let n = e[0] + e[1] + e[2];
+    let w = e.map(|x| if n != 0.0 { (x / n).max(0.0) } else { 0.0 });
+    let s = w[0] + w[1] + w[2];
+    if s > 0.0 && s.is_finite() {
+        w.map(|x| x / s)
+    } else {
+        [1.0 / 3.0; 3]
+    }
+}
+
+/// Hit distance `D / N` from `D` and the oriented edge values at one time;
+/// `f64::MAX` where it is not finite.
+pub fn distance_from(d: f64, e: [f64; 3]) -> f64 {
+    let s = d / (e[0] + e[1] + e[2]);
+    if s.is_finite() {
+        s
+    } else {
+        f64::MAX
     }
 }
 

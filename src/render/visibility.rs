@@ -19,7 +19,7 @@
 //! exact; [`Visibility::shortcuts`] turns them off for tests and benchmarks.
 
 use crate::accel::{Accel, Candidate};
-use crate::coverage::{self, MovingTriangle, TrianglePolys};
+use crate::coverage::{self, MovingTriangle, PreparedTriangle, TrianglePolys};
 use crate::math::filter::Temporal;
 use crate::math::poly::Poly;
 use crate::scene::{Scene, SegmentIndex};
@@ -53,22 +53,30 @@ pub struct VisibleList {
     pub polys: Vec<SpanGeometry>,
 }
 
-/// What shading needs to evaluate a span's triangle at a time.
+/// What shading needs to evaluate a span's triangle at a time: the oriented
+/// edge functions and `D` of the sample's ray (104 bytes; the solver's full state
+/// is not kept).
 #[derive(Debug, Clone, Copy)]
 pub enum SpanGeometry {
-    Moving { polys: TrianglePolys, segments: u32 },
+    Moving { edges: [Poly<3>; 3], d: Poly<4>, segments: u32 },
     /// A static triangle: barycentrics and distance are constant.
     Static { bary: [f64; 3], distance: f64 },
 }
 
 impl SpanGeometry {
-    /// Barycentrics `(w0, w1, w2)` and ray distance at shutter time `t`.
+    fn moving(polys: &TrianglePolys, segments: u32) -> Self {
+        SpanGeometry::Moving { edges: polys.edge_polys(), d: polys.depth_poly().0, segments }
+    }
+
+    /// Barycentrics `(w0, w1, w2)` and ray distance at shutter time `t`, as
+    /// [`TrianglePolys::barycentrics`] and [`TrianglePolys::distance`] give them.
     pub fn at(&self, segment: SegmentIndex, t: f64) -> ([f64; 3], f64) {
         match self {
             SpanGeometry::Static { bary, distance } => (*bary, *distance),
-            SpanGeometry::Moving { polys, segments } => {
+            SpanGeometry::Moving { edges, d, segments } => {
                 let u = (t * *segments as f64 - segment as f64).clamp(0.0, 1.0);
-                (polys.barycentrics(u), polys.distance(u))
+                let e = edges.map(|p| p.eval(u));
+                (coverage::barycentrics_from_edges(e), coverage::distance_from(d.eval(u), e))
             }
         }
     }
@@ -128,6 +136,17 @@ pub struct Visibility<'a> {
     pieces: Vec<Piece>,
     intervals: Vec<(f64, f64)>,
     events: Vec<f64>,
+    /// Direct-mapped cache of the direction-independent part of the solver
+    /// (`D(u)` and its sign runs, edge set-up) per (object, triangle, segment):
+    /// neighbouring samples of a tile meet the same candidates.
+    prepared: Vec<Option<(Candidate, PreparedTriangle)>>,
+}
+
+const PREPARED_CACHE: usize = 1 << 12;
+
+fn cache_slot(c: &Candidate) -> usize {
+    let h = crate::math::sampling::mix64(((c.object as u64) << 40) ^ ((c.segment as u64) << 32) ^ c.triangle as u64);
+    (h as usize) & (PREPARED_CACHE - 1)
 }
 
 impl<'a> Visibility<'a> {
@@ -143,6 +162,7 @@ impl<'a> Visibility<'a> {
             pieces: Vec::new(),
             intervals: Vec::new(),
             events: Vec::new(),
+            prepared: vec![None; PREPARED_CACHE],
         }
     }
 
@@ -210,12 +230,21 @@ impl<'a> Visibility<'a> {
                 }
                 continue;
             }
-            let tri = MovingTriangle {
-                start: verts.map(|v| v[0].as_dvec3()),
-                end: verts.map(|v| v[1].as_dvec3()),
-                ids: idx,
+            let slot_c = cache_slot(&c);
+            let polys = match &self.prepared[slot_c] {
+                Some((key, prep)) if *key == c => TrianglePolys::from_prepared(d, prep),
+                _ => {
+                    let tri = MovingTriangle {
+                        start: verts.map(|v| v[0].as_dvec3()),
+                        end: verts.map(|v| v[1].as_dvec3()),
+                        ids: idx,
+                    };
+                    let prep = PreparedTriangle::new(&tri);
+                    let polys = TrianglePolys::from_prepared(d, &prep);
+                    self.prepared[slot_c] = Some((c, prep));
+                    polys
+                }
             };
-            let polys = TrianglePolys::new(d, &tri);
             self.intervals.clear();
             polys.covered(&mut self.intervals);
             if self.intervals.is_empty() {
@@ -235,7 +264,7 @@ impl<'a> Visibility<'a> {
                     self.pieces.push(Piece { cand: slot, t0, t1 });
                 }
             }
-            self.geo.push(Some(SpanGeometry::Moving { polys, segments: segments.max(1) }));
+            self.geo.push(Some(SpanGeometry::moving(&polys, segments.max(1))));
             self.meta.push(c);
         }
         if let Some((_, slot)) = best_static {
@@ -250,13 +279,13 @@ impl<'a> Visibility<'a> {
                 // s = D / N with N = 1: constant depth.
                 (Poly { c: [distance, 0.0, 0.0, 0.0] }, Poly { c: [1.0, 0.0, 0.0] })
             }
-            SpanGeometry::Moving { polys, segments } => {
+            SpanGeometry::Moving { edges, d, segments } => {
                 let seg = self.meta[slot].segment as f64;
                 let k = segments as f64;
                 // u = (a + w (b - a)) K - seg
                 let alpha = a * k - seg;
                 let beta = (b - a) * k;
-                let (d, n) = polys.depth_poly();
+                let n = edges[0].add(&edges[1]).add(&edges[2]);
                 (d.compose_affine(alpha, beta), n.compose_affine(alpha, beta))
             }
         };
