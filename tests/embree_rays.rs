@@ -133,6 +133,11 @@ fn check_scene(seed: u64, options: EmbreeOptions, tally: &mut Tally) {
         if eo != bo {
             tally.occlusion_disagree += 1;
         }
+        // The exact occlusion must agree with brute force always, not just mostly:
+        // it is the same f64 predicate behind a conservative cull.
+        assert_eq!(embree.occluded_exact(&shadow), bo, "seed {seed}: exact occlusion differs: {shadow:?}");
+        let unbounded = Ray { tmax: f32::INFINITY, ..shadow };
+        assert_eq!(embree.occluded_exact(&unbounded), brute.occluded(&unbounded), "seed {seed}: {unbounded:?}");
     }
 }
 
@@ -215,6 +220,8 @@ fn grazing_rays_disagree_only_as_grazes() {
                 tally.disagree += 1;
                 assert!(grazing(&scene, &ray, &e, &b), "not a graze: {ray:?}\n embree {e:?}\n brute {b:?}");
             }
+            // Exact occlusion has no grazes: it is brute force's own predicate.
+            assert_eq!(embree.occluded_exact(&ray), brute.occluded(&ray), "exact occlusion on a graze: {ray:?}");
         }
     }
     eprintln!("grazing_rays_disagree_only_as_grazes: {tally:?}");

@@ -52,6 +52,16 @@ impl BruteForce {
     }
 }
 
+/// The motion segment of `segments` uniform ones that contains shutter time `t`
+/// (clamped to `[0, 1]`; `t = 1` is in the last). 0 for a static mesh.
+pub fn segment_of_time(segments: u32, t: f64) -> u32 {
+    if segments == 0 {
+        return 0;
+    }
+    let x = t.clamp(0.0, 1.0) * segments as f64;
+    (x.floor() as u32).min(segments - 1)
+}
+
 /// The vertices of triangle `tri` of `mesh` at shutter time `t`, interpolated in
 /// `f64` from the `f32` keys (the exact motion model).
 pub fn triangle_at_f64(mesh: &MotionMesh, tri: u32, t: f64) -> [DVec3; 3] {
@@ -59,15 +69,21 @@ pub fn triangle_at_f64(mesh: &MotionMesh, tri: u32, t: f64) -> [DVec3; 3] {
     if mesh.is_static() {
         return idx.map(|v| mesh.keys[0][v as usize].as_dvec3());
     }
-    let k_count = mesh.segments() as f64;
-    let x = t.clamp(0.0, 1.0) * k_count;
-    let k = (x.floor() as usize).min(mesh.segments() as usize - 1);
+    let x = t.clamp(0.0, 1.0) * mesh.segments() as f64;
+    let k = segment_of_time(mesh.segments(), t) as usize;
     let u = x - k as f64;
     idx.map(|v| {
         let a = mesh.keys[k][v as usize].as_dvec3();
         let b = mesh.keys[k + 1][v as usize].as_dvec3();
         a + (b - a) * u
     })
+}
+
+/// The exact hit distance of the ray `origin + s dir` with triangle `tri` of `mesh`
+/// at time `t` (`s > 0`), or `None`: the one predicate every backend's exact
+/// occlusion uses, so their answers agree bit for bit.
+pub fn exact_hit_at(mesh: &MotionMesh, tri: u32, origin: DVec3, dir: DVec3, t: f64) -> Option<f64> {
+    ray_triangle_f64(origin, dir, triangle_at_f64(mesh, tri, t)).map(|h| h.0)
 }
 
 /// Exact (`f64`) ray–triangle test by signed volumes relative to the ray origin:
@@ -109,6 +125,10 @@ impl Accel for BruteForce {
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
+        self.closest(ray, true).is_some()
+    }
+
+    fn occluded_exact(&self, ray: &Ray) -> bool {
         self.closest(ray, true).is_some()
     }
 

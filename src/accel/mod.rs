@@ -77,6 +77,12 @@ pub trait Accel: Send + Sync {
     /// Whether any shadow-casting triangle is hit with `tmin < distance < tmax` at `ray.time`.
     fn occluded(&self, ray: &Ray) -> bool;
 
+    /// [`occluded`](Accel::occluded) decided by the exact `f64` predicate
+    /// [`brute::exact_hit_at`] for every shadow caster the backend cannot cull
+    /// conservatively: the same answer on every backend, bit for bit. The analytic
+    /// method uses it so that its images do not depend on the accelerator.
+    fn occluded_exact(&self, ray: &Ray) -> bool;
+
     /// The backend's name, for stats and EXR headers.
     fn name(&self) -> &'static str;
 

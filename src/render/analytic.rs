@@ -219,7 +219,7 @@ impl<'a> Analytic<'a> {
             }
         };
         let sp = surface_point(self.scene, span.object, span.triangle, t as f32, b, Some(position), wo);
-        shade::shade(self.scene, self.accel, &sp, wo, t as f32)
+        shade::shade(self.scene, self.accel, shade::Shadows::Exact, &sp, wo, t as f32)
     }
 
     /// Depth, id and motion of the nearest surface the position sees during the

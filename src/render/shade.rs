@@ -140,10 +140,19 @@ fn shadow_offset(p: Vec3) -> f32 {
     2e-5 * (1.0 + p.abs().max_element())
 }
 
+/// How shadow rays are answered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shadows {
+    /// The backend's own (fast, float) occlusion test.
+    Backend,
+    /// [`Accel::occluded_exact`]: identical on every backend.
+    Exact,
+}
+
 /// Outgoing radiance towards the viewer at `sp`, time `t`: the sum over all
 /// lights of Lambert plus normalised Blinn-Phong, each light tested for shadow
 /// with a ray at `t` when it casts shadows. `wo` points towards the viewer.
-pub fn shade(scene: &Scene, accel: &dyn Accel, sp: &SurfacePoint, wo: Vec3, t: f32) -> Rgb {
+pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoint, wo: Vec3, t: f32) -> Rgb {
     let obj: &Object = &scene.objects[sp.object as usize];
     let kd = albedo(&obj.material, sp) * (1.0 / PI);
     let wo = wo.normalize_or_zero();
@@ -183,7 +192,11 @@ pub fn shade(scene: &Scene, accel: &dyn Accel, sp: &SurfacePoint, wo: Vec3, t: f
         if light.casts_shadows {
             let origin = sp.position + sp.ng * shadow_offset(sp.position);
             let ray = Ray { origin, dir: to_light, tmin: 0.0, tmax, time: t };
-            if accel.occluded(&ray) {
+            let blocked = match shadows {
+                Shadows::Backend => accel.occluded(&ray),
+                Shadows::Exact => accel.occluded_exact(&ray),
+            };
+            if blocked {
                 continue;
             }
         }
@@ -249,15 +262,15 @@ mod tests {
         let accel = BruteForce::new(&scene);
         let sp = surface_point(&scene, 0, 0, 0.5, [0.2, 0.3, 0.5], None, Vec3::Z);
         assert!((sp.ng - Vec3::Z).length() < 1e-6);
-        let l = shade(&scene, &accel, &sp, Vec3::Z, 0.5);
+        let l = shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5);
         assert!((l - Rgb::splat(0.8)).abs().max_element() < 1e-6, "{l}");
         // Oblique sun: cos 60° = 0.5.
         let scene = plane_scene(Albedo::Constant(Rgb::splat(0.8)), vec![sun(Vec3::new(3f32.sqrt(), 0.0, 1.0), PI)]);
-        let l = shade(&scene, &accel, &sp, Vec3::Z, 0.5);
+        let l = shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5);
         assert!((l.x - 0.4).abs() < 1e-6, "{l}");
         // Sun from behind the plane: dark.
         let scene = plane_scene(Albedo::Constant(Rgb::splat(0.8)), vec![sun(-Vec3::Z, PI)]);
-        assert_eq!(shade(&scene, &accel, &sp, Vec3::Z, 0.5), Rgb::ZERO);
+        assert_eq!(shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5), Rgb::ZERO);
     }
 
     #[test]
@@ -288,12 +301,12 @@ mod tests {
         let mut sp = surface_point(&scene, 0, 0, 0.5, [0.2, 0.3, 0.5], None, wo);
         // Directly below the spot at distance 3: E = I / 9, radiance = E / π = 4.
         sp.position = Vec3::new(0.0, 0.0, -4.0);
-        let l = shade(&scene, &accel, &sp, wo, 0.5);
+        let l = shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5);
         assert!((l.x - 4.0).abs() < 1e-4, "{l}");
         // Just outside the cone (radius 0.75 at distance 3): dark.
         sp.position = Vec3::new(0.76, 0.0, -4.0);
-        assert_eq!(shade(&scene, &accel, &sp, wo, 0.5), Rgb::ZERO);
+        assert_eq!(shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5), Rgb::ZERO);
         sp.position = Vec3::new(0.74, 0.0, -4.0);
-        assert!(shade(&scene, &accel, &sp, wo, 0.5).x > 3.0);
+        assert!(shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5).x > 3.0);
     }
 }

@@ -65,7 +65,7 @@ impl<'a> Stochastic<'a> {
                 let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
                 let position = dir * hit.distance;
                 let sp = surface_point(self.scene, hit.object, hit.triangle, t, bary, Some(position), -dir);
-                let rgb = shade::shade(self.scene, self.accel, &sp, -dir, t);
+                let rgb = shade::shade(self.scene, self.accel, shade::Shadows::Backend, &sp, -dir, t);
                 let motion = if self.aovs.motion {
                     shade::motion_vector(self.scene, &self.proj, hit.object, hit.triangle, bary)
                 } else {

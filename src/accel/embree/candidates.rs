@@ -9,9 +9,10 @@
 //! data it copies at build time.
 
 use super::scene::UserPrimitives;
+use crate::accel::brute::{exact_hit_at, segment_of_time};
 use crate::accel::{pad_box, Candidate};
 use crate::scene::MotionMesh;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
 /// The swept boxes of one object; primitive `tri * segments + seg`.
 pub(super) struct SweptBoxes {
@@ -20,10 +21,13 @@ pub(super) struct SweptBoxes {
     segments: u32,
     /// Padded boxes `[lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]`, one per primitive.
     boxes: Vec<[f32; 6]>,
+    /// Keys and triangles (only) for the exact occlusion test.
+    mesh: MotionMesh,
+    casts_shadows: bool,
 }
 
 impl SweptBoxes {
-    pub(super) fn new(object: u32, mesh: &MotionMesh) -> SweptBoxes {
+    pub(super) fn new(object: u32, mesh: &MotionMesh, casts_shadows: bool) -> SweptBoxes {
         let segments = mesh.segments().max(1);
         let mut boxes = Vec::with_capacity(mesh.triangles.len() * segments as usize);
         for tri in 0..mesh.triangles.len() as u32 {
@@ -35,13 +39,37 @@ impl SweptBoxes {
                 boxes.push([lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]);
             }
         }
-        SweptBoxes { object, segments, boxes }
+        let mesh = MotionMesh { keys: mesh.keys.clone(), triangles: mesh.triangles.clone(), ..MotionMesh::default() };
+        SweptBoxes { object, segments, boxes, mesh, casts_shadows }
     }
 
-    /// Bytes held by the boxes.
+    /// Bytes held by the boxes and the copied keys and triangles.
     pub(super) fn memory_bytes(&self) -> u64 {
-        (self.boxes.capacity() * std::mem::size_of::<[f32; 6]>() + std::mem::size_of::<Self>()) as u64
+        let keys: usize = self.mesh.keys.iter().map(|k| k.capacity() * std::mem::size_of::<Vec3>()).sum();
+        (self.boxes.capacity() * std::mem::size_of::<[f32; 6]>()
+            + keys
+            + self.mesh.triangles.capacity() * 12
+            + std::mem::size_of::<Self>()) as u64
     }
+}
+
+/// An exact occlusion query at one time: the backend-independent shadow test
+/// (`brute::exact_hit_at` on every shadow caster of the segment containing `time`
+/// whose box the ray meets), so every accelerator answers it identically.
+pub(super) struct OcclusionQuery {
+    pub(super) ray: SlabRay,
+    pub(super) origin: DVec3,
+    pub(super) dir: DVec3,
+    pub(super) tmin: f64,
+    pub(super) tmax: f64,
+    pub(super) time: f64,
+    pub(super) hit: bool,
+}
+
+/// What a traversal of the swept boxes collects.
+pub(super) enum BoxQuery {
+    Candidates(CandidateQuery),
+    Occlusion(OcclusionQuery),
 }
 
 /// The state of one candidate query: the ray prepared for slab tests, and the
@@ -52,7 +80,7 @@ pub(super) struct CandidateQuery {
 }
 
 impl UserPrimitives for SweptBoxes {
-    type Query = CandidateQuery;
+    type Query = BoxQuery;
 
     fn count(&self) -> u32 {
         self.boxes.len() as u32
@@ -65,10 +93,31 @@ impl UserPrimitives for SweptBoxes {
         }
     }
 
-    fn visit(&self, prim: u32, query: &mut CandidateQuery) {
-        let Some(b) = self.boxes.get(prim as usize) else { return };
-        if query.ray.meets(b) {
-            query.out.push(Candidate { object: self.object, triangle: prim / self.segments, segment: prim % self.segments });
+    fn visit(&self, prim: u32, query: &mut BoxQuery) -> bool {
+        let Some(b) = self.boxes.get(prim as usize) else { return false };
+        match query {
+            BoxQuery::Candidates(q) => {
+                if q.ray.meets(b) {
+                    q.out.push(Candidate { object: self.object, triangle: prim / self.segments, segment: prim % self.segments });
+                }
+                false
+            }
+            BoxQuery::Occlusion(q) => {
+                if !self.casts_shadows || prim % self.segments != segment_of_time(self.mesh.segments(), q.time) {
+                    return false;
+                }
+                if !q.ray.meets_before(b, q.tmax) {
+                    return false;
+                }
+                let tri = prim / self.segments;
+                if let Some(s) = exact_hit_at(&self.mesh, tri, q.origin, q.dir, q.time) {
+                    if s > q.tmin && s < q.tmax {
+                        q.hit = true;
+                        return true;
+                    }
+                }
+                false
+            }
         }
     }
 }
@@ -110,8 +159,14 @@ impl SlabRay {
     /// Whether the ray meets the closed box `[lo, hi]` (`b = [lo, hi]` as in
     /// [`SweptBoxes`]) at some `s > 0` — never `false` when it truly does.
     pub(super) fn meets(&self, b: &[f32; 6]) -> bool {
+        self.meets_before(b, f64::INFINITY)
+    }
+
+    /// Whether the ray meets the box at some `0 < s <= tmax` — never `false` when
+    /// it truly does.
+    pub(super) fn meets_before(&self, b: &[f32; 6], tmax: f64) -> bool {
         let mut near = 0.0f64;
-        let mut far = f64::INFINITY;
+        let mut far = tmax + tmax.abs() * SLAB_RELATIVE_ERROR;
         for axis in 0..3 {
             let lo = b[axis] as f64;
             let hi = b[axis + 3] as f64;
@@ -196,7 +251,7 @@ mod tests {
             uvs: None,
             triangles: vec![[0, 1, 2]],
         };
-        let boxes = SweptBoxes::new(3, &mesh);
+        let boxes = SweptBoxes::new(3, &mesh, true);
         assert_eq!(boxes.count(), 2);
         let (lo, hi) = boxes.bounds(0);
         assert!(lo.cmple(Vec3::ZERO).all() && hi.cmpge(Vec3::new(6.0, 6.0, 5.0)).all());
@@ -205,9 +260,11 @@ mod tests {
         assert!(lo.x < 0.0 && lo.x > -2e-5, "padded by a few ulps, not more: {lo}");
         let (lo, hi) = boxes.bounds(1);
         assert!(lo.cmple(Vec3::splat(-5.0)).all() && hi.cmpge(Vec3::new(6.0, 6.0, 5.0)).all());
-        let mut q = CandidateQuery { ray: SlabRay::new(Vec3::new(0.1, 0.1, 10.0), -Vec3::Z).unwrap(), out: vec![] };
+        let mut q =
+            BoxQuery::Candidates(CandidateQuery { ray: SlabRay::new(Vec3::new(0.1, 0.1, 10.0), -Vec3::Z).unwrap(), out: vec![] });
         boxes.visit(1, &mut q);
         boxes.visit(7, &mut q); // out of range: ignored
+        let BoxQuery::Candidates(q) = q else { unreachable!() };
         assert_eq!(q.out, vec![Candidate { object: 3, triangle: 0, segment: 1 }]);
     }
 }

@@ -40,7 +40,7 @@ pub use scene::BuildQuality;
 use super::{Accel, BuildStats, Candidate, Hit, Ray};
 use crate::scene::{Scene, MAX_TIME_STEPS};
 use crate::{Error, Result};
-use candidates::{CandidateQuery, SlabRay, SweptBoxes};
+use candidates::{BoxQuery, CandidateQuery, OcclusionQuery, SlabRay, SweptBoxes};
 use device::Device;
 use glam::Vec3;
 use scene::{CommittedScene, Geometry, SceneBuilder, SceneConfig, UserScene};
@@ -144,7 +144,7 @@ impl EmbreeAccel {
             if let (Some(shadows), true) = (shadows.as_mut(), object.casts_shadows) {
                 shadows.attach(&geometry, id)?;
             }
-            boxes.push((id, SweptBoxes::new(id, mesh)));
+            boxes.push((id, SweptBoxes::new(id, mesh, object.casts_shadows)));
         }
         let rays = rays.commit()?;
         let shadows = match shadows {
@@ -205,8 +205,33 @@ fn validate(scene: &Scene) -> Result<()> {
 impl Accel for EmbreeAccel {
     fn candidates(&self, origin: Vec3, dir: Vec3, out: &mut Vec<Candidate>) {
         let Some(ray) = SlabRay::new(origin, dir) else { return };
-        let query = CandidateQuery { ray, out: std::mem::take(out) };
-        *out = self.candidates.query(origin, dir, query).out;
+        let query = BoxQuery::Candidates(CandidateQuery { ray, out: std::mem::take(out) });
+        if let BoxQuery::Candidates(q) = self.candidates.query(origin, dir, f32::INFINITY, query) {
+            *out = q.out;
+        }
+    }
+
+    fn occluded_exact(&self, ray: &Ray) -> bool {
+        let Some(slab) = SlabRay::new(ray.origin, ray.dir) else { return false };
+        if !(ray.tmax > ray.tmin) || !ray.time.is_finite() {
+            return false;
+        }
+        let query = BoxQuery::Occlusion(OcclusionQuery {
+            ray: slab,
+            origin: ray.origin.as_dvec3(),
+            dir: ray.dir.as_dvec3(),
+            tmin: ray.tmin as f64,
+            tmax: ray.tmax as f64,
+            time: ray.time as f64,
+            hit: false,
+        });
+        // Embree culls by f32 boxes; the padded boxes and the callback's own
+        // conservative slab test make that safe. `tmax` may be infinite.
+        let tmax = if ray.tmax.is_finite() { ray.tmax.next_up() } else { f32::INFINITY };
+        match self.candidates.query(ray.origin, ray.dir, tmax, query) {
+            BoxQuery::Occlusion(q) => q.hit,
+            BoxQuery::Candidates(_) => false,
+        }
     }
 
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
@@ -399,14 +424,14 @@ mod tests {
             fn bounds(&self, _prim: u32) -> (Vec3, Vec3) {
                 (Vec3::splat(-1.0), Vec3::splat(1.0))
             }
-            fn visit(&self, _prim: u32, query: &mut u32) {
+            fn visit(&self, _prim: u32, query: &mut u32) -> bool {
                 *query += 1;
                 panic!("boom");
             }
         }
         let device = Device::new().unwrap();
         let scene = UserScene::build(&device, SceneConfig::default(), vec![(0, Panicky)]).unwrap();
-        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| scene.query(Vec3::Z * 5.0, -Vec3::Z, 0)));
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| scene.query(Vec3::Z * 5.0, -Vec3::Z, f32::INFINITY, 0)));
         let payload = result.expect_err("the panic must come back");
         assert_eq!(payload.downcast_ref::<&str>(), Some(&"boom"));
     }

@@ -298,8 +298,9 @@ pub(super) trait UserPrimitives: Send + Sync + 'static {
     /// The box `[lower, upper]` of primitive `prim` (single time step).
     fn bounds(&self, prim: u32) -> (Vec3, Vec3);
     /// Called for every primitive whose box Embree's traversal could not exclude.
-    /// Never reports a hit: traversal always continues.
-    fn visit(&self, prim: u32, query: &mut Self::Query);
+    /// Never reports a hit; returns `true` to stop the traversal (the query's
+    /// answer is known), `false` to continue.
+    fn visit(&self, prim: u32, query: &mut Self::Query) -> bool;
 }
 
 /// What a user geometry's `geometryUserPtr` points to.
@@ -372,11 +373,12 @@ impl<P: UserPrimitives> UserScene<P> {
         self.data.iter().map(|d| &d.prims)
     }
 
-    /// Traces the ray `origin + s dir`, `s ∈ [0, ∞)`, calling `P::visit` with
-    /// `query` for every primitive Embree reaches. A panic in `visit` resumes here.
-    pub(super) fn query(&self, origin: Vec3, dir: Vec3, query: P::Query) -> P::Query {
+    /// Traces the ray `origin + s dir`, `s ∈ [0, tmax)`, calling `P::visit` with
+    /// `query` for every primitive Embree reaches until a visit asks to stop. A
+    /// panic in `visit` resumes here.
+    pub(super) fn query(&self, origin: Vec3, dir: Vec3, tmax: f32, query: P::Query) -> P::Query {
         let mut context = QueryContext { base: sys::RTCIntersectContext::initialised(), query, panic: None };
-        let Some(ray) = embree_ray(&Ray { origin, dir, tmin: 0.0, tmax: f32::INFINITY, time: 0.0 }) else {
+        let Some(ray) = embree_ray(&Ray { origin, dir, tmin: 0.0, tmax, time: 0.0 }) else {
             return context.query;
         };
         let mut rayhit = sys::RTCRayHit {
@@ -437,8 +439,10 @@ unsafe extern "C" fn bounds_trampoline<P: UserPrimitives>(args: *const sys::RTCB
 }
 
 /// Intersect callback: calls `P::visit` once when any lane of the packet is valid
-/// (queries are single rays, `N == 1`) and never modifies the ray or hit, so Embree
-/// keeps traversing. A panic is caught and parked in the context for `query`.
+/// (queries are single rays, `N == 1`) and never reports a hit, so Embree keeps
+/// traversing — unless the visit asks to stop: then the lane's `tfar` is set to
+/// `-inf` (as Embree's own occlusion does), which culls everything left. A panic is
+/// caught and parked in the context for `query`.
 unsafe extern "C" fn intersect_trampoline<P: UserPrimitives>(args: *const sys::RTCIntersectFunctionNArguments) {
     // SAFETY: Embree passes valid arguments for this call: `valid` has `N` entries,
     // the user pointer is our `UserData<P>` (shared access), and `context` is the
@@ -456,8 +460,14 @@ unsafe extern "C" fn intersect_trampoline<P: UserPrimitives>(args: *const sys::R
             return;
         }
         let prim = args.primID;
-        if let Err(payload) = catch_unwind(AssertUnwindSafe(|| data.prims.visit(prim, &mut context.query))) {
-            context.panic = Some(payload);
+        match catch_unwind(AssertUnwindSafe(|| data.prims.visit(prim, &mut context.query))) {
+            Ok(false) => {}
+            Ok(true) => {
+                if let Some(lane) = valid.iter().position(|&v| v != 0) {
+                    *sys::rtc_ray_n_tfar(args.rayhit, args.N, lane as u32) = f32::NEG_INFINITY;
+                }
+            }
+            Err(payload) => context.panic = Some(payload),
         }
     }
 }

@@ -23,6 +23,18 @@ include!(concat!(env!("CARGO_MANIFEST_DIR"), "/vendor-bindings/embree3.rs"));
 /// macro, which bindgen skips).
 pub const RTC_INVALID_GEOMETRY_ID: u32 = u32::MAX;
 
+/// Port of the inline `RTCRayN_tfar` of `rtcore_ray.h`: the address of lane `i`'s
+/// `tfar` in an `N`-wide SOA ray (`RTCRayHitN` starts with its `RTCRayN`), i.e.
+/// `((float*)ray)[8*N + i]`.
+///
+/// # Safety
+/// `rayhit` must point to a live `RTCRayHitN` of width `n` and `i < n`.
+pub unsafe fn rtc_ray_n_tfar(rayhit: *mut RTCRayHitN, n: u32, i: u32) -> *mut f32 {
+    // SAFETY: the caller guarantees the SOA layout of width `n`; lane `i` of the
+    // ninth float array (`tfar`) is inside it.
+    unsafe { rayhit.cast::<f32>().add(8 * n as usize + i as usize) }
+}
+
 /// Port of the header-only `RTC_FORCEINLINE void rtcInitIntersectContext(...)` of
 /// `rtcore_common.h` (3.13.5): incoherent flags, no context filter, every level of the
 /// instance-ID stack invalid. The `instStackSize` and `minWidthDistanceFactor` members
