@@ -37,7 +37,8 @@
 //! function of the pixel, so the image does not depend on the tiling.
 //!
 //! **Shortcuts** (exact, DESIGN.md §9): time-constant shading (a static object under
-//! static lights) takes one shading sample per object; static meshes take the
+//! static lights, when no moving object casts shadows) takes one shading sample
+//! per object; static meshes take the
 //! static visibility path. `shortcuts = false` turns all of them off.
 
 use super::camera::Projection;
@@ -114,7 +115,12 @@ impl<'a> Analytic<'a> {
     /// (static coverage, nearest-static pruning, time-constant shading).
     pub fn with_shortcuts(scene: &'a Scene, accel: &'a dyn Accel, aovs: Aovs, shortcuts: bool) -> Self {
         let s = &scene.settings;
+        // Shading of a static object is constant over the shutter when the lights
+        // are static and nothing that moves can change its shadows.
         let lights_static = scene.lights.iter().all(|l| l.is_static());
+        let moving_casters = scene.objects.iter().any(|o| o.casts_shadows && !o.mesh.is_static());
+        let shadows_static = !moving_casters || scene.lights.iter().all(|l| !l.casts_shadows);
+        let lights_static = lights_static && shadows_static;
         Analytic {
             scene,
             accel,
@@ -247,15 +253,21 @@ impl<'a> Analytic<'a> {
 
     /// Solves visibility positions `first..first+count` of pixel `(px, py)`.
     fn visibility(&self, vis: &mut Visibility, stats: &mut VisStats, px: u32, py: u32, first: u32, count: u32, out: &mut Vec<VisPos>) {
-        let stream = PixelStream::new(self.scene.settings.seed, px, py, DOMAIN_VIS);
         for j in first..first + count {
-            let x = px as f64 + stream.sobol_f64(j, 0);
-            let y = py as f64 + stream.sobol_f64(j, 1);
+            let (x, y) = visibility_position(self.scene.settings.seed, px, py, j);
             let mut list = VisibleList::default();
             vis.solve(self.proj.dir(x, y), &mut list, stats);
             out.push(VisPos { x, y, list });
         }
     }
+}
+
+/// Film position of visibility position `j` of pixel `(px, py)` under `seed`: the
+/// `j`-th point of the pixel's Owen-scrambled Sobol stream (stratified for every
+/// power-of-two prefix; adaptive positions continue the stream).
+pub fn visibility_position(seed: u64, px: u32, py: u32, j: u32) -> (f64, f64) {
+    let stream = PixelStream::new(seed, px, py, DOMAIN_VIS);
+    (px as f64 + stream.sobol_f64(j, 0), py as f64 + stream.sobol_f64(j, 1))
 }
 
 /// A random permutation of `0..n`, a pure function of the stream.
@@ -540,6 +552,8 @@ impl RegionSampler for Analytic<'_> {
         counters.add("seconds.shading", t_shade.elapsed().as_secs_f64());
         counters.add("visibility_samples", vstats.samples as f64);
         counters.add("candidates", vstats.candidates as f64);
+        counters.add("static_coverage_tests", vstats.static_tests as f64);
+        counters.add("moving_coverage_solves", vstats.moving_solves as f64);
         counters.add("visible_spans", vstats.spans as f64);
         counters.add("depth_solves", vstats.depth_solves as f64);
         counters.add("shading_positions_adaptive", extra_positions_total as f64);

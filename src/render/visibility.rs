@@ -98,6 +98,10 @@ impl VisibleList {
 pub struct VisStats {
     pub samples: u64,
     pub candidates: u64,
+    /// Candidates of static meshes decided by one coverage test.
+    pub static_tests: u64,
+    /// Candidates of moving meshes decided by the root-finding solver.
+    pub moving_solves: u64,
     pub spans: u64,
     pub depth_solves: u64,
     pub seconds_candidates: f64,
@@ -140,6 +144,8 @@ pub struct Visibility<'a> {
     /// (`D(u)` and its sign runs, edge set-up) per (object, triangle, segment):
     /// neighbouring samples of a tile meet the same candidates.
     prepared: Vec<Option<(Candidate, PreparedTriangle)>>,
+    static_tests: u64,
+    moving_solves: u64,
 }
 
 const PREPARED_CACHE: usize = 1 << 12;
@@ -163,6 +169,8 @@ impl<'a> Visibility<'a> {
             intervals: Vec::new(),
             events: Vec::new(),
             prepared: vec![None; PREPARED_CACHE],
+            static_tests: 0,
+            moving_solves: 0,
         }
     }
 
@@ -186,7 +194,11 @@ impl<'a> Visibility<'a> {
         let t_cov = Instant::now();
         stats.seconds_candidates += (t_cov - t_start).as_secs_f64();
 
+        self.static_tests = 0;
+        self.moving_solves = 0;
         self.coverage(d);
+        stats.static_tests += self.static_tests;
+        stats.moving_solves += self.moving_solves;
         let t_depth = Instant::now();
         stats.seconds_coverage += (t_depth - t_cov).as_secs_f64();
 
@@ -209,6 +221,7 @@ impl<'a> Visibility<'a> {
             let verts = mesh.segment_vertices(c.triangle, c.segment);
             let slot = self.geo.len();
             if mesh.is_static() && self.shortcuts {
+                self.static_tests += 1;
                 let tri = verts.map(|v| v[0].as_dvec3());
                 if coverage::static_covers(d, tri, idx) {
                     let polys = TrianglePolys::new(d, &MovingTriangle { start: tri, end: tri, ids: idx });
@@ -230,6 +243,7 @@ impl<'a> Visibility<'a> {
                 }
                 continue;
             }
+            self.moving_solves += 1;
             let slot_c = cache_slot(&c);
             let polys = match &self.prepared[slot_c] {
                 Some((key, prep)) if *key == c => TrianglePolys::from_prepared(d, prep),

@@ -1,0 +1,309 @@
+//! The analytic method end to end: closed forms (coverage, depth crossings), the
+//! exact shortcuts, backend independence, and convergence to the stochastic
+//! reference on the paper scenes.
+
+use staa::accel::{self, Accel};
+use staa::math::filter::Temporal;
+use staa::render::analytic::visibility_position;
+use staa::render::visibility::{VisStats, Visibility, VisibleList};
+use staa::render::{self, Frame, RenderOptions};
+use staa::scene::{load_scene, load_scene_str, AccelKind, Scene};
+use std::path::{Path, PathBuf};
+
+fn default_accel() -> AccelKind {
+    if cfg!(feature = "embree") {
+        AccelKind::Embree
+    } else {
+        AccelKind::Bvh
+    }
+}
+
+fn from_text(text: &str, overrides: &[(&str, &str)]) -> Scene {
+    let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let mut s = load_scene_str(Path::new("inline.toml"), text, &o).unwrap_or_else(|e| panic!("{e}"));
+    s.settings.accel = default_accel();
+    s
+}
+
+fn paper(name: &str, overrides: &[(&str, &str)]) -> Scene {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name);
+    let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let mut s = load_scene(&path, &o).unwrap_or_else(|e| panic!("{name}: {e}"));
+    s.settings.accel = default_accel();
+    s
+}
+
+fn render_with(scene: &Scene, accel: &dyn Accel, shortcuts: bool) -> (Frame, render::RenderStats) {
+    let opts = RenderOptions { shortcuts, ..RenderOptions::default() };
+    let out = render::render(scene, accel, &opts).unwrap();
+    assert!(out.frame.all_finite(), "NaN or Inf in the image");
+    (out.frame, out.stats)
+}
+
+fn render_frame(scene: &Scene) -> (Frame, render::RenderStats) {
+    let a = accel::build(scene, scene.settings.accel).unwrap();
+    render_with(scene, a.as_ref(), true)
+}
+
+fn rgb(f: &Frame) -> Vec<f32> {
+    let (r, g, b) = (f.channel("R").unwrap(), f.channel("G").unwrap(), f.channel("B").unwrap());
+    (0..r.len()).flat_map(|i| [r[i], g[i], b[i]]).collect()
+}
+
+fn mse(a: &[f32], b: &[f32]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>() / a.len() as f64
+}
+
+/// A white (radiance 1) 2 × 2 plane at z = 0 crossing the paper camera's view from
+/// x = -3 to x = 3 during the shutter; black background.
+const WHITE_PLANE: &str = r#"
+[render]
+width = 64
+height = 64
+method = "analytic"
+visibility_samples = 1
+visibility_adaptive = 0
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.white]
+albedo = 1
+[[objects]]
+name = "plane"
+shape = { quad = { size = [2, 2] } }
+material = "white"
+[[objects.keys]]
+time = 0
+translate = [-3, 0, 0]
+[[objects.keys]]
+time = 1
+translate = [3, 0, 0]
+[[lights]]
+type = "sun"
+direction = [0, 0, 1]
+irradiance = 3.141592653589793
+"#;
+
+/// The fraction of the shutter during which the plane covers the point (x, y) of
+/// the plane z = 0: `|x - c(t)| <= 1` with `c(t) = -3 + 6 t`, and `|y| <= 1`.
+fn white_plane_coverage(x: f64, y: f64) -> f64 {
+    if y.abs() > 1.0 {
+        return 0.0;
+    }
+    let t0 = ((x - 1.0 + 3.0) / 6.0).clamp(0.0, 1.0);
+    let t1 = ((x + 1.0 + 3.0) / 6.0).clamp(0.0, 1.0);
+    t1 - t0
+}
+
+#[test]
+fn one_sample_per_pixel_equals_the_exact_coverage_fraction() {
+    let scene = from_text(WHITE_PLANE, &[]);
+    let (frame, _) = render_frame(&scene);
+    let r = frame.channel("R").unwrap();
+    let a = frame.channel("A").unwrap();
+    let n = 64u32;
+    let mut worst: f64 = 0.0;
+    let mut covered = 0;
+    for py in 0..n {
+        for px in 0..n {
+            let (fx, fy) = visibility_position(scene.settings.seed, px, py, 0);
+            let x = fx / n as f64 * 4.0 - 2.0;
+            let y = 2.0 - fy / n as f64 * 4.0;
+            let expected = white_plane_coverage(x, y);
+            let i = (py * n + px) as usize;
+            // Far from the plane's top and bottom edges (y = ±1 is where a sample
+            // may fall on either side of the float image of the edge).
+            if (y.abs() - 1.0).abs() < 1e-5 {
+                continue;
+            }
+            worst = worst.max((r[i] as f64 - expected).abs());
+            assert!((r[i] as f64 - expected).abs() < 1e-6, "pixel ({px},{py}): {} vs {expected}", r[i]);
+            assert!((a[i] as f64 - expected).abs() < 1e-6, "alpha ({px},{py})");
+            covered += (expected > 0.0) as u32;
+        }
+    }
+    eprintln!("worst |pixel - coverage| = {worst:.2e} over {covered} covered pixels");
+    assert!(covered > 1000);
+}
+
+/// Two large planes facing the camera: A static at z = 0 (red), B (green)
+/// tilted, `z = -1 + 4t + 0.5 x`, passing through A during the shutter. Seen
+/// through the point x of A, B is behind A until `t_c = (1 - 0.5 x) / 4`.
+const CROSSING: &str = r#"
+[render]
+width = 16
+height = 16
+method = "analytic"
+visibility_adaptive = 0
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.red]
+albedo = [1, 0, 0]
+[materials.green]
+albedo = [0, 1, 0]
+[[objects]]
+name = "a"
+shape = { quad = { size = [40, 40] } }
+material = "red"
+[[objects]]
+name = "b"
+shape = { quad = { size = [40, 40] } }
+material = "green"
+[[objects.keys]]
+time = 0
+translate = [0, 0, -1]
+rotate = { axis = [0, 1, 0], angle = -26.56505117707799 }
+[[objects.keys]]
+time = 1
+translate = [0, 0, 3]
+rotate = { axis = [0, 1, 0], angle = -26.56505117707799 }
+[[lights]]
+type = "sun"
+direction = [0, 0, 1]
+irradiance = 3.141592653589793
+"#;
+
+#[test]
+fn depth_crossing_splits_visible_time_at_the_analytic_crossing() {
+    // rotate about +Y by -atan(1/2): local (x, 0, 0) -> (x cos, 0, x sin) with
+    // tan = 1/2, so the plane is z = z0 + 0.5 x (the quad's local z = 0).
+    let scene = from_text(CROSSING, &[]);
+    let a = accel::build(&scene, scene.settings.accel).unwrap();
+    let temporal = Temporal::new(&scene.settings.temporal_filter);
+    for shortcuts in [true, false] {
+        let mut vis = Visibility::new(&scene, a.as_ref(), &temporal, shortcuts);
+        let mut list = VisibleList::default();
+        let mut stats = VisStats::default();
+        let mut checked = 0;
+        for i in 0..200 {
+            // Rays through points x ∈ [-1.9, 1.9] of the plane z = 0 (render z = -4).
+            let x = -1.9 + 3.8 * (i as f64 / 199.0);
+            let y = 0.37 * ((i * 7) % 11) as f64 / 11.0 - 0.15;
+            let dir = glam::Vec3::new(x as f32, y as f32, -4.0);
+            vis.solve(dir, &mut list, &mut stats);
+            // Reference from the f32 render-space geometry the solver sees: the
+            // point of A on the ray, and the time at which B's moving plane passes
+            // through it (bisection of the cubic det in f64).
+            let d = dir.as_dvec3();
+            let mesh_a = &scene.objects[0].mesh;
+            let pa = staa::accel::brute::triangle_at_f64(mesh_a, 0, 0.0);
+            let na = (pa[1] - pa[0]).cross(pa[2] - pa[0]);
+            let p = d * (na.dot(pa[0]) / na.dot(d));
+            let side = |t: f64| {
+                let b = staa::accel::brute::triangle_at_f64(&scene.objects[1].mesh, 0, t);
+                (b[0] - p).dot((b[1] - p).cross(b[2] - p))
+            };
+            let (mut lo, mut hi) = (0.0f64, 1.0f64);
+            assert!(side(lo) * side(hi) < 0.0, "B passes through A's point during the shutter");
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if side(lo) * side(mid) <= 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            let tc = 0.5 * (lo + hi);
+            // The ideal scene's closed form, to the precision of f32 geometry.
+            let ideal = ((1.0 - 0.5 * p.x) / 4.0).clamp(0.0, 1.0);
+            assert!((tc - ideal).abs() < 1e-6, "reference {tc} vs closed form {ideal}");
+            let tau_a = list.tau(0);
+            let tau_b = list.tau(1);
+            assert!((tau_a - tc).abs() < 1e-9, "x = {}: τ_A = {tau_a}, expected {tc} (shortcuts {shortcuts})", p.x);
+            assert!((tau_b - (1.0 - tc)).abs() < 1e-9, "x = {}: τ_B = {tau_b}", p.x);
+            assert!((list.coverage() - 1.0).abs() < 1e-12);
+            // Spans are disjoint, ordered, and A comes first.
+            for w in list.spans.windows(2) {
+                assert!(w[0].t1 <= w[1].t0);
+            }
+            assert_eq!(list.spans.first().map(|s| s.object), Some(0));
+            checked += 1;
+        }
+        assert_eq!(checked, 200);
+        assert!(stats.depth_solves > 0, "the crossing needs depth solves");
+    }
+}
+
+#[test]
+fn shortcuts_give_the_same_image() {
+    // door_swing: a static backdrop (static coverage, time-constant shading) and a
+    // moving door; checker_fall frozen (no motion at all).
+    let door = paper("door_swing.toml", &[("render.width", "48"), ("render.height", "48"), ("render.shading_samples", "4")]);
+    let frozen = paper(
+        "checker_fall.toml",
+        &[("render.width", "48"), ("render.height", "48"), ("objects.0.keys.1.translate", "[0, 0.8, 0]"), ("render.shading_samples", "4")],
+    );
+    for scene in [&door, &frozen] {
+        let a = accel::build(scene, scene.settings.accel).unwrap();
+        let (on, stats_on) = render_with(scene, a.as_ref(), true);
+        let (off, stats_off) = render_with(scene, a.as_ref(), false);
+        let worst = rgb(&on).iter().zip(rgb(&off)).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "shortcuts changed the image by {worst}");
+        assert_eq!(on.channel("A"), off.channel("A"), "coverage is exact either way");
+        assert!(stats_on.counters.get("static_coverage_tests") > 0.0);
+        assert_eq!(stats_off.counters.get("static_coverage_tests"), 0.0);
+    }
+    // Without motion every candidate takes the static test: no root solve at all.
+    let a = accel::build(&frozen, frozen.settings.accel).unwrap();
+    let (_, stats) = render_with(&frozen, a.as_ref(), true);
+    assert_eq!(stats.counters.get("moving_coverage_solves"), 0.0);
+    assert!(stats.counters.get("static_coverage_tests") > 0.0);
+}
+
+#[test]
+fn analytic_images_do_not_depend_on_the_accelerator() {
+    for name in ["door_swing.toml", "spot_sweep.toml", "checker_fall.toml"] {
+        let scene = paper(name, &[("render.width", "32"), ("render.height", "32"), ("render.shading_adaptive", "4")]);
+        let brute = accel::build(&scene, AccelKind::BruteForce).unwrap();
+        let fast = accel::build(&scene, default_accel()).unwrap();
+        let (a, _) = render_with(&scene, brute.as_ref(), true);
+        let (b, _) = render_with(&scene, fast.as_ref(), true);
+        for ((na, da), (nb, db)) in a.channels.iter().zip(&b.channels) {
+            assert_eq!(na, nb);
+            let same = da.iter().zip(db).all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same, "{name}: channel {na} differs between brute force and {}", fast.name());
+        }
+    }
+}
+
+/// The three paper scenes at 128²: the analytic method at high settings matches
+/// the stochastic method at high spp within the stochastic image's own noise. The
+/// noise of each method is estimated from two seeds; what remains of the squared
+/// difference after the two noises is the squared bias.
+#[test]
+fn paper_scenes_converge_to_the_stochastic_reference() {
+    for name in ["checker_fall.toml", "spot_sweep.toml", "door_swing.toml"] {
+        let res = [("render.width", "128"), ("render.height", "128")];
+        let stoch = |seed: &'static str| {
+            let mut o = vec![("render.method", "\"stochastic\""), ("render.spp", "256"), ("render.seed", seed)];
+            o.extend(res);
+            rgb(&render_frame(&paper(name, &o)).0)
+        };
+        let anal = |seed: &'static str| {
+            let mut o = vec![
+                ("render.method", "\"analytic\""),
+                ("render.visibility_samples", "64"),
+                ("render.shading_samples", "8"),
+                ("render.seed", seed),
+            ];
+            o.extend(res);
+            rgb(&render_frame(&paper(name, &o)).0)
+        };
+        let (s1, s2, a1, a2) = (stoch("1"), stoch("2"), anal("3"), anal("4"));
+        let noise_s = mse(&s1, &s2) / 2.0;
+        let noise_a = mse(&a1, &a2) / 2.0;
+        let total = (mse(&a1, &s1) + mse(&a2, &s2) + mse(&a1, &s2) + mse(&a2, &s1)) / 4.0;
+        let bias2 = total - noise_s - noise_a;
+        eprintln!(
+            "{name}: stochastic noise {:.2e}, analytic noise {:.2e}, analytic-vs-reference rmse {:.2e}, bias {:.2e}",
+            noise_s.sqrt(),
+            noise_a.sqrt(),
+            total.sqrt(),
+            bias2.max(0.0).sqrt()
+        );
+        // A bias of a third of the reference's own noise would be visible in this
+        // estimate (16384 pixels × 3 channels: the noise estimates are good to ~1 %).
+        assert!(bias2 < noise_s * (1.0 / 9.0), "{name}: bias² {bias2:.3e} vs stochastic noise² {noise_s:.3e}");
+    }
+}
