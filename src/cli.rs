@@ -30,6 +30,41 @@ enum Command {
     Render(RenderArgs),
     /// Compare two EXR images over R, G, B: RMSE, PSNR, max absolute difference.
     Diff(DiffArgs),
+    /// Measure run time against error (and scaling, backends, the Fig. 5 ladder);
+    /// writes OUT/BENCHMARKS.md, OUT/bench/*.png, *.csv, *.json.
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Args)]
+struct BenchArgs {
+    /// Scenes (default: the three paper scenes).
+    scenes: Vec<PathBuf>,
+    /// Resolution of the error, ladder and backend suites.
+    #[arg(long, value_name = "WxH", default_value = "256x256")]
+    res: String,
+    /// Samples per pixel of the stochastic reference (two half renders).
+    #[arg(long, default_value_t = 4096)]
+    reference_spp: u32,
+    /// Renders per configuration; the median time is reported.
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output folder for BENCHMARKS.md and bench/.
+    #[arg(long, default_value = "docs")]
+    out: PathBuf,
+    /// Where references are cached.
+    #[arg(long, default_value = "target/staa-bench-cache")]
+    cache: PathBuf,
+    /// Target RMSE of the time-to-error summary.
+    #[arg(long, default_value_t = 0.002)]
+    target_rmse: f64,
+    /// Suites to run: any of error, ladder, accel, scaling.
+    #[arg(long, value_delimiter = ',', default_value = "error,ladder,accel,scaling")]
+    suites: Vec<String>,
+    /// Fewer configurations (a smoke test of the command).
+    #[arg(long)]
+    quick: bool,
 }
 
 #[derive(Debug, Args)]
@@ -93,6 +128,7 @@ pub fn main() -> u8 {
     let result = match cli.command {
         Command::Render(args) => cmd_render(&args),
         Command::Diff(args) => cmd_diff(&args),
+        Command::Bench(args) => cmd_bench(&args),
     };
     match result {
         Ok(()) => 0,
@@ -321,6 +357,49 @@ fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
         Error::write(path, e)
     })
+}
+
+fn cmd_bench(args: &BenchArgs) -> Result<()> {
+    let (width, height) = parse_res(&args.res)?;
+    let mut suites = crate::bench::Suites { error: false, ladder: false, accel: false, scaling: false };
+    for s in &args.suites {
+        match s.as_str() {
+            "error" => suites.error = true,
+            "ladder" => suites.ladder = true,
+            "accel" => suites.accel = true,
+            "scaling" => suites.scaling = true,
+            other => return Err(Error::invalid(format!("--suites: unknown suite {other:?} (error, ladder, accel, scaling)"))),
+        }
+    }
+    if args.repeats == 0 || args.reference_spp < 2 || args.threads == Some(0) || !(args.target_rmse > 0.0) {
+        return Err(Error::invalid("--repeats and --threads must be >= 1, --reference-spp >= 2, --target-rmse > 0"));
+    }
+    let scenes = if args.scenes.is_empty() {
+        ["checker_fall", "spot_sweep", "door_swing"].iter().map(|s| PathBuf::from(format!("scenes/{s}.toml"))).collect()
+    } else {
+        args.scenes.clone()
+    };
+    let command = std::iter::once("staa".to_string())
+        .chain(std::env::args().skip(1).map(|a| if a.contains(' ') { format!("{a:?}") } else { a }))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let opts = crate::bench::BenchOptions {
+        scenes,
+        width,
+        height,
+        reference_spp: args.reference_spp,
+        repeats: args.repeats,
+        threads: args.threads,
+        out_dir: args.out.clone(),
+        cache_dir: args.cache.clone(),
+        target_rmse: args.target_rmse,
+        suites,
+        quick: args.quick,
+        command,
+    };
+    let rows = crate::bench::run(&opts)?;
+    eprintln!("staa bench: {} configurations; wrote {}", rows.len(), opts.out_dir.join("BENCHMARKS.md").display());
+    Ok(())
 }
 
 fn cmd_diff(args: &DiffArgs) -> Result<()> {

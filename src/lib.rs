@@ -21,11 +21,13 @@
 //! * [`render`] — tiles, sample generation, the three methods (analytic,
 //!   stochastic, instantaneous), shading and reconstruction.
 //! * [`output`] — OpenEXR and PNG writing, image comparison.
+//! * [`bench`] — `staa bench`: run time against error, scaling, backends.
 //! * [`cli`] — the `staa` command line.
 
 #![forbid(unsafe_op_in_unsafe_fn)]
 
 pub mod accel;
+pub mod bench;
 pub mod cli;
 pub mod coverage;
 pub mod error;

@@ -1,0 +1,590 @@
+//! `staa bench`: run time against error, the paper's Fig. 5 ladder, accelerator
+//! comparisons and scaling curves, measured in-process and written as tables
+//! (Markdown, CSV, JSON) and log-log plots (PNG) into `docs/`.
+//!
+//! * **Reference.** Per scene and resolution, two stochastic renders of
+//!   `reference_spp / 2` samples with different seeds, averaged. Their difference
+//!   estimates the reference's own noise `σ_ref`, which is subtracted from every
+//!   measured mean squared error (`rmse = sqrt(max(0, mse − σ_ref²))`; the raw value
+//!   is reported too). Cached under `cache_dir` keyed by a hash of the scene file,
+//!   the settings and the staa version, so a rerun renders it only once.
+//! * **Timing.** Each configuration is rendered `repeats` times; the median of the
+//!   tile loop's wall time is reported (scene loading and the accelerator build are
+//!   the same for every method and reported apart). Machines are shared and noisy:
+//!   compare ratios from one run, not absolute seconds across runs.
+//! * **Time to error.** For a target RMSE, each method's Pareto front (lowest error
+//!   for the time) is interpolated log-log; the ratio says how much longer the
+//!   slower method needs.
+//!
+//! Nothing here is used by rendering; it only drives it.
+
+mod plot;
+mod report;
+
+use crate::accel;
+use crate::output::{self, Channel, Image};
+use crate::render::{self, Frame, RenderOptions};
+use crate::scene::{load_scene, load_scene_str, AccelKind, Method, Scene};
+use crate::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub use report::machine_description;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    pub scenes: Vec<PathBuf>,
+    pub width: u32,
+    pub height: u32,
+    pub reference_spp: u32,
+    pub repeats: usize,
+    pub threads: Option<usize>,
+    /// Where `BENCHMARKS.md` and `bench/` go.
+    pub out_dir: PathBuf,
+    pub cache_dir: PathBuf,
+    pub target_rmse: f64,
+    pub suites: Suites,
+    /// Fewer configurations (for a smoke test of the command itself).
+    pub quick: bool,
+    /// The command line that produced the run, quoted in the report.
+    pub command: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Suites {
+    pub error: bool,
+    pub ladder: bool,
+    pub accel: bool,
+    pub scaling: bool,
+}
+
+/// One rendered configuration and what it measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Row {
+    pub suite: String,
+    pub scene: String,
+    pub label: String,
+    pub method: String,
+    pub accel: String,
+    pub settings: String,
+    /// Median render (tile loop) seconds over the repeats.
+    pub seconds: f64,
+    pub seconds_min: f64,
+    pub seconds_max: f64,
+    /// RMSE against the reference with the reference's noise removed, and raw.
+    pub rmse: Option<f64>,
+    pub rmse_raw: Option<f64>,
+    pub psnr: Option<f64>,
+    pub visibility_per_nonbg_pixel: Option<f64>,
+    pub shading_per_nonbg_pixel: Option<f64>,
+    pub candidates_per_visibility_sample: Option<f64>,
+    /// Free-form x value for scaling curves (resolution, triangles, ...).
+    pub x: Option<f64>,
+    pub triangles: usize,
+    pub accel_build_seconds: f64,
+}
+
+/// A configuration to render: settings as scene-key overrides.
+#[derive(Debug, Clone)]
+struct Config {
+    label: String,
+    overrides: Vec<(String, String)>,
+    accel: Option<AccelKind>,
+}
+
+fn cfg(label: &str, pairs: &[(&str, &str)]) -> Config {
+    Config {
+        label: label.to_string(),
+        overrides: pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+        accel: None,
+    }
+}
+
+/// A scene given by file or by text (generated scaling scenes).
+#[derive(Debug, Clone)]
+enum SceneSource {
+    File(PathBuf),
+    Text { name: String, text: String },
+}
+
+impl SceneSource {
+    fn name(&self) -> String {
+        match self {
+            SceneSource::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            SceneSource::Text { name, .. } => name.clone(),
+        }
+    }
+
+    fn load(&self, overrides: &[(String, String)]) -> Result<Scene> {
+        match self {
+            SceneSource::File(p) => load_scene(p, overrides),
+            SceneSource::Text { name, text } => load_scene_str(Path::new(&format!("{name}.toml")), text, overrides),
+        }
+    }
+
+    fn content(&self) -> Result<String> {
+        match self {
+            SceneSource::File(p) => std::fs::read_to_string(p).map_err(|e| Error::io(p, e)),
+            SceneSource::Text { text, .. } => Ok(text.clone()),
+        }
+    }
+}
+
+/// A rendered configuration, before comparison.
+struct Measured {
+    frame: Frame,
+    seconds: Vec<f64>,
+    counters: render::Counters,
+    triangles: usize,
+    accel_name: String,
+    accel_build_seconds: f64,
+    method: Method,
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s[s.len() / 2]
+}
+
+fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, opts: &BenchOptions) -> Result<Measured> {
+    let mut overrides = base.to_vec();
+    overrides.extend(config.overrides.iter().cloned());
+    let mut scene = src.load(&overrides)?;
+    if let Some(a) = config.accel {
+        scene.settings.accel = a;
+    }
+    let t = Instant::now();
+    let accel = accel::build(&scene, scene.settings.accel)?;
+    let accel_build_seconds = t.elapsed().as_secs_f64();
+    let ropts = RenderOptions { threads: opts.threads, ..RenderOptions::default() };
+    let mut seconds = Vec::new();
+    let mut last = None;
+    for _ in 0..opts.repeats.max(1) {
+        let out = render::render(&scene, accel.as_ref(), &ropts)?;
+        seconds.push(out.stats.render_seconds);
+        last = Some(out);
+    }
+    let out = last.ok_or_else(|| Error::Internal("no render".into()))?;
+    Ok(Measured {
+        frame: out.frame,
+        seconds,
+        counters: out.stats.counters,
+        triangles: scene.triangle_count(),
+        accel_name: accel.name().to_string(),
+        accel_build_seconds,
+        method: scene.settings.method,
+    })
+}
+
+fn rgb(frame: &Frame) -> Vec<f32> {
+    let ch = |n: &str| frame.channel(n).unwrap_or(&[]);
+    let (r, g, b) = (ch("R"), ch("G"), ch("B"));
+    (0..r.len().min(g.len()).min(b.len())).flat_map(|i| [r[i], g[i], b[i]]).collect()
+}
+
+fn mse(a: &[f32], b: &[f32]) -> f64 {
+    if a.len() != b.len() || a.is_empty() {
+        return f64::NAN;
+    }
+    a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>() / a.len() as f64
+}
+
+/// The averaged reference and its own mean squared noise.
+struct Reference {
+    rgb: Vec<f32>,
+    noise_mse: f64,
+}
+
+fn reference(src: &SceneSource, base: &[(String, String)], opts: &BenchOptions) -> Result<Reference> {
+    let half = (opts.reference_spp / 2).max(1);
+    let key = {
+        let content = src.content()?;
+        let words: Vec<u64> = content
+            .bytes()
+            .chain(format!("{base:?}|{half}|{}", env!("CARGO_PKG_VERSION")).bytes())
+            .map(|b| b as u64)
+            .collect();
+        crate::math::sampling::hash(&words)
+    };
+    std::fs::create_dir_all(&opts.cache_dir).map_err(|e| Error::write(&opts.cache_dir, e))?;
+    let mut halves = Vec::new();
+    for seed in [1u64, 2] {
+        let path = opts.cache_dir.join(format!("{}-{key:016x}-{seed}.exr", src.name()));
+        let data = if path.exists() {
+            let img = output::read_exr(&path)?;
+            let ch = |n: &str| img.channel(n).map(|c| c.to_vec()).unwrap_or_default();
+            let (r, g, b) = (ch("R"), ch("G"), ch("B"));
+            (0..r.len()).flat_map(|i| [r[i], g[i], b[i]]).collect::<Vec<f32>>()
+        } else {
+            eprintln!("staa bench: rendering the reference {} ({half} spp, seed {seed})", src.name());
+            let c = cfg("reference", &[("render.method", "\"stochastic\""), ("render.spp", &half.to_string()), ("render.seed", &seed.to_string())]);
+            let m = render_config(src, base, &c, &BenchOptions { repeats: 1, ..opts.clone() })?;
+            let f = &m.frame;
+            let img = Image {
+                width: f.width() as usize,
+                height: f.height() as usize,
+                channels: ["R", "G", "B"]
+                    .iter()
+                    .map(|n| Channel { name: n.to_string(), data: f.channel(n).unwrap_or(&[]).to_vec() })
+                    .collect(),
+                attributes: vec![],
+            };
+            output::write_exr(&path, &img)?;
+            rgb(f)
+        };
+        halves.push(data);
+    }
+    let rgb: Vec<f32> = halves[0].iter().zip(&halves[1]).map(|(a, b)| 0.5 * (a + b)).collect();
+    // mse(r1, r2) = 2 σ_half²; the mean of the two has σ² = σ_half² / 2.
+    let noise_mse = mse(&halves[0], &halves[1]) / 4.0;
+    Ok(Reference { rgb, noise_mse })
+}
+
+fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Reference>, x: Option<f64>) -> Row {
+    let c = &m.counters;
+    let per = |num: &str, den: &str| {
+        let d = c.get(den);
+        (d > 0.0).then(|| c.get(num) / d)
+    };
+    let (rmse, rmse_raw, psnr) = match r {
+        Some(r) => {
+            let raw = mse(&rgb(&m.frame), &r.rgb);
+            let corrected = (raw - r.noise_mse).max(0.0);
+            (Some(corrected.sqrt()), Some(raw.sqrt()), Some(if corrected > 0.0 { -10.0 * corrected.log10() } else { f64::INFINITY }))
+        }
+        None => (None, None, None),
+    };
+    Row {
+        suite: suite.to_string(),
+        scene: scene.to_string(),
+        label: config.label.clone(),
+        method: m.method.name().to_string(),
+        accel: m.accel_name.clone(),
+        settings: config.overrides.iter().map(|(k, v)| format!("{}={}", k.trim_start_matches("render."), v.trim_matches('"'))).collect::<Vec<_>>().join(" "),
+        seconds: median(&m.seconds),
+        seconds_min: m.seconds.iter().cloned().fold(f64::INFINITY, f64::min),
+        seconds_max: m.seconds.iter().cloned().fold(0.0, f64::max),
+        rmse,
+        rmse_raw,
+        psnr,
+        visibility_per_nonbg_pixel: per("nonbg_visibility_samples", "nonbg_pixels"),
+        shading_per_nonbg_pixel: per("nonbg_shading_samples", "nonbg_pixels"),
+        candidates_per_visibility_sample: per("candidates", "visibility_samples"),
+        x,
+        triangles: m.triangles,
+        accel_build_seconds: m.accel_build_seconds,
+    }
+}
+
+fn res_overrides(w: u32, h: u32) -> Vec<(String, String)> {
+    vec![("render.width".into(), w.to_string()), ("render.height".into(), h.to_string())]
+}
+
+/// The error-vs-time sweep of one scene.
+fn error_configs(quick: bool) -> Vec<Config> {
+    let stoch = |spp: u32| cfg(&format!("stochastic {spp} spp"), &[("render.method", "\"stochastic\""), ("render.spp", &spp.to_string())]);
+    let anal = |label: &str, v: u32, s: u32, va: u32, sa: u32| {
+        cfg(
+            label,
+            &[
+                ("render.method", "\"analytic\""),
+                ("render.visibility_samples", &v.to_string()),
+                ("render.shading_samples", &s.to_string()),
+                ("render.visibility_adaptive", &va.to_string()),
+                ("render.shading_adaptive", &sa.to_string()),
+            ],
+        )
+    };
+    let mut v = Vec::new();
+    let spps: &[u32] = if quick { &[4, 16] } else { &[4, 16, 64, 256, 1024] };
+    for &spp in spps {
+        v.push(stoch(spp));
+    }
+    v.push(anal("analytic 1v 1s", 1, 1, 0, 0));
+    v.push(anal("analytic 1v+8 6s", 1, 6, 8, 0));
+    if !quick {
+        v.push(anal("analytic 1v+8 6s +16sh", 1, 6, 8, 16));
+        v.push(anal("analytic 4v 8s", 4, 8, 0, 0));
+        v.push(anal("analytic 4v+8 8s", 4, 8, 8, 0));
+        v.push(anal("analytic 4v+8 8s +16sh", 4, 8, 8, 16));
+        v.push(anal("analytic 16v 8s", 16, 8, 0, 0));
+        v.push(anal("analytic 16v+16 16s +16sh", 16, 16, 16, 16));
+        v.push(anal("analytic 64v 8s", 64, 8, 0, 0));
+    }
+    v
+}
+
+/// The paper's Fig. 5 ladder (a)–(f).
+fn ladder_configs() -> Vec<Config> {
+    let anal = |label: &str, v: u32, s: u32, va: u32, sa: u32| {
+        cfg(
+            label,
+            &[
+                ("render.method", "\"analytic\""),
+                ("render.visibility_samples", &v.to_string()),
+                ("render.shading_samples", &s.to_string()),
+                ("render.visibility_adaptive", &va.to_string()),
+                ("render.shading_adaptive", &sa.to_string()),
+            ],
+        )
+    };
+    vec![
+        cfg("(a) instantaneous", &[("render.method", "\"instantaneous\""), ("render.spp", "1")]),
+        anal("(b) 1 vis, 1 temporal shading, no adaptivity", 1, 1, 0, 0),
+        anal("(c) adaptive visibility 1+8", 1, 1, 8, 0),
+        anal("(d) as (c), 6 temporal shading", 1, 6, 8, 0),
+        anal("(e) as (d), adaptive shading up to 16", 1, 6, 8, 16),
+        anal("(f) 16 spatial × 6 temporal, no adaptivity", 16, 6, 0, 0),
+    ]
+}
+
+/// Runs the suites and writes the report. Returns every row.
+pub fn run(opts: &BenchOptions) -> Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    let base = res_overrides(opts.width, opts.height);
+    let plots_dir = opts.out_dir.join("bench");
+    std::fs::create_dir_all(&plots_dir).map_err(|e| Error::write(&plots_dir, e))?;
+    let sources: Vec<SceneSource> = opts.scenes.iter().cloned().map(SceneSource::File).collect();
+    let mut references = Vec::new();
+    if opts.suites.error || opts.suites.ladder {
+        for src in &sources {
+            references.push(reference(src, &base, opts)?);
+        }
+    }
+    if opts.suites.error {
+        for (src, r) in sources.iter().zip(&references) {
+            for c in error_configs(opts.quick) {
+                eprintln!("staa bench: {} — {}", src.name(), c.label);
+                let m = render_config(src, &base, &c, opts)?;
+                rows.push(row("error", &src.name(), &c, &m, Some(r), None));
+            }
+        }
+    }
+    if opts.suites.ladder {
+        for (src, r) in sources.iter().zip(&references) {
+            for c in ladder_configs() {
+                eprintln!("staa bench: ladder {} — {}", src.name(), c.label);
+                let m = render_config(src, &base, &c, opts)?;
+                rows.push(row("ladder", &src.name(), &c, &m, Some(r), None));
+            }
+        }
+    }
+    if opts.suites.accel {
+        rows.extend(accel_suite(&sources, &base, opts)?);
+    }
+    if opts.suites.scaling {
+        rows.extend(scaling_suite(opts)?);
+    }
+    report::write(opts, &rows)?;
+    Ok(rows)
+}
+
+/// The accelerators available in this build.
+pub fn accelerators() -> Vec<AccelKind> {
+    let mut v = Vec::new();
+    if cfg!(feature = "embree") {
+        v.push(AccelKind::Embree);
+    }
+    v.push(AccelKind::Bvh);
+    v
+}
+
+fn accel_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchOptions) -> Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    let mut sources = sources.to_vec();
+    sources.push(SceneSource::Text { name: "moving_sphere_100k".into(), text: sphere_scene(158, 316, 1.0, 1) });
+    for src in &sources {
+        let configs = [
+            cfg("analytic default", &[("render.method", "\"analytic\"")]),
+            cfg("stochastic 16 spp", &[("render.method", "\"stochastic\""), ("render.spp", "16")]),
+        ];
+        for c in configs {
+            let mut frames = Vec::new();
+            for a in accelerators() {
+                let c = Config { accel: Some(a), label: format!("{} ({})", c.label, accel_name(a)), ..c.clone() };
+                eprintln!("staa bench: accel {} — {}", src.name(), c.label);
+                let m = render_config(src, base, &c, opts)?;
+                rows.push(row("accel", &src.name(), &c, &m, None, None));
+                frames.push(m.frame);
+            }
+            if frames.len() == 2 && c.label.starts_with("analytic") {
+                let identical = frames[0].channels.iter().zip(&frames[1].channels).all(|(a, b)| {
+                    a.0 == b.0 && a.1.iter().zip(&b.1).all(|(x, y)| x.to_bits() == y.to_bits())
+                });
+                if !identical {
+                    return Err(Error::Internal(format!("{}: analytic images differ between accelerators", src.name())));
+                }
+            }
+        }
+    }
+    Ok(rows)
+}
+
+pub fn accel_name(a: AccelKind) -> &'static str {
+    match a {
+        AccelKind::Embree => "embree",
+        AccelKind::Bvh => "bvh",
+        AccelKind::BruteForce => "brute",
+    }
+}
+
+/// A UV sphere of `rings × sectors × 2` triangles translating by `motion` radii
+/// over the shutter, with `segments` motion segments, in front of a backdrop.
+fn sphere_scene(rings: u32, sectors: u32, motion: f64, segments: u32) -> String {
+    format!(
+        r#"
+[render]
+method = "analytic"
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.grey]
+albedo = 0.6
+[materials.wall]
+albedo = {{ checker = {{ cell = 0.5, offset = [4, 4], even = 0.7, odd = 0.3 }} }}
+[[objects]]
+name = "backdrop"
+shape = {{ quad = {{ size = [8, 8] }} }}
+material = "wall"
+[[objects.keys]]
+time = 0
+translate = [0, 0, -2]
+[[objects]]
+name = "sphere"
+shape = {{ sphere = {{ radius = 1, rings = {rings}, sectors = {sectors} }} }}
+material = "grey"
+motion_segments = {segments}
+[[objects.keys]]
+time = 0
+translate = [{x0}, 0, 0]
+[[objects.keys]]
+time = 1
+translate = [{x1}, 0, 0]
+[[lights]]
+type = "sun"
+direction = [1, 1, 2]
+irradiance = 3.141592653589793
+"#,
+        x0 = -motion / 2.0,
+        x1 = motion / 2.0
+    )
+}
+
+fn scaling_suite(opts: &BenchOptions) -> Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    let analytic = cfg("analytic default", &[("render.method", "\"analytic\"")]);
+    let stochastic = cfg("stochastic 16 spp", &[("render.method", "\"stochastic\""), ("render.spp", "16")]);
+    let quick = opts.quick;
+    // Resolution, on checker_fall when it is among the scenes.
+    if let Some(cf) = opts.scenes.iter().find(|p| p.to_string_lossy().contains("checker_fall")) {
+        let src = SceneSource::File(cf.clone());
+        let sizes: &[u32] = if quick { &[64, 128] } else { &[128, 256, 512, 1024] };
+        for &n in sizes {
+            for c in [&analytic, &stochastic] {
+                eprintln!("staa bench: scaling resolution {n} — {}", c.label);
+                let m = render_config(&src, &res_overrides(n, n), c, opts)?;
+                rows.push(row("scaling-resolution", "checker_fall", c, &m, None, Some((n * n) as f64)));
+            }
+        }
+    }
+    let res = res_overrides(opts.width, opts.height);
+    // Triangle count: the moving sphere at several tessellations.
+    let tess: &[(u32, u32)] = if quick { &[(16, 32), (32, 64)] } else { &[(16, 32), (45, 90), (90, 180), (158, 316), (316, 632)] };
+    for &(r, s) in tess {
+        let src = SceneSource::Text { name: format!("sphere_{}", r * s * 2), text: sphere_scene(r, s, 1.0, 1) };
+        for c in [&analytic, &stochastic] {
+            eprintln!("staa bench: scaling triangles {} — {}", r * s * 2, c.label);
+            let m = render_config(&src, &res, c, opts)?;
+            let tris = m.triangles as f64;
+            rows.push(row("scaling-triangles", &src.name(), c, &m, None, Some(tris)));
+        }
+    }
+    // Motion length: how far the sphere travels (in radii).
+    let motions: &[f64] = if quick { &[0.0, 1.0] } else { &[0.0, 0.125, 0.5, 1.0, 2.0, 4.0] };
+    for &mo in motions {
+        let src = SceneSource::Text { name: format!("sphere_motion_{mo}"), text: sphere_scene(90, 180, mo, 1) };
+        for c in [&analytic, &stochastic] {
+            eprintln!("staa bench: scaling motion {mo} — {}", c.label);
+            let m = render_config(&src, &res, c, opts)?;
+            rows.push(row("scaling-motion", &src.name(), c, &m, None, Some(mo)));
+        }
+    }
+    // Motion segments: door_swing with 1..64 segments.
+    if let Some(door) = opts.scenes.iter().find(|p| p.to_string_lossy().contains("door_swing")) {
+        let src = SceneSource::File(door.clone());
+        let segs: &[u32] = if quick { &[1, 4] } else { &[1, 4, 16, 32, 64] };
+        for &k in segs {
+            for c in [&analytic, &stochastic] {
+                let mut c = c.clone();
+                c.overrides.push(("objects.1.motion_segments".into(), k.to_string()));
+                eprintln!("staa bench: scaling segments {k} — {}", c.label);
+                let m = render_config(&src, &res, &c, opts)?;
+                rows.push(row("scaling-segments", "door_swing", &c, &m, None, Some(k as f64)));
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// The Pareto front of `(seconds, rmse)` points: sorted by time, each strictly
+/// better in error than every faster one.
+pub fn pareto(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = points.iter().copied().filter(|(t, e)| t.is_finite() && e.is_finite() && *t > 0.0).collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for q in p {
+        if front.last().is_none_or(|l| q.1 < l.1) {
+            front.push(q);
+        }
+    }
+    front
+}
+
+/// Time at which the front reaches `target` error, interpolated log-log between
+/// the two points that bracket it; `None` when the front never gets there.
+pub fn time_to_error(front: &[(f64, f64)], target: f64) -> Option<f64> {
+    if let Some(first) = front.first() {
+        if first.1 <= target {
+            return Some(first.0);
+        }
+    }
+    for w in front.windows(2) {
+        let ((t0, e0), (t1, e1)) = (w[0], w[1]);
+        if e0 > target && e1 <= target && e1 > 0.0 {
+            let f = (target.ln() - e0.ln()) / (e1.ln() - e0.ln());
+            return Some((t0.ln() + f * (t1.ln() - t0.ln())).exp());
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pareto_keeps_only_improving_points() {
+        let f = pareto(&[(1.0, 0.1), (2.0, 0.2), (3.0, 0.05), (0.5, 0.3), (4.0, f64::NAN)]);
+        assert_eq!(f, vec![(0.5, 0.3), (1.0, 0.1), (3.0, 0.05)]);
+    }
+
+    #[test]
+    fn time_to_error_interpolates_log_log() {
+        // rmse ∝ t^-1/2: from (1, 0.1) to (4, 0.05); 0.0707 is reached at t = 2.
+        let t = time_to_error(&[(1.0, 0.1), (4.0, 0.05)], 0.1 / 2f64.sqrt()).unwrap();
+        assert!((t - 2.0).abs() < 1e-9, "{t}");
+        assert_eq!(time_to_error(&[(1.0, 0.1)], 0.01), None);
+        assert_eq!(time_to_error(&[(1.0, 0.001)], 0.01), Some(1.0));
+    }
+
+    #[test]
+    fn median_of_odd_and_even() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 3.0);
+    }
+}
