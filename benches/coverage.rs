@@ -3,9 +3,11 @@
 //! * `mix`: a realistic candidate mix. A 64×64-quad plane (8192 triangles) at depth
 //!   ~4 translating by ~3 triangle sizes with per-vertex jitter (motion blur); for
 //!   random sample rays the candidates are the triangles whose box swept over the
-//!   segment the ray crosses (what a swept-box query returns). Most are rejected,
+//!   segment the ray crosses (what a swept-box query returns), rays visited in 8×8
+//!   tiles as the renderer does. Most are rejected,
 //!   some cover the ray, a few have roots inside the segment.
-//! * `all_covering`: big triangles that cover the ray over the whole segment.
+//! * `all_covering`: big moving triangles that cover the ray over the whole segment
+//!   (each tested by 16 neighbouring rays).
 //! * `static_mix`: the same mix with the plane not moving (static fast path).
 //!
 //! Both the prepared path (`PreparedTriangle::covered`, preparation done once per
@@ -83,19 +85,32 @@ fn swept_box_hit(tri: &MovingTriangle, d: DVec3) -> bool {
     t0 <= t1
 }
 
-/// (prepared triangles, pairs (ray, triangle index)).
+/// (prepared triangles, pairs (ray, triangle index)). Rays are jittered pixel
+/// centres of a `res × res` image over `[-1.5, 1.5]²` at depth 4, visited tile by
+/// tile (8 × 8), as the renderer visits samples.
 fn candidates(
     tris: &[MovingTriangle],
-    rays: usize,
+    res: usize,
     rng: &mut Rng,
 ) -> (Vec<PreparedTriangle>, Vec<(DVec3, usize)>) {
     let preps: Vec<PreparedTriangle> = tris.iter().map(PreparedTriangle::new).collect();
     let mut pairs = Vec::new();
-    for _ in 0..rays {
-        let d = DVec3::new(rng.r(-1.5, 1.5), rng.r(-1.5, 1.5), 4.0);
-        for (i, t) in tris.iter().enumerate() {
-            if swept_box_hit(t, d) {
-                pairs.push((d, i));
+    let px = 3.0 / res as f64;
+    for ty in (0..res).step_by(8) {
+        for tx in (0..res).step_by(8) {
+            for y in ty..(ty + 8).min(res) {
+                for x in tx..(tx + 8).min(res) {
+                    let d = DVec3::new(
+                        -1.5 + (x as f64 + rng.f()) * px,
+                        -1.5 + (y as f64 + rng.f()) * px,
+                        4.0,
+                    );
+                    for (i, t) in tris.iter().enumerate() {
+                        if swept_box_hit(t, d) {
+                            pairs.push((d, i));
+                        }
+                    }
+                }
             }
         }
     }
@@ -165,20 +180,21 @@ fn bench_set(
 fn coverage(c: &mut Criterion) {
     let mut rng = Rng(1);
     let tris = plane(&mut rng, 64, DVec3::new(3.0, 1.0, 0.0), 0.3);
-    let (preps, pairs) = candidates(&tris, 2000, &mut rng);
+    let (preps, pairs) = candidates(&tris, 48, &mut rng);
     bench_set(c, "mix", &tris, &preps, &pairs);
 
     let stat = plane(&mut rng, 64, DVec3::ZERO, 0.0);
-    let (sp, spairs) = candidates(&stat, 2000, &mut rng);
+    let (sp, spairs) = candidates(&stat, 48, &mut rng);
     bench_set(c, "static_mix", &stat, &sp, &spairs);
 
-    // All covering: big triangles around the ray, translating a little.
+    // All covering: big triangles translating a little, each covering the 16
+    // neighbouring sample rays that test it (as adjacent samples of a tile do).
     let mut big = Vec::new();
     let mut bpairs = Vec::new();
-    for i in 0..4096 {
-        let d = DVec3::new(rng.r(-0.5, 0.5), rng.r(-0.5, 0.5), 1.0);
+    for i in 0..256 {
+        let d0 = DVec3::new(rng.r(-0.5, 0.5), rng.r(-0.5, 0.5), 1.0);
         let z = rng.r(2.0, 8.0);
-        let c0 = d * z;
+        let c0 = d0 * z;
         let m = DVec3::new(rng.r(-0.2, 0.2), rng.r(-0.2, 0.2), rng.r(-0.2, 0.2));
         let start = [
             c0 + DVec3::new(-3.0, -3.0, 0.1),
@@ -190,7 +206,10 @@ fn coverage(c: &mut Criterion) {
             end: start.map(|v| v + m),
             ids: [0, 1, 2],
         });
-        bpairs.push((d, i));
+        for _ in 0..16 {
+            let d = d0 + DVec3::new(rng.r(-0.01, 0.01), rng.r(-0.01, 0.01), 0.0);
+            bpairs.push((d, i));
+        }
     }
     let bp: Vec<PreparedTriangle> = big.iter().map(PreparedTriangle::new).collect();
     bench_set(c, "all_covering", &big, &bp, &bpairs);

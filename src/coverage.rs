@@ -100,21 +100,23 @@ pub const PERTURB_Q: DVec3 = DVec3::new(
 /// Most intervals one triangle can cover on one segment (9 breakpoints at most).
 pub const MAX_INTERVALS: usize = 5;
 
-/// One edge in canonical order: `a(u) × b(u) = k[0] + u k[1] + u² k[2]`.
+/// One edge in canonical order: `a(u) × b(u) = k[0] + u k[1] + u² k[2]`. Hot data
+/// only (the vertex positions for the rare exact path are read from the triangle).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 struct Edge {
     k: [DVec3; 3],
-    /// `(p0, q0, Δp, Δq)` of the canonical vertices, for exact near-zero coefficients.
-    pq: [DVec3; 4],
-    /// `Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`.
-    mag: [f64; 3],
-    /// `exact::ERR * mag[i]`.
+    /// `exact::ERR Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`: times
+    /// `|d|₁`, it bounds the rounding of `d · k[i]`.
     err_mag: [f64; 3],
     /// `k[i]` is exactly the zero vector (in exact arithmetic): `c_i = 0` for every
     /// direction, no per-ray exact evaluation (static edges, pure translation).
     zero: [bool; 3],
     /// `+1` when the triangle's winding runs along the canonical order, else `-1`.
     orient: i8,
+    /// Canonical vertex indices (first, second) in the triangle.
+    p: u8,
+    q: u8,
 }
 
 impl Edge {
@@ -125,22 +127,25 @@ impl Edge {
         } else {
             (j, i, -1)
         };
-        let (p0, q0) = (tri.start[p], tri.start[q]);
-        let dp = tri.end[p] - p0;
-        let dq = tri.end[q] - q0;
+        let [p0, q0, dp, dq] = edge_vectors(tri, p, q);
         let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
         let mag = [n(p0) * n(q0), n(p0) * n(dq) + n(dp) * n(q0), n(dp) * n(dq)];
         Self {
             k: [p0.cross(q0), p0.cross(dq) + dp.cross(q0), dp.cross(dq)],
-            pq: [p0, q0, dp, dq],
+            err_mag: mag.map(|m| exact::ERR * m),
+            // (Trivial cases first: a static or rigidly translating edge.)
             zero: [
                 exact::cross_sum_is_zero(&[(p0, q0)]),
-                exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
-                exact::cross_sum_is_zero(&[(dp, dq)]),
+                (dp == DVec3::ZERO && dq == DVec3::ZERO)
+                    || exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
+                dp == DVec3::ZERO
+                    || dq == DVec3::ZERO
+                    || dp == dq
+                    || exact::cross_sum_is_zero(&[(dp, dq)]),
             ],
-            mag,
-            err_mag: mag.map(|m| exact::ERR * m),
             orient,
+            p: p as u8,
+            q: q as u8,
         }
     }
 
@@ -150,13 +155,13 @@ impl Edge {
     /// identically-zero edge function is detected exactly and a static edge's sign is
     /// exact. Otherwise the polynomial is clearly nonzero and the plain values are used.
     #[inline]
-    fn poly(&self, d: DVec3) -> Poly<3> {
-        self.poly_ex(d).0
+    fn poly(&self, d: DVec3, tri: &MovingTriangle) -> Poly<3> {
+        self.poly_ex(d, tri).0
     }
 
     /// [`Self::poly`] and whether its coefficients were computed exactly.
     #[inline]
-    fn poly_ex(&self, d: DVec3) -> (Poly<3>, bool) {
+    fn poly_ex(&self, d: DVec3, tri: &MovingTriangle) -> (Poly<3>, bool) {
         let mut c = [d.dot(self.k[0]), d.dot(self.k[1]), d.dot(self.k[2])];
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
         let mut small = true;
@@ -168,7 +173,7 @@ impl Edge {
             }
         }
         if small {
-            let [p0, q0, dp, dq] = self.pq;
+            let [p0, q0, dp, dq] = edge_vectors(tri, self.p as usize, self.q as usize);
             if !self.zero[0] {
                 c[0] = exact::det_sum(&[(d, p0, q0)]);
             }
@@ -185,14 +190,15 @@ impl Edge {
     /// The constant coefficient of [`Self::poly`] alone, for a static edge
     /// (`zero[1] && zero[2]`: then it equals `poly(d).c[0]`).
     #[inline]
-    fn coeff0(&self, d: DVec3) -> f64 {
+    fn coeff0(&self, d: DVec3, tri: &MovingTriangle) -> f64 {
         if self.zero[0] {
             return 0.0;
         }
         let c = d.dot(self.k[0]);
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
         if c.abs() <= nd * self.err_mag[0] + f64::MIN_POSITIVE {
-            exact::det_sum(&[(d, self.pq[0], self.pq[1])])
+            let [p0, q0, _, _] = edge_vectors(tri, self.p as usize, self.q as usize);
+            exact::det_sum(&[(d, p0, q0)])
         } else {
             c
         }
@@ -200,7 +206,13 @@ impl Edge {
 
     /// Sign description of the canonical edge for direction `d` (with `canon` its
     /// polynomial), including the symbolic perturbation.
-    fn runs(&self, dir: DVec3, canon: &Poly<3>, exact_coeffs: bool) -> SignRuns {
+    fn runs(
+        &self,
+        dir: DVec3,
+        canon: &Poly<3>,
+        exact_coeffs: bool,
+        tri: &MovingTriangle,
+    ) -> SignRuns {
         if !canon.is_zero() {
             // The caller found no fixed sign (`fixed_sign_unit` = 0).
             if !canon.is_finite() {
@@ -208,11 +220,11 @@ impl Edge {
             }
             return quadratic_sign_runs(canon.c, self.coeff_noise(dir, exact_coeffs), 0.0, 1.0);
         }
-        let (p, ex) = self.poly_ex(PERTURB_P);
+        let (p, ex) = self.poly_ex(PERTURB_P, tri);
         if !p.is_zero() {
             return p.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_P, ex));
         }
-        let (q, ex) = self.poly_ex(PERTURB_Q);
+        let (q, ex) = self.poly_ex(PERTURB_Q, tri);
         q.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_Q, ex))
     }
 
@@ -225,7 +237,7 @@ impl Edge {
             return [0.0; 3];
         }
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
-        self.mag.map(|m| exact::ERR * nd * m)
+        self.err_mag.map(|m| nd * m)
     }
 }
 
@@ -355,6 +367,13 @@ mod exact {
     }
 }
 
+/// `(p0, q0, Δp, Δq)` of the edge from vertex `p` to vertex `q`.
+#[inline]
+fn edge_vectors(tri: &MovingTriangle, p: usize, q: usize) -> [DVec3; 4] {
+    let (p0, q0) = (tri.start[p], tri.start[q]);
+    [p0, q0, tri.end[p] - p0, tri.end[q] - q0]
+}
+
 /// Whether vertex `i` comes first in the canonical order of edge `(i, j)`.
 #[inline]
 fn canonical_first(tri: &MovingTriangle, i: usize, j: usize) -> bool {
@@ -437,13 +456,16 @@ fn orientation_cubic(tri: &MovingTriangle) -> (Poly<4>, [f64; 4]) {
 /// canonical edge cross-product coefficients and the sign description of `D`.
 /// Build it once per (triangle, segment) and reuse it for every sample ray.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)] // hot fields first
 pub struct PreparedTriangle {
     /// Edges opposite vertex 0, 1, 2: `bc`, `ca`, `ab`.
     edges: [Edge; 3],
-    d_poly: Poly<4>,
     d_runs: SignRuns,
     is_static: bool,
     valid: bool,
+    d_poly: Poly<4>,
+    /// The triangle itself (for the rare exact path).
+    tri: MovingTriangle,
 }
 
 impl PreparedTriangle {
@@ -469,10 +491,11 @@ impl PreparedTriangle {
         };
         Self {
             edges,
-            d_poly,
             d_runs,
             is_static: tri.start == tri.end,
             valid,
+            d_poly,
+            tri: *tri,
         }
     }
 
@@ -496,9 +519,9 @@ impl PreparedTriangle {
     #[inline]
     fn canonical(&self, dir: DVec3) -> [Poly<3>; 3] {
         [
-            self.edges[0].poly(dir),
-            self.edges[1].poly(dir),
-            self.edges[2].poly(dir),
+            self.edges[0].poly(dir, &self.tri),
+            self.edges[1].poly(dir, &self.tri),
+            self.edges[2].poly(dir, &self.tri),
         ]
     }
 
@@ -536,12 +559,12 @@ impl PreparedTriangle {
             return false;
         }
         self.edges.iter().all(|e| {
-            let mut s = sign(e.coeff0(dir));
+            let mut s = sign(e.coeff0(dir, &self.tri));
             if s == 0 {
-                s = sign(e.coeff0(PERTURB_P));
+                s = sign(e.coeff0(PERTURB_P, &self.tri));
             }
             if s == 0 {
-                s = sign(e.coeff0(PERTURB_Q));
+                s = sign(e.coeff0(PERTURB_Q, &self.tri));
             }
             s * e.orient == sd
         })
@@ -565,7 +588,7 @@ impl PreparedTriangle {
         let mut canon = [Poly::zero(); 3];
         let mut exact_coeffs = [false; 3];
         for k in 0..3 {
-            let (p, ex) = self.edges[k].poly_ex(dir);
+            let (p, ex) = self.edges[k].poly_ex(dir, &self.tri);
             canon[k] = p;
             exact_coeffs[k] = ex;
             if p.is_zero() {
@@ -598,7 +621,7 @@ impl PreparedTriangle {
             if fixed[k] != 0 {
                 continue;
             }
-            let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k]);
+            let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k], &self.tri);
             let r = if self.edges[k].orient > 0 {
                 r
             } else {
