@@ -8,7 +8,9 @@
 //!   some cover the ray, a few have roots inside the segment.
 //! * `all_covering`: big moving triangles that cover the ray over the whole segment
 //!   (each tested by 16 neighbouring rays).
-//! * `static_mix`: the same mix with the plane not moving (static fast path).
+//! * `sphere_mix`: a closed UV sphere (16k triangles) translating by ~0.4 radius;
+//!   candidates from the same swept-box test: mostly rejected.
+//! * `static_mix`: the plane not moving (static fast path).
 //!
 //! Both the prepared path (`PreparedTriangle::covered`, preparation done once per
 //! triangle as the renderer does) and the unprepared one (`TrianglePolys::new` +
@@ -59,6 +61,35 @@ fn plane(rng: &mut Rng, n: usize, motion: DVec3, jitter: f64) -> Vec<MovingTrian
                     start: t.map(|k| s[k]),
                     end: t.map(|k| e[k]),
                     ids: t.map(|k| k as u32),
+                });
+            }
+        }
+    }
+    out
+}
+
+/// A UV sphere (`rings × 2 rings` quads) of radius 1 at depth 4, translating by
+/// `motion` over the segment: a closed mesh whose candidates are mostly rejected
+/// (back faces, neighbours of the silhouette).
+fn sphere(rings: usize, motion: DVec3) -> Vec<MovingTriangle> {
+    let (nt, np) = (rings, 2 * rings);
+    let centre = DVec3::new(0.0, 0.0, 4.0);
+    let vert = |i: usize, j: usize| {
+        let th = std::f64::consts::PI * i as f64 / nt as f64;
+        let ph = std::f64::consts::TAU * (j % np) as f64 / np as f64;
+        centre + DVec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos())
+    };
+    let id = |i: usize, j: usize| (i * np + j % np) as u32;
+    let mut out = Vec::new();
+    for i in 0..nt {
+        for j in 0..np {
+            let q = [(i, j), (i, j + 1), (i + 1, j + 1), (i + 1, j)];
+            for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+                let start = t.map(|(a, b)| vert(a, b));
+                out.push(MovingTriangle {
+                    start,
+                    end: start.map(|v| v + motion),
+                    ids: t.map(|(a, b)| id(a, b)),
                 });
             }
         }
@@ -182,6 +213,10 @@ fn coverage(c: &mut Criterion) {
     let tris = plane(&mut rng, 64, DVec3::new(3.0, 1.0, 0.0), 0.3);
     let (preps, pairs) = candidates(&tris, 48, &mut rng);
     bench_set(c, "mix", &tris, &preps, &pairs);
+
+    let sph = sphere(64, DVec3::new(0.3, 0.1, -0.2));
+    let (sphp, sphpairs) = candidates(&sph, 48, &mut rng);
+    bench_set(c, "sphere_mix", &sph, &sphp, &sphpairs);
 
     let stat = plane(&mut rng, 64, DVec3::ZERO, 0.0);
     let (sp, spairs) = candidates(&stat, 48, &mut rng);

@@ -52,7 +52,7 @@
 
 use glam::DVec3;
 
-use crate::math::poly::{quadratic_sign_runs, Poly, SignRuns};
+use crate::math::poly::{quadratic_sign_changes, Poly, SignChanges, SignRuns, MAX_DEGREE};
 
 /// A triangle whose vertices move linearly over one motion segment, parametrised
 /// by the local segment parameter `u ∈ [0, 1]`.
@@ -212,20 +212,30 @@ impl Edge {
         canon: &Poly<3>,
         exact_coeffs: bool,
         tri: &MovingTriangle,
-    ) -> SignRuns {
-        if !canon.is_zero() {
-            // The caller found no fixed sign (`fixed_sign_unit` = 0).
-            if !canon.is_finite() {
-                return SignRuns::constant(0, 0.0, 1.0);
+    ) -> SignChanges<2> {
+        let mut p = *canon;
+        let mut noise = self.coeff_noise(dir, exact_coeffs);
+        if p.is_zero() {
+            // Symbolic perturbation: d + ε p + ε² q.
+            let (pp, ex) = self.poly_ex(PERTURB_P, tri);
+            if !pp.is_zero() {
+                p = pp;
+                noise = self.coeff_noise(PERTURB_P, ex);
+            } else {
+                let (pq, ex) = self.poly_ex(PERTURB_Q, tri);
+                p = pq;
+                noise = self.coeff_noise(PERTURB_Q, ex);
             }
-            return quadratic_sign_runs(canon.c, self.coeff_noise(dir, exact_coeffs), 0.0, 1.0);
         }
-        let (p, ex) = self.poly_ex(PERTURB_P, tri);
-        if !p.is_zero() {
-            return p.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_P, ex));
+        if !p.is_finite() || p.is_zero() {
+            return SignChanges::constant(0);
         }
-        let (q, ex) = self.poly_ex(PERTURB_Q, tri);
-        q.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_Q, ex))
+        let r = quadratic_sign_changes(p.c, noise, 0.0, 1.0);
+        if self.orient > 0 {
+            r
+        } else {
+            SignChanges { s0: -r.s0, ..r }
+        }
     }
 
     /// Uncertainty of the coefficients computed from the geometry (cancellation in
@@ -458,12 +468,14 @@ fn orientation_cubic(tri: &MovingTriangle) -> (Poly<4>, [f64; 4]) {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)] // hot fields first
 pub struct PreparedTriangle {
+    valid: bool,
+    is_static: bool,
+    /// `D`'s sign description, compact (hot) and full (`d_runs`).
+    d_changes: SignChanges<MAX_DEGREE>,
     /// Edges opposite vertex 0, 1, 2: `bc`, `ca`, `ab`.
     edges: [Edge; 3],
-    d_runs: SignRuns,
-    is_static: bool,
-    valid: bool,
     d_poly: Poly<4>,
+    d_runs: SignRuns,
     /// The triangle itself (for the rare exact path).
     tri: MovingTriangle,
 }
@@ -489,8 +501,17 @@ impl PreparedTriangle {
         } else {
             SignRuns::constant(0, 0.0, 1.0)
         };
+        let n = d_runs.len() - 1;
+        let mut x = [0.0; MAX_DEGREE];
+        x[..n].copy_from_slice(&d_runs.breaks()[1..=n]);
+        let d_changes = SignChanges {
+            s0: d_runs.signs()[0],
+            n: n as u8,
+            x,
+        };
         Self {
             edges,
+            d_changes,
             d_runs,
             is_static: tri.start == tri.end,
             valid,
@@ -576,14 +597,14 @@ impl PreparedTriangle {
         // edge by edge so that a contradiction rejects before the next edge is built.
         let mut fixed = [0i8; 4];
         let (mut pos, mut neg) = (false, false);
-        match self.d_runs.single_sign() {
-            Some(0) => return,
-            Some(s) => {
-                fixed[3] = s;
-                pos |= s > 0;
-                neg |= s < 0;
+        if self.d_changes.n == 0 {
+            let s = self.d_changes.s0;
+            if s == 0 {
+                return;
             }
-            None => {}
+            fixed[3] = s;
+            pos |= s > 0;
+            neg |= s < 0;
         }
         let mut canon = [Poly::zero(); 3];
         let mut exact_coeffs = [false; 3];
@@ -615,40 +636,34 @@ impl PreparedTriangle {
                 req = s;
             }
         }
-        let mut edge_runs = [SignRuns::constant(0, 0.0, 1.0); 3];
-        let mut ne = 0usize;
+        // The varying descriptions, compactly: first sign, breakpoints (signs
+        // alternate at each).
+        let mut s = [0i8; 4];
+        let mut xs = [[0.0f64; MAX_DEGREE]; 4];
+        let mut ns = [0usize; 4];
+        let mut nv = 0usize;
+        if fixed[3] == 0 {
+            s[0] = self.d_changes.s0;
+            ns[0] = self.d_changes.n as usize;
+            xs[0] = self.d_changes.x;
+            nv = 1;
+        }
         for k in 0..3 {
             if fixed[k] != 0 {
                 continue;
             }
             let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k], &self.tri);
-            let r = if self.edges[k].orient > 0 {
-                r
+            if r.n == 0 {
+                if r.s0 == 0 || (req != 0 && r.s0 != req) {
+                    return;
+                }
+                req = r.s0;
             } else {
-                r.negated()
-            };
-            match r.single_sign() {
-                Some(0) => return,
-                Some(s) => {
-                    if req != 0 && s != req {
-                        return;
-                    }
-                    req = s;
-                }
-                None => {
-                    edge_runs[ne] = r;
-                    ne += 1;
-                }
+                s[nv] = r.s0;
+                ns[nv] = r.n as usize;
+                xs[nv][..2].copy_from_slice(&r.x);
+                nv += 1;
             }
-        }
-        let mut vr: [&SignRuns; 4] = [&self.d_runs; 4];
-        let mut nv = 0usize;
-        if fixed[3] == 0 {
-            nv = 1; // D varies: vr[0] is d_runs
-        }
-        for r in edge_runs.iter().take(ne) {
-            vr[nv] = r;
-            nv += 1;
         }
         if nv == 0 {
             if req != 0 {
@@ -656,14 +671,22 @@ impl PreparedTriangle {
             }
             return;
         }
-        sweep(&vr[..nv], req, out);
+        sweep(nv, s, &xs, ns, req, out);
     }
 }
 
-/// Intervals of `[0, 1]` where all of `runs` have the same nonzero sign, equal to
+/// Intervals of `[0, 1]` where the `nv` alternating sign descriptions (first sign
+/// `s[k]`, breakpoints `xs[k][..ns[k]]`) all have the same nonzero sign, equal to
 /// `req` when `req != 0`; touching pieces merged.
 #[inline]
-fn sweep(runs: &[&SignRuns], req: i8, out: &mut impl Extend<(f64, f64)>) {
+fn sweep(
+    nv: usize,
+    mut s: [i8; 4],
+    xs: &[[f64; MAX_DEGREE]; 4],
+    ns: [usize; 4],
+    req: i8,
+    out: &mut impl Extend<(f64, f64)>,
+) {
     let mut idx = [0usize; 4];
     let mut x = 0.0f64;
     let mut buf = [(0.0f64, 0.0f64); MAX_INTERVALS + 3];
@@ -672,14 +695,16 @@ fn sweep(runs: &[&SignRuns], req: i8, out: &mut impl Extend<(f64, f64)>) {
         let mut s0 = req;
         let mut all = true;
         let mut next = 1.0f64;
-        for (k, r) in runs.iter().enumerate() {
-            let s = r.sign_of(idx[k]);
-            if s == 0 || (s0 != 0 && s != s0) {
+        for k in 0..nv {
+            let sk = s[k];
+            if sk == 0 || (s0 != 0 && sk != s0) {
                 all = false;
             } else {
-                s0 = s;
+                s0 = sk;
             }
-            next = next.min(r.break_at(idx[k] + 1));
+            if idx[k] < ns[k] {
+                next = next.min(xs[k][idx[k]]);
+            }
         }
         if all && next > x {
             if n > 0 && buf[n - 1].1 == x {
@@ -692,9 +717,10 @@ fn sweep(runs: &[&SignRuns], req: i8, out: &mut impl Extend<(f64, f64)>) {
         if next >= 1.0 {
             break;
         }
-        for (k, r) in runs.iter().enumerate() {
-            if r.break_at(idx[k] + 1) == next {
+        for k in 0..nv {
+            if idx[k] < ns[k] && xs[k][idx[k]] == next {
                 idx[k] += 1;
+                s[k] = -s[k];
             }
         }
         x = next;

@@ -693,14 +693,58 @@ fn quadratic_runs(cc: &[f64; MAX_COEFFS], cn: &[f64; MAX_COEFFS], lo: f64, hi: f
     quadratic_sign_runs([cc[0], cc[1], cc[2]], [cn[0], cn[1], cn[2]], lo, hi)
 }
 
+/// The sign description of a polynomial in compact form: the sign `s0` of the first
+/// piece and the interior breakpoints `x[..n]` (ascending); signs alternate at each
+/// breakpoint. [`SignRuns`] expands it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignChanges<const M: usize> {
+    pub s0: i8,
+    pub n: u8,
+    pub x: [f64; M],
+}
+
+impl<const M: usize> SignChanges<M> {
+    /// One piece of sign `s`.
+    #[inline]
+    pub fn constant(s: i8) -> Self {
+        Self {
+            s0: s,
+            n: 0,
+            x: [0.0; M],
+        }
+    }
+
+    /// The full description on `[lo, hi]`.
+    pub fn to_runs(&self, lo: f64, hi: f64) -> SignRuns {
+        let mut r = SignRuns::constant(self.s0, lo, hi);
+        let n = (self.n as usize).min(MAX_DEGREE);
+        let mut s = self.s0;
+        for i in 0..n {
+            r.breaks[i + 1] = self.x[i];
+            r.signs[i] = s;
+            s = -s;
+        }
+        r.signs[n] = s;
+        r.breaks[n + 1] = hi;
+        r.len = n as u8 + 1;
+        r
+    }
+}
+
 /// Sign runs of `c[0] + c[1] x + c[2] x²` on `[lo, hi]` (any degree ≤ 2; `lo < hi`;
 /// finite coefficients), with coefficient noise `cn` (see
-/// [`Poly::sign_runs_with_noise`]; no fixed-sign shortcut here). Straight-line code:
-/// the hot path of the coverage solver. Same rules as the general path: closed form,
-/// a dip within noise is a touch, an interior root nearest to an end whose value is
-/// within noise counts as at that end.
+/// [`Poly::sign_runs_with_noise`]; no fixed-sign shortcut here). Same rules as the
+/// general path: closed form, a dip within noise is a touch, an interior root nearest
+/// to an end whose value is within noise counts as at that end.
 #[inline]
 pub fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> SignRuns {
+    quadratic_sign_changes(c, cn, lo, hi).to_runs(lo, hi)
+}
+
+/// [`quadratic_sign_runs`] in compact form: straight-line code, the hot path of the
+/// coverage solver.
+#[inline]
+pub fn quadratic_sign_changes(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> SignChanges<2> {
     let [c0, c1, c2] = c;
     // |p(x)| within the evaluation plus coefficient noise at x.
     let snapped = |x: f64| {
@@ -720,7 +764,7 @@ pub fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> SignR
             + cn[1] * ax
             + cn[2] * ax * ax;
         if disc <= 0.0 || disc <= 4.0 * c2.abs() * noise {
-            return SignRuns::constant(sa, lo, hi);
+            return SignChanges::constant(sa);
         }
         let q = -0.5 * (c1 + disc.sqrt().copysign(c1));
         let (a, b) = (q / c2, c0 / q);
@@ -730,81 +774,75 @@ pub fn quadratic_sign_runs(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> SignR
         let r = -c0 / c1;
         (r, f64::INFINITY, -sign(c1), 1)
     } else {
-        return SignRuns::constant(sign(c0), lo, hi);
+        return SignChanges::constant(sign(c0));
     };
     // Signs: s_left left of r1, -s_left between, s_left right of r2 (two roots); for
     // one root r2 = +inf, so "between" is right of r1.
     let in1 = r1 > lo && r1 < hi;
     let in2 = n_roots == 2 && r2 > lo && r2 < hi;
-    let mut pts = [lo, 0.0, 0.0, hi];
-    let mut sg = [0i8; 3];
-    let m: usize;
     if in1 {
-        sg[0] = s_left;
-        pts[1] = r1;
-        sg[1] = -s_left;
-        if in2 {
-            m = 2;
-            pts[2] = r2;
-            sg[2] = s_left;
-        } else {
-            m = 1;
-        }
         // lo: r1 is the nearest root (nothing at or left of lo).
-        if snapped(lo) {
-            sg[0] = sg[1];
+        let snap_lo = snapped(lo);
+        if in2 {
+            // Pieces (lo, r1), (r1, r2), (r2, hi) with signs s, -s, s; snapping copies
+            // the neighbour's sign; then keep the breakpoints where the sign changes.
+            let mut sg = [s_left, -s_left, s_left];
+            if snap_lo {
+                sg[0] = sg[1];
+            }
+            if snapped(hi) {
+                sg[2] = sg[1];
+            }
+            let mut out = SignChanges::constant(sg[0]);
+            let mut cur = sg[0];
+            let mut k = 0;
+            for (x, s) in [(r1, sg[1]), (r2, sg[2])] {
+                if s != cur && (k == 0 || x > out.x[k - 1]) {
+                    out.x[k] = x;
+                    k += 1;
+                    cur = s;
+                } else if s != cur {
+                    // Zero-length piece: the previous change is undone.
+                    k -= 1;
+                    cur = s;
+                }
+            }
+            out.n = k as u8;
+            return out;
         }
-        // hi: the last interior root unless r2 (outside) is strictly nearer.
-        let last = pts[m];
-        let hi_nearest = in2 || n_roots == 1 || hi - last <= r2 - hi;
-        if hi_nearest && snapped(hi) {
-            sg[m] = sg[m - 1];
-        }
-    } else if in2 {
-        // r1 <= lo < r2 < hi.
-        sg[0] = -s_left;
-        m = 1;
-        pts[1] = r2;
-        sg[1] = s_left;
-        if r2 - lo < lo - r1 && snapped(lo) {
-            sg[0] = sg[1];
-        }
-        if snapped(hi) {
-            sg[1] = sg[0];
-        }
-    } else {
-        let s = if r1 <= lo && (n_roots == 1 || r2 >= hi) {
-            -s_left
-        } else {
-            s_left
+        // One interior root r1; the other (if any) at or right of hi.
+        let hi_nearest = n_roots == 1 || hi - r1 <= r2 - hi;
+        let snap_hi = hi_nearest && snapped(hi);
+        return match (snap_lo, snap_hi) {
+            (false, false) => SignChanges {
+                s0: s_left,
+                n: 1,
+                x: [r1, 0.0],
+            },
+            (true, _) => SignChanges::constant(-s_left),
+            (false, true) => SignChanges::constant(s_left),
         };
-        return SignRuns::constant(s, lo, hi);
     }
-    pts[m + 1] = hi;
-    let mut out = SignRuns {
-        breaks: [lo; MAX_DEGREE + 2],
-        signs: [0; MAX_DEGREE + 1],
-        len: 0,
+    if in2 {
+        // r1 <= lo < r2 < hi.
+        let snap_lo = r2 - lo < lo - r1 && snapped(lo);
+        let snap_hi = snapped(hi);
+        return match (snap_lo, snap_hi) {
+            (false, false) => SignChanges {
+                s0: -s_left,
+                n: 1,
+                x: [r2, 0.0],
+            },
+            (true, _) => SignChanges::constant(s_left),
+            (false, true) => SignChanges::constant(-s_left),
+        };
+    }
+    let s = if r1 <= lo && (n_roots == 1 || r2 >= hi) {
+        -s_left
+    } else {
+        s_left
     };
-    let mut len = 0usize;
-    for j in 0..=m {
-        let to = pts[j + 1];
-        if to.partial_cmp(&out.breaks[len]) != Some(std::cmp::Ordering::Greater) {
-            continue;
-        }
-        if len > 0 && out.signs[len - 1] == sg[j] {
-            out.breaks[len] = to;
-        } else {
-            out.signs[len] = sg[j];
-            len += 1;
-            out.breaks[len] = to;
-        }
-    }
-    if len == 0 {
-        return SignRuns::constant(sg[0], lo, hi);
-    }
-    out.len = len as u8;
-    out
+    SignChanges::constant(s)
 }
 
 /// One root of the monotone polynomial `c` on `[a, b]`, where `fa` and `fb` have
