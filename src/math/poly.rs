@@ -195,8 +195,8 @@ impl<const N: usize> Poly<N> {
     }
 
     /// Evaluation noise on `[lo, hi]`: a bound on the rounding error of [`Self::eval`]
-    /// there (`4 N ε Σ|c_i| m^i`). Values within it are treated as zero by the root
-    /// finder (see the module docs).
+    /// anywhere there (`4 N ε Σ|c_i| m^i`). (The root finder uses the same bound
+    /// *locally*, at each point it evaluates; see the module docs.)
     pub fn noise(&self, lo: f64, hi: f64) -> f64 {
         4.0 * N as f64 * f64::EPSILON * self.magnitude(lo, hi)
     }
