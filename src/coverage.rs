@@ -52,7 +52,7 @@
 
 use glam::DVec3;
 
-use crate::math::poly::{quadratic_sign_runs, Poly, SignRuns};
+use crate::math::poly::{quadratic_sign_changes, Poly, SignChanges, SignRuns, MAX_DEGREE};
 
 /// A triangle whose vertices move linearly over one motion segment, parametrised
 /// by the local segment parameter `u ∈ [0, 1]`.
@@ -100,21 +100,23 @@ pub const PERTURB_Q: DVec3 = DVec3::new(
 /// Most intervals one triangle can cover on one segment (9 breakpoints at most).
 pub const MAX_INTERVALS: usize = 5;
 
-/// One edge in canonical order: `a(u) × b(u) = k[0] + u k[1] + u² k[2]`.
+/// One edge in canonical order: `a(u) × b(u) = k[0] + u k[1] + u² k[2]`. Hot data
+/// only (the vertex positions for the rare exact path are read from the triangle).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 struct Edge {
     k: [DVec3; 3],
-    /// `(p0, q0, Δp, Δq)` of the canonical vertices, for exact near-zero coefficients.
-    pq: [DVec3; 4],
-    /// `Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`.
-    mag: [f64; 3],
-    /// `exact::ERR * mag[i]`.
+    /// `exact::ERR Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`: times
+    /// `|d|₁`, it bounds the rounding of `d · k[i]`.
     err_mag: [f64; 3],
     /// `k[i]` is exactly the zero vector (in exact arithmetic): `c_i = 0` for every
     /// direction, no per-ray exact evaluation (static edges, pure translation).
     zero: [bool; 3],
     /// `+1` when the triangle's winding runs along the canonical order, else `-1`.
     orient: i8,
+    /// Canonical vertex indices (first, second) in the triangle.
+    p: u8,
+    q: u8,
 }
 
 impl Edge {
@@ -125,22 +127,25 @@ impl Edge {
         } else {
             (j, i, -1)
         };
-        let (p0, q0) = (tri.start[p], tri.start[q]);
-        let dp = tri.end[p] - p0;
-        let dq = tri.end[q] - q0;
+        let [p0, q0, dp, dq] = edge_vectors(tri, p, q);
         let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
         let mag = [n(p0) * n(q0), n(p0) * n(dq) + n(dp) * n(q0), n(dp) * n(dq)];
         Self {
             k: [p0.cross(q0), p0.cross(dq) + dp.cross(q0), dp.cross(dq)],
-            pq: [p0, q0, dp, dq],
+            err_mag: mag.map(|m| exact::ERR * m),
+            // (Trivial cases first: a static or rigidly translating edge.)
             zero: [
                 exact::cross_sum_is_zero(&[(p0, q0)]),
-                exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
-                exact::cross_sum_is_zero(&[(dp, dq)]),
+                (dp == DVec3::ZERO && dq == DVec3::ZERO)
+                    || exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
+                dp == DVec3::ZERO
+                    || dq == DVec3::ZERO
+                    || dp == dq
+                    || exact::cross_sum_is_zero(&[(dp, dq)]),
             ],
-            mag,
-            err_mag: mag.map(|m| exact::ERR * m),
             orient,
+            p: p as u8,
+            q: q as u8,
         }
     }
 
@@ -150,13 +155,13 @@ impl Edge {
     /// identically-zero edge function is detected exactly and a static edge's sign is
     /// exact. Otherwise the polynomial is clearly nonzero and the plain values are used.
     #[inline]
-    fn poly(&self, d: DVec3) -> Poly<3> {
-        self.poly_ex(d).0
+    fn poly(&self, d: DVec3, tri: &MovingTriangle) -> Poly<3> {
+        self.poly_ex(d, tri).0
     }
 
     /// [`Self::poly`] and whether its coefficients were computed exactly.
     #[inline]
-    fn poly_ex(&self, d: DVec3) -> (Poly<3>, bool) {
+    fn poly_ex(&self, d: DVec3, tri: &MovingTriangle) -> (Poly<3>, bool) {
         let mut c = [d.dot(self.k[0]), d.dot(self.k[1]), d.dot(self.k[2])];
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
         let mut small = true;
@@ -168,7 +173,7 @@ impl Edge {
             }
         }
         if small {
-            let [p0, q0, dp, dq] = self.pq;
+            let [p0, q0, dp, dq] = edge_vectors(tri, self.p as usize, self.q as usize);
             if !self.zero[0] {
                 c[0] = exact::det_sum(&[(d, p0, q0)]);
             }
@@ -185,14 +190,15 @@ impl Edge {
     /// The constant coefficient of [`Self::poly`] alone, for a static edge
     /// (`zero[1] && zero[2]`: then it equals `poly(d).c[0]`).
     #[inline]
-    fn coeff0(&self, d: DVec3) -> f64 {
+    fn coeff0(&self, d: DVec3, tri: &MovingTriangle) -> f64 {
         if self.zero[0] {
             return 0.0;
         }
         let c = d.dot(self.k[0]);
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
         if c.abs() <= nd * self.err_mag[0] + f64::MIN_POSITIVE {
-            exact::det_sum(&[(d, self.pq[0], self.pq[1])])
+            let [p0, q0, _, _] = edge_vectors(tri, self.p as usize, self.q as usize);
+            exact::det_sum(&[(d, p0, q0)])
         } else {
             c
         }
@@ -200,20 +206,36 @@ impl Edge {
 
     /// Sign description of the canonical edge for direction `d` (with `canon` its
     /// polynomial), including the symbolic perturbation.
-    fn runs(&self, dir: DVec3, canon: &Poly<3>, exact_coeffs: bool) -> SignRuns {
-        if !canon.is_zero() {
-            // The caller found no fixed sign (`fixed_sign_unit` = 0).
-            if !canon.is_finite() {
-                return SignRuns::constant(0, 0.0, 1.0);
+    fn runs(
+        &self,
+        dir: DVec3,
+        canon: &Poly<3>,
+        exact_coeffs: bool,
+        tri: &MovingTriangle,
+    ) -> SignChanges<2> {
+        let mut p = *canon;
+        let mut noise = self.coeff_noise(dir, exact_coeffs);
+        if p.is_zero() {
+            // Symbolic perturbation: d + ε p + ε² q.
+            let (pp, ex) = self.poly_ex(PERTURB_P, tri);
+            if !pp.is_zero() {
+                p = pp;
+                noise = self.coeff_noise(PERTURB_P, ex);
+            } else {
+                let (pq, ex) = self.poly_ex(PERTURB_Q, tri);
+                p = pq;
+                noise = self.coeff_noise(PERTURB_Q, ex);
             }
-            return quadratic_sign_runs(canon.c, self.coeff_noise(dir, exact_coeffs), 0.0, 1.0);
         }
-        let (p, ex) = self.poly_ex(PERTURB_P);
-        if !p.is_zero() {
-            return p.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_P, ex));
+        if !p.is_finite() || p.is_zero() {
+            return SignChanges::constant(0);
         }
-        let (q, ex) = self.poly_ex(PERTURB_Q);
-        q.sign_runs_with_noise(0.0, 1.0, &self.coeff_noise(PERTURB_Q, ex))
+        let r = quadratic_sign_changes(p.c, noise, 0.0, 1.0);
+        if self.orient > 0 {
+            r
+        } else {
+            SignChanges { s0: -r.s0, ..r }
+        }
     }
 
     /// Uncertainty of the coefficients computed from the geometry (cancellation in
@@ -225,7 +247,7 @@ impl Edge {
             return [0.0; 3];
         }
         let nd = d.x.abs() + d.y.abs() + d.z.abs();
-        self.mag.map(|m| exact::ERR * nd * m)
+        self.err_mag.map(|m| nd * m)
     }
 }
 
@@ -355,6 +377,13 @@ mod exact {
     }
 }
 
+/// `(p0, q0, Δp, Δq)` of the edge from vertex `p` to vertex `q`.
+#[inline]
+fn edge_vectors(tri: &MovingTriangle, p: usize, q: usize) -> [DVec3; 4] {
+    let (p0, q0) = (tri.start[p], tri.start[q]);
+    [p0, q0, tri.end[p] - p0, tri.end[q] - q0]
+}
+
 /// Whether vertex `i` comes first in the canonical order of edge `(i, j)`.
 #[inline]
 fn canonical_first(tri: &MovingTriangle, i: usize, j: usize) -> bool {
@@ -437,13 +466,18 @@ fn orientation_cubic(tri: &MovingTriangle) -> (Poly<4>, [f64; 4]) {
 /// canonical edge cross-product coefficients and the sign description of `D`.
 /// Build it once per (triangle, segment) and reuse it for every sample ray.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)] // hot fields first
 pub struct PreparedTriangle {
+    valid: bool,
+    is_static: bool,
+    /// `D`'s sign description, compact (hot) and full (`d_runs`).
+    d_changes: SignChanges<MAX_DEGREE>,
     /// Edges opposite vertex 0, 1, 2: `bc`, `ca`, `ab`.
     edges: [Edge; 3],
     d_poly: Poly<4>,
     d_runs: SignRuns,
-    is_static: bool,
-    valid: bool,
+    /// The triangle itself (for the rare exact path).
+    tri: MovingTriangle,
 }
 
 impl PreparedTriangle {
@@ -467,12 +501,22 @@ impl PreparedTriangle {
         } else {
             SignRuns::constant(0, 0.0, 1.0)
         };
+        let n = d_runs.len() - 1;
+        let mut x = [0.0; MAX_DEGREE];
+        x[..n].copy_from_slice(&d_runs.breaks()[1..=n]);
+        let d_changes = SignChanges {
+            s0: d_runs.signs()[0],
+            n: n as u8,
+            x,
+        };
         Self {
             edges,
-            d_poly,
+            d_changes,
             d_runs,
             is_static: tri.start == tri.end,
             valid,
+            d_poly,
+            tri: *tri,
         }
     }
 
@@ -496,9 +540,9 @@ impl PreparedTriangle {
     #[inline]
     fn canonical(&self, dir: DVec3) -> [Poly<3>; 3] {
         [
-            self.edges[0].poly(dir),
-            self.edges[1].poly(dir),
-            self.edges[2].poly(dir),
+            self.edges[0].poly(dir, &self.tri),
+            self.edges[1].poly(dir, &self.tri),
+            self.edges[2].poly(dir, &self.tri),
         ]
     }
 
@@ -536,12 +580,12 @@ impl PreparedTriangle {
             return false;
         }
         self.edges.iter().all(|e| {
-            let mut s = sign(e.coeff0(dir));
+            let mut s = sign(e.coeff0(dir, &self.tri));
             if s == 0 {
-                s = sign(e.coeff0(PERTURB_P));
+                s = sign(e.coeff0(PERTURB_P, &self.tri));
             }
             if s == 0 {
-                s = sign(e.coeff0(PERTURB_Q));
+                s = sign(e.coeff0(PERTURB_Q, &self.tri));
             }
             s * e.orient == sd
         })
@@ -553,19 +597,19 @@ impl PreparedTriangle {
         // edge by edge so that a contradiction rejects before the next edge is built.
         let mut fixed = [0i8; 4];
         let (mut pos, mut neg) = (false, false);
-        match self.d_runs.single_sign() {
-            Some(0) => return,
-            Some(s) => {
-                fixed[3] = s;
-                pos |= s > 0;
-                neg |= s < 0;
+        if self.d_changes.n == 0 {
+            let s = self.d_changes.s0;
+            if s == 0 {
+                return;
             }
-            None => {}
+            fixed[3] = s;
+            pos |= s > 0;
+            neg |= s < 0;
         }
         let mut canon = [Poly::zero(); 3];
         let mut exact_coeffs = [false; 3];
         for k in 0..3 {
-            let (p, ex) = self.edges[k].poly_ex(dir);
+            let (p, ex) = self.edges[k].poly_ex(dir, &self.tri);
             canon[k] = p;
             exact_coeffs[k] = ex;
             if p.is_zero() {
@@ -592,40 +636,34 @@ impl PreparedTriangle {
                 req = s;
             }
         }
-        let mut edge_runs = [SignRuns::constant(0, 0.0, 1.0); 3];
-        let mut ne = 0usize;
+        // The varying descriptions, compactly: first sign, breakpoints (signs
+        // alternate at each).
+        let mut s = [0i8; 4];
+        let mut xs = [[0.0f64; MAX_DEGREE]; 4];
+        let mut ns = [0usize; 4];
+        let mut nv = 0usize;
+        if fixed[3] == 0 {
+            s[0] = self.d_changes.s0;
+            ns[0] = self.d_changes.n as usize;
+            xs[0] = self.d_changes.x;
+            nv = 1;
+        }
         for k in 0..3 {
             if fixed[k] != 0 {
                 continue;
             }
-            let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k]);
-            let r = if self.edges[k].orient > 0 {
-                r
+            let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k], &self.tri);
+            if r.n == 0 {
+                if r.s0 == 0 || (req != 0 && r.s0 != req) {
+                    return;
+                }
+                req = r.s0;
             } else {
-                r.negated()
-            };
-            match r.single_sign() {
-                Some(0) => return,
-                Some(s) => {
-                    if req != 0 && s != req {
-                        return;
-                    }
-                    req = s;
-                }
-                None => {
-                    edge_runs[ne] = r;
-                    ne += 1;
-                }
+                s[nv] = r.s0;
+                ns[nv] = r.n as usize;
+                xs[nv][..2].copy_from_slice(&r.x);
+                nv += 1;
             }
-        }
-        let mut vr: [&SignRuns; 4] = [&self.d_runs; 4];
-        let mut nv = 0usize;
-        if fixed[3] == 0 {
-            nv = 1; // D varies: vr[0] is d_runs
-        }
-        for r in edge_runs.iter().take(ne) {
-            vr[nv] = r;
-            nv += 1;
         }
         if nv == 0 {
             if req != 0 {
@@ -633,14 +671,22 @@ impl PreparedTriangle {
             }
             return;
         }
-        sweep(&vr[..nv], req, out);
+        sweep(nv, s, &xs, ns, req, out);
     }
 }
 
-/// Intervals of `[0, 1]` where all of `runs` have the same nonzero sign, equal to
+/// Intervals of `[0, 1]` where the `nv` alternating sign descriptions (first sign
+/// `s[k]`, breakpoints `xs[k][..ns[k]]`) all have the same nonzero sign, equal to
 /// `req` when `req != 0`; touching pieces merged.
 #[inline]
-fn sweep(runs: &[&SignRuns], req: i8, out: &mut impl Extend<(f64, f64)>) {
+fn sweep(
+    nv: usize,
+    mut s: [i8; 4],
+    xs: &[[f64; MAX_DEGREE]; 4],
+    ns: [usize; 4],
+    req: i8,
+    out: &mut impl Extend<(f64, f64)>,
+) {
     let mut idx = [0usize; 4];
     let mut x = 0.0f64;
     let mut buf = [(0.0f64, 0.0f64); MAX_INTERVALS + 3];
@@ -649,14 +695,16 @@ fn sweep(runs: &[&SignRuns], req: i8, out: &mut impl Extend<(f64, f64)>) {
         let mut s0 = req;
         let mut all = true;
         let mut next = 1.0f64;
-        for (k, r) in runs.iter().enumerate() {
-            let s = r.sign_of(idx[k]);
-            if s == 0 || (s0 != 0 && s != s0) {
+        for k in 0..nv {
+            let sk = s[k];
+            if sk == 0 || (s0 != 0 && sk != s0) {
                 all = false;
             } else {
-                s0 = s;
+                s0 = sk;
             }
-            next = next.min(r.break_at(idx[k] + 1));
+            if idx[k] < ns[k] {
+                next = next.min(xs[k][idx[k]]);
+            }
         }
         if all && next > x {
             if n > 0 && buf[n - 1].1 == x {
@@ -669,9 +717,10 @@ fn sweep(runs: &[&SignRuns], req: i8, out: &mut impl Extend<(f64, f64)>) {
         if next >= 1.0 {
             break;
         }
-        for (k, r) in runs.iter().enumerate() {
-            if r.break_at(idx[k] + 1) == next {
+        for k in 0..nv {
+            if idx[k] < ns[k] && xs[k][idx[k]] == next {
                 idx[k] += 1;
+                s[k] = -s[k];
             }
         }
         x = next;
