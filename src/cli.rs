@@ -102,6 +102,14 @@ struct RenderArgs {
     /// Override any scene setting by its dotted key, e.g. render.pixel_filter.width=2.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// Extra output channels, any of: Z,motion,id,coverage,samples (added to the
+    /// scene's [output] aovs; Z is always written).
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    aov: Vec<String>,
+    /// Write the per-pixel sample counts as a heat map: visibility samples on the
+    /// left, shading samples on the right, each scaled to its own maximum.
+    #[arg(long, value_name = "FILE.png")]
+    heatmap: Option<PathBuf>,
     /// No progress display.
     #[arg(long, short)]
     quiet: bool,
@@ -241,10 +249,26 @@ fn cmd_render(args: &RenderArgs) -> Result<()> {
         None
     };
     let progress_bar = bar.clone();
+    let mut aovs = scene.outputs.aovs;
+    for a in &args.aov {
+        match a.trim() {
+            "Z" | "z" | "depth" => aovs.depth = true,
+            "motion" => aovs.motion = true,
+            "id" => aovs.id = true,
+            "coverage" => aovs.coverage = true,
+            "samples" => aovs.samples = true,
+            other => return Err(Error::invalid(format!("--aov {other:?}: expected any of Z, motion, id, coverage, samples"))),
+        }
+    }
+    // The heat map needs the sample counts; they go into the EXR only when asked.
+    let write_samples = aovs.samples;
+    if args.heatmap.is_some() {
+        aovs.samples = true;
+    }
     let opts = RenderOptions {
         threads: args.threads,
         crop: None,
-        aovs: scene.outputs.aovs,
+        aovs,
         cancel: Some(Arc::clone(&cancel)),
         shortcuts: true,
         progress: Some(Box::new(move |done, total| {
@@ -261,7 +285,13 @@ fn cmd_render(args: &RenderArgs) -> Result<()> {
     let out = result?;
 
     let t = Instant::now();
-    let image = to_image(&scene, accel.name(), &out);
+    let mut image = to_image(&scene, accel.name(), &out);
+    if let Some(p) = &args.heatmap {
+        write_heatmap(p, &image)?;
+    }
+    if !write_samples {
+        image.channels.retain(|c| !c.name.starts_with("samples."));
+    }
     output::write_exr(&out_path, &image)?;
     if let Some(p) = &args.preview {
         output::write_png_preview(p, &image)?;
@@ -303,6 +333,28 @@ fn to_image(scene: &Scene, accel_name: &str, out: &RenderOutput) -> Image {
             ("staa.version".into(), AttrValue::Text(env!("CARGO_PKG_VERSION").into())),
         ],
     }
+}
+
+/// Visibility | shading sample counts side by side, each scaled to its maximum
+/// (a one-pixel magenta column between them).
+fn write_heatmap(path: &Path, image: &Image) -> Result<()> {
+    let (w, h) = (image.width, image.height);
+    let (Some(vis), Some(shade)) = (image.channel("samples.visibility"), image.channel("samples.shading")) else {
+        return Err(Error::Internal("sample counts were not computed".into()));
+    };
+    let norm = |c: &[f32]| {
+        let m = c.iter().cloned().fold(0.0f32, f32::max);
+        c.iter().map(|v| if m > 0.0 { v / m } else { 0.0 }).collect::<Vec<f32>>()
+    };
+    let (vis, shade) = (norm(vis), norm(shade));
+    let width = 2 * w + 1;
+    let mut values = Vec::with_capacity(width * h);
+    for y in 0..h {
+        values.extend_from_slice(&vis[y * w..(y + 1) * w]);
+        values.push(f32::NAN);
+        values.extend_from_slice(&shade[y * w..(y + 1) * w]);
+    }
+    output::write_heatmap_png(path, &values, width, h)
 }
 
 fn stats_json(

@@ -24,9 +24,8 @@
 //! list of the nearest visibility position of its pixel: its own ray meets the
 //! borrowed triangle's plane at the shading time, and the point is pulled to the
 //! closest point of the triangle when it falls outside. Where the visible polygons
-//! are much smaller than the pixel (more distinct triangles than visibility
-//! positions) the extra positions are clamped to the visibility count (the paper's
-//! caveat). Coverage stays from the visibility positions.
+//! are much smaller than the pixel (mean projected area under a quarter pixel)
+//! the extra positions are clamped to the visibility count (the paper's caveat). Coverage stays from the visibility positions.
 //!
 //! A contrast threshold of 0 refines every pixel, 1 none.
 //!
@@ -82,6 +81,8 @@ pub struct Shaded {
     pub motion: Vec2,
     /// Shading evaluations spent.
     pub evaluations: u32,
+    /// Seconds spent on AOVs beyond `Z` (motion vectors); 0 when none is asked.
+    pub aov_seconds: f64,
 }
 
 /// Where a list is shaded: at its own ray, or at a new position borrowing it.
@@ -182,8 +183,8 @@ impl<'a> Analytic<'a> {
         }
         let alpha = list.coverage().clamp(0.0, 1.0);
         rgb += self.scene.background * (1.0 - alpha) as f32;
-        let (depth, id, motion) = self.front_aovs(list);
-        Shaded { rgb, alpha: alpha as f32, depth, id, motion, evaluations }
+        let (depth, id, motion, aov_seconds) = self.front_aovs(list);
+        Shaded { rgb, alpha: alpha as f32, depth, id, motion, evaluations, aov_seconds }
     }
 
     /// The span of `object` and the time at which the cumulative measure of its
@@ -228,9 +229,10 @@ impl<'a> Analytic<'a> {
         shade::shade(self.scene, self.accel, shade::Shadows::Exact, &sp, wo, t as f32)
     }
 
-    /// Depth, id and motion of the nearest surface the position sees during the
-    /// shutter, evaluated at the ends of its visible spans.
-    fn front_aovs(&self, list: &VisibleList) -> (f32, i32, Vec2) {
+    /// Depth and id of the nearest surface the position sees during the shutter,
+    /// evaluated at the ends of its visible spans, and — only when the motion AOV
+    /// is asked for — that surface point's motion vector and the seconds it took.
+    fn front_aovs(&self, list: &VisibleList) -> (f32, i32, Vec2, f64) {
         let len = list.dir.length();
         let mut best = (f64::INFINITY, -1i32, None::<(Span, f64)>);
         for sp in &list.spans {
@@ -241,14 +243,45 @@ impl<'a> Analytic<'a> {
                 }
             }
         }
-        let motion = match (self.aovs.motion, best.2) {
+        let (motion, seconds) = match (self.aovs.motion, best.2) {
             (true, Some((sp, t))) => {
+                let start = Instant::now();
                 let (bary, _) = list.polys[sp.poly as usize].at(sp.segment, t);
-                shade::motion_vector(self.scene, &self.proj, sp.object, sp.triangle, bary.map(|x| x as f32))
+                let m = shade::motion_vector(self.scene, &self.proj, sp.object, sp.triangle, bary.map(|x| x as f32));
+                (m, start.elapsed().as_secs_f64())
             }
-            _ => Vec2::ZERO,
+            _ => (Vec2::ZERO, 0.0),
         };
-        (best.0 as f32, best.1, motion)
+        (best.0 as f32, best.1, motion, seconds)
+    }
+
+    /// Whether the triangles a pixel's positions see are much smaller than the
+    /// pixel: their mean projected area (at the middle of each visible span) is
+    /// under a quarter of a pixel. Motion alone (a sample crossing many large
+    /// triangles in time) does not count.
+    fn small_polygons(&self, w: &PixelWork) -> bool {
+        let mut tris: Vec<(u32, u32, u32, u64)> = Vec::new();
+        for v in &w.vis {
+            for sp in &v.list.spans {
+                tris.push((sp.object, sp.triangle, sp.segment, (0.5 * (sp.t0 + sp.t1)).to_bits()));
+            }
+        }
+        tris.sort_unstable();
+        tris.dedup_by_key(|t| (t.0, t.1));
+        if tris.is_empty() {
+            return false;
+        }
+        let mut area = 0.0;
+        for &(object, tri, _, t) in &tris {
+            let mesh = &self.scene.objects[object as usize].mesh;
+            let p = crate::accel::brute::triangle_at_f64(mesh, tri, f64::from_bits(t));
+            match (self.proj.project(p[0]), self.proj.project(p[1]), self.proj.project(p[2])) {
+                (Some(a), Some(b), Some(c)) => area += 0.5 * ((b.0 - a.0) * (c.1 - a.1) - (c.0 - a.0) * (b.1 - a.1)).abs(),
+                // Partly behind the eye: certainly not small.
+                _ => area += f64::INFINITY,
+            }
+        }
+        area / (tris.len() as f64) < 0.25
     }
 
     /// Solves visibility positions `first..first+count` of pixel `(px, py)`.
@@ -473,6 +506,7 @@ impl RegionSampler for Analytic<'_> {
         }
         // Adaptive shading decisions (on `region`) and the samples.
         let mut extra_positions_total = 0u64;
+        let mut aov_seconds = 0.0f64;
         let mut stats = (0u64, 0u64, 0u64); // non-bg pixels, their visibility and shading samples
         for (px, py) in region.pixels() {
             let Some(i) = at(px, py) else { continue };
@@ -493,11 +527,7 @@ impl RegionSampler for Analytic<'_> {
                     let mut count = s.shading_adaptive;
                     // Polygons much smaller than the pixel: borrowing would be a poor
                     // guess, so take no more extra positions than visibility positions.
-                    let mut tris: Vec<(u32, u32)> =
-                        w.vis.iter().flat_map(|v| v.list.spans.iter().map(|sp| (sp.object, sp.triangle))).collect();
-                    tris.sort_unstable();
-                    tris.dedup();
-                    if tris.len() > w.vis.len() {
+                    if self.small_polygons(w) {
                         count = count.min(w.vis.len() as u32);
                     }
                     let pos = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_POS);
@@ -522,6 +552,7 @@ impl RegionSampler for Analytic<'_> {
                         let dir = self.proj.dir(x, y).as_dvec3();
                         let sh = self.shade_list(list, ShadeAt::Borrowed { dir }, &jitter, e, (perm[e as usize], count), &mut contrib);
                         extra_evals += sh.evaluations;
+                        aov_seconds += sh.aov_seconds;
                         extra_samples.push(Sample { x: x as f32, y: y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion });
                     }
                     extra_positions_total += count as u64;
@@ -535,6 +566,7 @@ impl RegionSampler for Analytic<'_> {
                 .map(|(v, (sh, _))| Sample { x: v.x as f32, y: v.y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion })
                 .collect();
             let n_vis = samples.len() as u32;
+            aov_seconds += w.shaded.iter().map(|sh| sh.0.aov_seconds).sum::<f64>();
             let evals: u32 = w.shaded.iter().map(|sh| sh.0.evaluations).sum::<u32>() + extra_evals;
             samples.extend(extra_samples);
             if core.contains(px, py) && w.vis.iter().any(|v| !v.list.spans.is_empty()) {
@@ -550,6 +582,7 @@ impl RegionSampler for Analytic<'_> {
             }
         }
         counters.add("seconds.shading", t_shade.elapsed().as_secs_f64());
+        counters.add("seconds.aov", aov_seconds);
         counters.add("visibility_samples", vstats.samples as f64);
         counters.add("candidates", vstats.candidates as f64);
         counters.add("static_coverage_tests", vstats.static_tests as f64);

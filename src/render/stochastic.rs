@@ -32,6 +32,8 @@ pub struct Stochastic<'a> {
     spp: u32,
     seed: u64,
     aovs: Aovs,
+    /// Nanoseconds spent on AOVs beyond `Z` (motion vectors), all threads.
+    aov_nanos: std::sync::atomic::AtomicU64,
 }
 
 impl<'a> Stochastic<'a> {
@@ -46,6 +48,7 @@ impl<'a> Stochastic<'a> {
             spp: s.spp.max(1),
             seed: s.seed,
             aovs,
+            aov_nanos: std::sync::atomic::AtomicU64::new(0),
         }
     }
 
@@ -67,7 +70,10 @@ impl<'a> Stochastic<'a> {
                 let sp = surface_point(self.scene, hit.object, hit.triangle, t, bary, Some(position), -dir);
                 let rgb = shade::shade(self.scene, self.accel, shade::Shadows::Backend, &sp, -dir, t);
                 let motion = if self.aovs.motion {
-                    shade::motion_vector(self.scene, &self.proj, hit.object, hit.triangle, bary)
+                    let start = Instant::now();
+                    let m = shade::motion_vector(self.scene, &self.proj, hit.object, hit.triangle, bary);
+                    self.aov_nanos.fetch_add(start.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+                    m
                 } else {
                     Vec2::ZERO
                 };
@@ -91,5 +97,7 @@ impl RegionSampler for Stochastic<'_> {
         }
         counters.add("samples", (core.area() as u64 * self.spp as u64) as f64);
         counters.add("seconds.trace_and_shade", start.elapsed().as_secs_f64());
+        let aov = self.aov_nanos.swap(0, std::sync::atomic::Ordering::Relaxed);
+        counters.add("seconds.aov", aov as f64 * 1e-9);
     }
 }
