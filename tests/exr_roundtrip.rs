@@ -838,3 +838,40 @@ fn is_half_bits(f: f32, h: u16) -> bool {
         f.to_bits() == hf.to_f32().to_bits()
     }
 }
+
+/// A render with every AOV: the OpenEXR reference library reads the documented
+/// channel names (README, scenes/README.md) and the same pixels `read_exr` reads.
+#[test]
+fn rendered_aov_channels_read_back_by_the_reference_library() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("aov.exr");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/door_swing.toml");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_staa"))
+        .arg("render")
+        .arg(&scene)
+        .args(["--res", "24x16", "--aov", "motion,id,coverage,samples", "--quiet", "-o"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (f, _) = reference::read(&out, &[]);
+    let names: Vec<&str> = f.channels.iter().map(|c| c.0.as_str()).collect();
+    assert_eq!(
+        names,
+        ["A", "B", "G", "R", "Z", "coverage", "id", "motion.X", "motion.Y", "samples.shading", "samples.visibility"]
+    );
+    assert_eq!(f.line_order, sys::Imf_LineOrder_INCREASING_Y);
+    assert!(!f.tiled_flag);
+    let ours = read_exr(&out).unwrap();
+    for (name, data) in &f.pixels {
+        let mine = ours.channel(name).unwrap();
+        assert!(mine.iter().zip(data).all(|(a, b)| a.to_bits() == b.to_bits()), "channel {name}");
+    }
+    // The values make sense: the door moves (non-zero motion somewhere), ids are
+    // -1 (background), 0 (backdrop) or 1 (door), sample counts are at least 1.
+    let ch = |n: &str| ours.channel(n).unwrap();
+    assert!(ch("motion.X").iter().any(|v| *v != 0.0));
+    assert!(ch("id").iter().all(|v| [-1.0, 0.0, 1.0].contains(v)));
+    assert!(ch("samples.visibility").iter().all(|v| *v >= 1.0));
+    assert!(ch("coverage").iter().all(|v| (0.0..=1.0).contains(v)));
+}

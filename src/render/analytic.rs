@@ -383,10 +383,15 @@ pub fn pull_to_triangle(dir: DVec3, tri: [DVec3; 3]) -> (DVec3, [f64; 3]) {
 }
 
 /// The point of triangle `abc` closest to `p` and its barycentrics (Ericson,
-/// Real-Time Collision Detection §5.1.5).
+/// Real-Time Collision Detection §5.1.5). A degenerate (zero-area) triangle is
+/// the union of its edges: the nearest point of the three segments.
 pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
     let ab = b - a;
     let ac = c - a;
+    let scale = ab.length_squared().max(ac.length_squared()).max((c - b).length_squared());
+    if !(ab.cross(ac).length_squared() > 1e-24 * scale * scale) {
+        return closest_on_edges(p, a, b, c);
+    }
     let ap = p - a;
     let d1 = ab.dot(ap);
     let d2 = ac.dot(ap);
@@ -401,7 +406,7 @@ pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVe
     }
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let v = if d1 - d3 != 0.0 { d1 / (d1 - d3) } else { 0.0 };
+        let v = d1 / (d1 - d3);
         return (a + ab * v, [1.0 - v, v, 0.0]);
     }
     let cp = p - c;
@@ -412,30 +417,48 @@ pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVe
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let w = if d2 - d6 != 0.0 { d2 / (d2 - d6) } else { 0.0 };
+        let w = d2 / (d2 - d6);
         return (a + ac * w, [1.0 - w, 0.0, w]);
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let w = if (d4 - d3) + (d5 - d6) != 0.0 { (d4 - d3) / ((d4 - d3) + (d5 - d6)) } else { 0.0 };
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
         return (b + (c - b) * w, [0.0, 1.0 - w, w]);
     }
     let sum = va + vb + vc;
-    if !(sum > 0.0) || !sum.is_finite() {
-        // Degenerate (zero-area) triangle: the nearest of its vertices.
-        let best = [a, b, c]
-            .into_iter()
-            .enumerate()
-            .min_by(|x, y| (x.1 - p).length_squared().total_cmp(&(y.1 - p).length_squared()))
-            .map(|(i, _)| i)
-            .unwrap_or(0);
-        let mut bary = [0.0; 3];
-        bary[best] = 1.0;
-        return ([a, b, c][best], bary);
-    }
     let v = vb / sum;
     let w = vc / sum;
-    (a + ab * v + ac * w, [1.0 - v - w, v, w])
+    let bary = [1.0 - v - w, v, w];
+    if bary.iter().all(|x| x.is_finite() && *x >= 0.0) {
+        (a + ab * v + ac * w, bary)
+    } else {
+        closest_on_edges(p, a, b, c)
+    }
+}
+
+/// The nearest point to `p` on the three edges of `abc`, with barycentrics.
+fn closest_on_edges(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
+    let on_segment = |x: DVec3, y: DVec3| {
+        let e = y - x;
+        let l = e.length_squared();
+        let f = if l > 0.0 { ((p - x).dot(e) / l).clamp(0.0, 1.0) } else { 0.0 };
+        (x + e * f, f)
+    };
+    let (pab, fab) = on_segment(a, b);
+    let (pbc, fbc) = on_segment(b, c);
+    let (pca, fca) = on_segment(c, a);
+    let candidates = [
+        (pab, [1.0 - fab, fab, 0.0]),
+        (pbc, [0.0, 1.0 - fbc, fbc]),
+        (pca, [fca, 0.0, 1.0 - fca]),
+    ];
+    let mut best = candidates[0];
+    for cand in &candidates[1..] {
+        if (cand.0 - p).length_squared() < (best.0 - p).length_squared() {
+            best = *cand;
+        }
+    }
+    best
 }
 
 impl RegionSampler for Analytic<'_> {
