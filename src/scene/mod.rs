@@ -300,6 +300,12 @@ pub enum AccelKind {
     BruteForce,
 }
 
+impl AccelKind {
+    /// Embree when this staa is built with the `embree` feature (the default),
+    /// else the pure-Rust BVH.
+    pub const DEFAULT: AccelKind = if cfg!(feature = "embree") { AccelKind::Embree } else { AccelKind::Bvh };
+}
+
 /// The `[render]` table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RenderSettings {
@@ -346,7 +352,7 @@ impl Default for RenderSettings {
             pixel_filter: PixelFilter { kind: PixelFilterKind::Box, width: 1.0 },
             temporal_filter: TemporalFilter::Box,
             instant_time: 0.5,
-            accel: AccelKind::Embree,
+            accel: AccelKind::DEFAULT,
             tile_size: 32,
         }
     }
