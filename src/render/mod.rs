@@ -14,6 +14,9 @@
 //! of `(seed, pixel, index, dimension)`, the frame is bit-identical for any thread
 //! count, tile size or crop window.
 
+// TEMPORARY (bvh branch only, drop on merge): main's analytic method needs the
+// coverage API and `render::visibility`, which are not on main yet.
+#[cfg(any())]
 pub mod analytic;
 pub mod camera;
 pub mod film;
@@ -143,10 +146,8 @@ pub fn render(scene: &Scene, accel: &dyn Accel, opts: &RenderOptions) -> Result<
             let sampler = stochastic::Stochastic::new(scene, accel, opts.aovs);
             run_tiles(scene, &sampler, opts)
         }
-        Method::Analytic => {
-            let sampler = analytic::Analytic::new(scene, accel, opts.aovs)?;
-            run_tiles(scene, &sampler, opts)
-        }
+        // TEMPORARY (bvh branch only, drop on merge).
+        Method::Analytic => Err(Error::NotSupported("analytic method not wired on this branch".into())),
     }
 }
 
