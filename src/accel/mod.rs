@@ -16,6 +16,7 @@
 //! scheduler.
 
 pub mod brute;
+pub mod bvh;
 #[cfg(feature = "embree")]
 pub mod embree;
 
@@ -92,7 +93,7 @@ pub fn build(scene: &Scene, kind: AccelKind) -> Result<Box<dyn Accel>> {
         AccelKind::Embree => Err(crate::Error::NotSupported(
             "this staa was built without the `embree` feature; use accel = \"bvh\"".into(),
         )),
-        AccelKind::Bvh => Err(crate::Error::NotSupported("the pure-Rust BVH is not built yet".into())),
+        AccelKind::Bvh => Ok(Box::new(bvh::Bvh::new(scene)?)),
         AccelKind::BruteForce => Ok(Box::new(brute::BruteForce::new(scene))),
     }
 }
