@@ -25,6 +25,7 @@
 //! a fixed order).
 
 use super::node::{Node, NodePair, MAX_LEAF_PRIMS, TIME_STEPS};
+use glam::Vec4;
 
 /// Levels of SAH splits before the builder falls back to median splits. With at
 /// most 2^28 primitives a median split needs at most 28 more levels.
@@ -57,85 +58,88 @@ impl Default for BvhOptions {
     }
 }
 
-/// A primitive as the builder sees it.
+/// A primitive as the builder sees it (48 bytes; moved around by partitioning).
+///
+/// The box is a `Vec4` pair whose fourth lane is the quantised time interval, so
+/// one SIMD `min`/`max` pair grows a bin in space and time at once.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct BuildPrim {
-    /// Padded swept box.
-    pub lo: [f32; 3],
-    pub hi: [f32; 3],
-    /// Quantised time interval (start rounded down, end rounded up).
-    pub q0: u16,
-    pub q1: u16,
+    /// `(x, y, z, q0)`: padded swept box corner and time start. Finite.
+    lo: Vec4,
+    /// `(x, y, z, q1)`: the other corner and time end. Finite.
+    hi: Vec4,
     /// Index of the primitive's reference.
     pub index: u32,
 }
 
 impl BuildPrim {
-    /// Centroid coordinate along `dim` (3 = time midpoint), `0.5 lo + 0.5 hi` so
-    /// that huge coordinates do not overflow. Non-finite values become 0 so the
-    /// builder always terminates.
-    #[inline]
-    fn centroid(&self, dim: usize) -> f32 {
-        let c = if dim < 3 { 0.5 * self.lo[dim] + 0.5 * self.hi[dim] } else { 0.5 * (self.q0 as f32 + self.q1 as f32) };
-        if c.is_finite() {
-            c
-        } else {
-            0.0
-        }
+    /// Clamps the box to finite values: NaN and infinite coordinates (from
+    /// non-finite vertices) become `±f32::MAX`, which every finite ray point
+    /// crosses exactly when it crosses the unbounded box.
+    pub fn new(lo: [f32; 3], hi: [f32; 3], q0: u16, q1: u16, index: u32) -> BuildPrim {
+        let lo = lo.map(|x| if x.is_nan() { f32::MIN } else { x.clamp(f32::MIN, f32::MAX) });
+        let hi = hi.map(|x| if x.is_nan() { f32::MAX } else { x.clamp(f32::MIN, f32::MAX) });
+        BuildPrim { lo: Vec4::new(lo[0], lo[1], lo[2], q0 as f32), hi: Vec4::new(hi[0], hi[1], hi[2], q1 as f32), index }
+    }
+
+    /// Centroid `(x, y, z, time midpoint)`, as `0.5 lo + 0.5 hi` so that it never
+    /// overflows.
+    #[inline(always)]
+    fn centroid(&self) -> Vec4 {
+        self.lo * 0.5 + self.hi * 0.5
     }
 }
 
 /// A box with a time interval and a count: a bin or a node's contents.
 #[derive(Debug, Clone, Copy)]
 struct Bounds {
-    lo: [f32; 3],
-    hi: [f32; 3],
-    q0: u16,
-    q1: u16,
+    lo: Vec4,
+    hi: Vec4,
     count: usize,
 }
 
 impl Bounds {
-    const EMPTY: Bounds = Bounds { lo: [f32::INFINITY; 3], hi: [f32::NEG_INFINITY; 3], q0: u16::MAX, q1: 0, count: 0 };
+    const EMPTY: Bounds = Bounds { lo: Vec4::INFINITY, hi: Vec4::NEG_INFINITY, count: 0 };
 
-    #[inline]
+    #[inline(always)]
     fn add(&mut self, p: &BuildPrim) {
-        for i in 0..3 {
-            self.lo[i] = self.lo[i].min(p.lo[i]);
-            self.hi[i] = self.hi[i].max(p.hi[i]);
-        }
-        self.q0 = self.q0.min(p.q0);
-        self.q1 = self.q1.max(p.q1);
+        self.lo = self.lo.min(p.lo);
+        self.hi = self.hi.max(p.hi);
         self.count += 1;
     }
 
-    #[inline]
+    #[inline(always)]
     fn merge(&mut self, b: &Bounds) {
-        for i in 0..3 {
-            self.lo[i] = self.lo[i].min(b.lo[i]);
-            self.hi[i] = self.hi[i].max(b.hi[i]);
-        }
-        self.q0 = self.q0.min(b.q0);
-        self.q1 = self.q1.max(b.q1);
+        self.lo = self.lo.min(b.lo);
+        self.hi = self.hi.max(b.hi);
         self.count += b.count;
+    }
+
+    fn q0(&self) -> u16 {
+        self.lo.w as u16
+    }
+
+    fn q1(&self) -> u16 {
+        self.hi.w as u16
     }
 
     /// Half the surface area times the duration: the (unnormalised) probability
     /// that a random ray at a random time visits the node. Computed in `f64` so
-    /// huge boxes do not overflow; non-finite measures count as huge.
+    /// huge boxes do not overflow.
+    #[inline]
     fn measure(&self) -> f64 {
         if self.count == 0 {
             return 0.0;
         }
-        let d = [0, 1, 2].map(|i| (self.hi[i] as f64 - self.lo[i] as f64).max(0.0));
-        let area = d[0] * d[1] + d[1] * d[2] + d[2] * d[0];
-        let duration = (self.q1.saturating_sub(self.q0) as f64).max(1.0) / TIME_STEPS as f64;
-        let m = area * duration;
-        if m.is_finite() {
-            m
-        } else {
-            f64::MAX
+        let duration = ((self.hi.w - self.lo.w) as f64).max(1.0) / TIME_STEPS as f64;
+        // f32 where it neither overflows nor underflows, else f64.
+        let d = (self.hi - self.lo).max(Vec4::ZERO);
+        let area = d.x * d.y + d.y * d.z + d.z * d.x;
+        if area.is_finite() && area > 1e-30 {
+            return area as f64 * duration;
         }
+        let d = [0, 1, 2].map(|i| (self.hi[i] as f64 - self.lo[i] as f64).max(0.0));
+        (d[0] * d[1] + d[1] * d[2] + d[2] * d[0]) * duration
     }
 }
 
@@ -166,8 +170,8 @@ fn subtree(prims: &mut [BuildPrim], offset: usize, depth: u32, opts: &BvhOptions
         let root = sequential(prims, offset, depth, opts, &mut pairs);
         return (root, pairs);
     }
-    let bounds = bounds_of(prims);
-    match choose_split(prims, &bounds, depth, opts) {
+    let (bounds, cmin, cmax) = bounds_of(prims);
+    match choose_split(prims, &bounds, cmin, cmax, depth, opts) {
         Split::Leaf => (leaf(&bounds, offset), Vec::new()),
         Split::At(mid) => {
             let (left, right) = prims.split_at_mut(mid);
@@ -196,8 +200,8 @@ fn shift(n: Node, by: usize) -> Node {
 }
 
 fn sequential(prims: &mut [BuildPrim], offset: usize, depth: u32, opts: &BvhOptions, pairs: &mut Vec<NodePair>) -> Node {
-    let bounds = bounds_of(prims);
-    match choose_split(prims, &bounds, depth, opts) {
+    let (bounds, cmin, cmax) = bounds_of(prims);
+    match choose_split(prims, &bounds, cmin, cmax, depth, opts) {
         Split::Leaf => leaf(&bounds, offset),
         Split::At(mid) => {
             let p = pairs.len();
@@ -212,65 +216,103 @@ fn sequential(prims: &mut [BuildPrim], offset: usize, depth: u32, opts: &BvhOpti
 }
 
 fn leaf(b: &Bounds, first: usize) -> Node {
-    Node::leaf(b.lo, b.hi, b.q0, b.q1, first, b.count)
+    Node::leaf(b.lo.truncate().to_array(), b.hi.truncate().to_array(), b.q0(), b.q1(), first, b.count)
 }
 
 fn inner(b: &Bounds, pair: usize) -> Node {
-    Node::inner(b.lo, b.hi, b.q0, b.q1, pair)
+    Node::inner(b.lo.truncate().to_array(), b.hi.truncate().to_array(), b.q0(), b.q1(), pair)
 }
 
-fn bounds_of(prims: &[BuildPrim]) -> Bounds {
+/// The node's bounds and the bounds of its centroids (one pass).
+fn bounds_of(prims: &[BuildPrim]) -> (Bounds, Vec4, Vec4) {
     let mut b = Bounds::EMPTY;
+    let mut cmin = Vec4::INFINITY;
+    let mut cmax = Vec4::NEG_INFINITY;
     for p in prims {
         b.add(p);
+        let c = p.centroid();
+        cmin = cmin.min(c);
+        cmax = cmax.max(c);
     }
-    b
+    (b, cmin, cmax)
+}
+
+/// Maps centroids to bins along the four dimensions.
+struct Binner {
+    bins: usize,
+    cmin: Vec4,
+    /// `bins / extent` per dimension (0: the dimension is not split).
+    scale: Vec4,
+    /// The same in `f64`, used when some scale is not a normal `f32` (extents
+    /// below ~1e-37).
+    wide: Option<([f64; 4], [f64; 4])>,
+}
+
+impl Binner {
+    /// The bin of `p` along every dimension, each in `0..bins`. Binning and
+    /// partitioning both use it, so they always agree.
+    #[inline(always)]
+    fn bins_of(&self, p: &BuildPrim) -> [usize; 4] {
+        let c = p.centroid();
+        match &self.wide {
+            None => {
+                // Clamp, then round to an integer by adding 2^23 and reading the
+                // low mantissa bits (round-to-nearest of `x - 0.5` is the floor
+                // of `x` up to ties; either way a fixed monotone map). Avoids the
+                // saturating float-to-int casts.
+                let last = (self.bins - 1) as f32;
+                let r = ((c - self.cmin) * self.scale - Vec4::splat(0.5)).clamp(Vec4::ZERO, Vec4::splat(last))
+                    + Vec4::splat(8_388_608.0);
+                r.to_array().map(|x| (x.to_bits() & 0xff) as usize)
+            }
+            Some((cmin, scale)) => {
+                let c = c.to_array();
+                std::array::from_fn(|d| (((c[d] as f64 - cmin[d]) * scale[d]) as usize).min(self.bins - 1))
+            }
+        }
+    }
 }
 
 /// Decides how to divide `prims` (and partitions them accordingly).
-fn choose_split(prims: &mut [BuildPrim], bounds: &Bounds, depth: u32, opts: &BvhOptions) -> Split {
+fn choose_split(prims: &mut [BuildPrim], bounds: &Bounds, cmin: Vec4, cmax: Vec4, depth: u32, opts: &BvhOptions) -> Split {
     let n = prims.len();
     if n <= 1 {
         return Split::Leaf;
     }
-    // Centroid bounds along the four dimensions.
     let dims = if opts.time_splits { 4 } else { 3 };
-    let mut cmin = [f32::INFINITY; 4];
-    let mut cmax = [f32::NEG_INFINITY; 4];
-    for p in prims.iter() {
-        for d in 0..dims {
-            let c = p.centroid(d);
-            cmin[d] = cmin[d].min(c);
-            cmax[d] = cmax[d].max(c);
-        }
-    }
     let extent: [f64; 4] = std::array::from_fn(|d| if d < dims { cmax[d] as f64 - cmin[d] as f64 } else { 0.0 });
 
     if depth >= MAX_SAH_DEPTH {
         return median_split(prims, &extent, opts.max_leaf);
     }
 
-    let bins = opts.bins;
-    let scale: [f64; 4] =
-        std::array::from_fn(|d| if extent[d] > 0.0 && extent[d].is_finite() { bins as f64 / extent[d] } else { 0.0 });
-    let bin_of = |p: &BuildPrim, d: usize| -> usize {
-        let b = ((p.centroid(d) as f64 - cmin[d] as f64) * scale[d]) as usize;
-        b.min(bins - 1)
+    // Small nodes need few bins (sweeping them dominates the cost down there).
+    let bins = opts.bins.min(n.max(4));
+    let scale: [f64; 4] = extent.map(|e| if e > 0.0 && e.is_finite() { bins as f64 / e } else { 0.0 });
+    let scale32 = Vec4::from_array(scale.map(|s| s as f32));
+    let active: [bool; 4] = std::array::from_fn(|d| scale[d] > 0.0);
+    let narrow = (0..4).all(|d| !active[d] || scale32[d].is_normal());
+    let binner = Binner {
+        bins,
+        cmin,
+        scale: scale32,
+        wide: if narrow { None } else { Some((cmin.to_array().map(|x| x as f64), scale)) },
     };
 
     let mut grid = [[Bounds::EMPTY; MAX_BINS]; 4];
     for p in prims.iter() {
-        for d in 0..dims {
-            if scale[d] > 0.0 {
-                grid[d][bin_of(p, d)].add(p);
+        let b = binner.bins_of(p);
+        for d in 0..4 {
+            if active[d] {
+                grid[d][b[d]].add(p);
             }
         }
     }
 
     // Sweep every dimension: cost of splitting after bin `i`.
     let mut best: Option<(f64, usize, usize)> = None;
-    for d in 0..dims {
-        if scale[d] == 0.0 {
+    for d in 0..4 {
+        if !active[d] {
             continue;
         }
         let g = &grid[d][..bins];
@@ -309,7 +351,7 @@ fn choose_split(prims: &mut [BuildPrim], bounds: &Bounds, depth: u32, opts: &Bvh
             if n <= opts.max_leaf && leaf_cost <= split_cost {
                 return Split::Leaf;
             }
-            let mid = partition(prims, |p| bin_of(p, d) <= i);
+            let mid = partition(prims, |p| binner.bins_of(p)[d] <= i);
             if mid == 0 || mid == n {
                 // Cannot happen (the bins said both sides are non-empty), but never loop.
                 Split::At(n / 2)
@@ -337,7 +379,7 @@ fn median_split(prims: &mut [BuildPrim], extent: &[f64; 4], max_leaf: usize) -> 
         None => Split::At(n / 2),
         Some(d) => {
             let mid = n / 2;
-            prims.select_nth_unstable_by(mid, |a, b| a.centroid(d).total_cmp(&b.centroid(d)));
+            prims.select_nth_unstable_by(mid, |a, b| a.centroid()[d].total_cmp(&b.centroid()[d]));
             Split::At(mid)
         }
     }
@@ -368,7 +410,7 @@ mod tests {
     use super::*;
 
     fn prim(i: u32, c: [f32; 3], q0: u16, q1: u16) -> BuildPrim {
-        BuildPrim { lo: c.map(|x| x - 0.1), hi: c.map(|x| x + 0.1), q0, q1, index: i }
+        BuildPrim::new(c.map(|x| x - 0.1), c.map(|x| x + 0.1), q0, q1, i)
     }
 
     /// Walks the tree checking that every node's box and time range hold its
@@ -380,7 +422,7 @@ mod tests {
                 for i in 0..3 {
                     assert!(node.lo[i] <= p.lo[i] && p.hi[i] <= node.hi[i]);
                 }
-                assert!(q0 <= p.q0 && p.q1 <= q1);
+                assert!(q0 as f32 <= p.lo.w && p.hi.w <= q1 as f32);
                 assert!(!seen[p.index as usize]);
                 seen[p.index as usize] = true;
             }
@@ -418,7 +460,7 @@ mod tests {
         let prims: Vec<_> = (0..3000)
             .map(|i| {
                 let s = 1.01f32.powi(i as i32);
-                BuildPrim { lo: [0.0; 3], hi: [s; 3], q0: 0, q1: u16::MAX, index: i }
+                BuildPrim::new([0.0; 3], [s; 3], 0, u16::MAX, i)
             })
             .collect();
         let (_, _, depth) = build_and_check(prims, &BvhOptions { parallel: false, ..Default::default() });
@@ -432,7 +474,7 @@ mod tests {
         for i in 0..64u32 {
             let x = (i % 32) as f32 * 0.01;
             let (q0, q1) = if i < 32 { (0, 32767) } else { (32767, u16::MAX) };
-            prims.push(BuildPrim { lo: [x, 0.0, 0.0], hi: [x + 10.0, 10.0, 10.0], q0, q1, index: i });
+            prims.push(BuildPrim::new([x, 0.0, 0.0], [x + 10.0, 10.0, 10.0], q0, q1, i));
         }
         let (root, pairs, _) = build_and_check(prims.clone(), &BvhOptions::default());
         assert!(!root.is_leaf());
@@ -477,9 +519,12 @@ mod tests {
     #[test]
     fn non_finite_boxes_do_not_hang() {
         let mut prims: Vec<_> = (0..100).map(|i| prim(i, [i as f32, 0.0, 0.0], 0, u16::MAX)).collect();
-        prims[3].lo = [f32::NAN; 3];
-        prims[7].hi = [f32::INFINITY; 3];
-        prims[9].lo = [f32::NEG_INFINITY; 3];
+        prims[3] = BuildPrim::new([f32::NAN; 3], [1.0; 3], 0, u16::MAX, 3);
+        prims[7] = BuildPrim::new([0.0; 3], [f32::INFINITY; 3], 0, u16::MAX, 7);
+        prims[9] = BuildPrim::new([f32::NEG_INFINITY; 3], [f32::NAN, 1.0, 1.0], 0, u16::MAX, 9);
+        assert_eq!(prims[3].lo.truncate(), glam::Vec3::splat(f32::MIN));
+        assert_eq!(prims[9].hi.x, f32::MAX);
+        assert!(prims.iter().all(|p| p.centroid().is_finite()));
         let mut p = prims.clone();
         let (root, pairs) = build(&mut p, &BvhOptions::default());
         let mut count = 0;

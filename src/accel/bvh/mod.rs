@@ -153,7 +153,7 @@ impl Bvh {
                 for seg in 0..k.max(1) {
                     let (lo, hi) = prim_box(&o.mesh, ti, seg);
                     let (q0, q1) = quantised_interval(seg, k);
-                    build_prims.push(BuildPrim { lo, hi, q0, q1, index: refs.len() as u32 });
+                    build_prims.push(BuildPrim::new(lo, hi, q0, q1, refs.len() as u32));
                     refs.push(PrimRef { object: oi as u32, triangle: ti, segment: seg });
                 }
             }
@@ -162,7 +162,8 @@ impl Bvh {
         let (root, pairs, prims) = if build_prims.is_empty() {
             (Node::default(), Vec::new(), Vec::new())
         } else {
-            let (root, pairs) = build::build(&mut build_prims, options);
+            let (root, mut pairs) = build::build(&mut build_prims, options);
+            pairs.shrink_to_fit();
             let prims: Vec<PrimRef> = build_prims.iter().map(|b| refs[b.index as usize]).collect();
             (root, pairs, prims)
         };
