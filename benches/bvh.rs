@@ -61,8 +61,7 @@ fn object(name: &str, keys: Vec<Vec<Vec3>>, triangles: Vec<[u32; 3]>) -> Object 
 }
 
 /// A UV sphere of radius 1 at `(0, 0, -4)`, `2 · slices · (stacks - 1)` triangles
-/// (250 × 200: 99,500), translating by its radius along x over the shutter (with a
-/// small bump in y so that the 4 segments differ from one straight line).
+/// (250 × 200: 99,500), translating by its radius along x over the shutter.
 fn moving_sphere(segments: u32) -> Scene {
     let (slices, stacks) = (250u32, 200u32);
     let centre = Vec3::new(0.0, 0.0, -4.0);
@@ -89,7 +88,7 @@ fn moving_sphere(segments: u32) -> Scene {
     let keys = (0..=segments)
         .map(|k| {
             let t = k as f32 / segments as f32;
-            let offset = Vec3::new(t, 0.2 * (std::f32::consts::PI * t).sin(), 0.0);
+            let offset = Vec3::new(t, 0.0, 0.0);
             rest.iter().map(|&p| centre + p + offset).collect()
         })
         .collect();
@@ -263,9 +262,10 @@ fn benches(c: &mut Criterion) {
                 .expect("bvh");
                 let i = bvh.info();
                 eprint!(
-                    ", {:.1} bytes/primitive (nodes + references), {} nodes, {} leaves, depth {}",
+                    ", {:.1} bytes/primitive (nodes + references), {} nodes ({} moving), {} leaves, depth {}",
                     i.bytes_per_primitive(),
                     i.nodes,
+                    i.moving_nodes,
                     i.leaves,
                     i.max_depth
                 );

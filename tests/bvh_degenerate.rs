@@ -36,6 +36,21 @@ fn bvh_is_send_sync_and_built_by_accel_build() {
 }
 
 #[test]
+fn only_moving_geometry_gets_linear_motion_bounds() {
+    let mut rng = Rng(30);
+    let still = scene(vec![random_object(&mut rng, "still", 0, 200, Motion::Jitter, true)]);
+    let info = Bvh::new(&still).unwrap().info();
+    assert_eq!(info.moving_nodes, 0, "{info:?}");
+    assert!(info.nodes > 1);
+    let moving = scene(vec![
+        random_object(&mut rng, "still", 0, 200, Motion::Jitter, true),
+        random_object(&mut rng, "spin", 4, 200, Motion::Spin, true),
+    ]);
+    let info = Bvh::new(&moving).unwrap().info();
+    assert!(info.moving_nodes > 0 && info.moving_nodes < info.nodes, "{info:?}");
+}
+
+#[test]
 fn empty_scenes_answer_nothing() {
     let empties = [
         scene(vec![]),

@@ -6,28 +6,198 @@
 /// `u16` in units of `1 / TIME_STEPS`, rounded outwards.
 pub(super) const TIME_STEPS: u32 = u16::MAX as u32;
 
-/// Bits of [`Node::link`] holding the index; the top bits hold the leaf count.
+/// Bits of a [`Link`] holding the index; the top 4 bits hold its kind.
 const INDEX_BITS: u32 = 28;
 const INDEX_MASK: u32 = (1 << INDEX_BITS) - 1;
-/// Largest number of primitives in one leaf (the count has 4 bits, 0 = inner).
-pub(super) const MAX_LEAF_PRIMS: usize = 15;
+/// Kind of an inner node whose children sit in a [`MotionPair`].
+const MOTION_KIND: u32 = 15;
+/// Largest number of primitives in one leaf (kinds 1..=14).
+pub(super) const MAX_LEAF_PRIMS: usize = 14;
 /// Largest index of a primitive or a node pair.
 pub(super) const MAX_INDEX: usize = INDEX_MASK as usize;
 
-/// One BVH node, 32 bytes: a padded box, a link and a quantised time range.
-///
-/// * Inner node (`count == 0`): `index` is the [`NodePair`] holding both children.
-/// * Leaf (`count > 0`): `index` is its first primitive; the leaf holds `count`.
+/// Where a node leads: low 28 bits an index, high 4 bits the kind — 0: inner,
+/// children in a [`StaticPair`]; 15: inner, children in a [`MotionPair`];
+/// 1..=14: a leaf of that many primitives starting at the index.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[repr(transparent)]
+pub(super) struct Link(u32);
+
+impl Link {
+    pub fn leaf(first: usize, count: usize) -> Link {
+        debug_assert!(first <= MAX_INDEX && (1..=MAX_LEAF_PRIMS).contains(&count));
+        Link((first as u32 & INDEX_MASK) | (count as u32) << INDEX_BITS)
+    }
+
+    pub fn inner(pair: usize, motion: bool) -> Link {
+        debug_assert!(pair <= MAX_INDEX);
+        Link((pair as u32 & INDEX_MASK) | if motion { MOTION_KIND << INDEX_BITS } else { 0 })
+    }
+
+    #[inline(always)]
+    fn kind(self) -> u32 {
+        self.0 >> INDEX_BITS
+    }
+
+    /// Primitives of a leaf (0 for an inner node).
+    #[inline(always)]
+    pub fn count(self) -> usize {
+        let k = self.kind();
+        if k == MOTION_KIND {
+            0
+        } else {
+            k as usize
+        }
+    }
+
+    #[inline(always)]
+    pub fn index(self) -> usize {
+        (self.0 & INDEX_MASK) as usize
+    }
+
+    #[inline(always)]
+    pub fn is_leaf(self) -> bool {
+        self.count() != 0
+    }
+
+    /// Whether an inner node's children are a [`MotionPair`].
+    #[inline(always)]
+    pub fn is_motion(self) -> bool {
+        self.kind() == MOTION_KIND
+    }
+}
+
+/// Packs a quantised time range: start in the low 16 bits, end in the high.
+fn pack_time(q0: u16, q1: u16) -> u32 {
+    q0 as u32 | (q1 as u32) << 16
+}
+
+/// Whether the packed range `time` can hold a primitive alive at the quantised
+/// ray time `tq = t · TIME_STEPS` (computed in `f32` from `t ∈ [0, 1]`).
+/// Conservative: ranges are rounded outwards and rounding of `tq` is monotone,
+/// so a time inside the exact range is never rejected. A NaN time never is.
+#[inline(always)]
+fn alive(time: u32, tq: f32) -> bool {
+    let q0 = (time & 0xffff) as f32;
+    let q1 = (time >> 16) as f32;
+    !(tq < q0 || tq > q1)
+}
+
+/// A node whose box does not move: 32 bytes. Also the builder's node (box swept
+/// over the node's time range).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
 pub(super) struct Node {
     pub lo: [f32; 3],
     pub hi: [f32; 3],
-    /// Low 28 bits: index; high 4 bits: leaf count (0 for an inner node).
-    link: u32,
-    /// Low 16 bits: start of the time range; high 16 bits: its end, in units of
-    /// `1 / TIME_STEPS`, start rounded down and end rounded up.
+    pub link: Link,
+    /// Quantised time range (start rounded down, end rounded up).
     time: u32,
+}
+
+impl Node {
+    pub fn new(lo: [f32; 3], hi: [f32; 3], q0: u16, q1: u16, link: Link) -> Node {
+        Node { lo, hi, link, time: pack_time(q0, q1) }
+    }
+
+    pub fn leaf(lo: [f32; 3], hi: [f32; 3], q0: u16, q1: u16, first: usize, count: usize) -> Node {
+        Node::new(lo, hi, q0, q1, Link::leaf(first, count))
+    }
+
+    /// An inner node of the builder's tree (children in the builder's pairs).
+    pub fn inner(lo: [f32; 3], hi: [f32; 3], q0: u16, q1: u16, pair: usize) -> Node {
+        Node::new(lo, hi, q0, q1, Link::inner(pair, false))
+    }
+
+    pub fn is_leaf(&self) -> bool {
+        self.link.is_leaf()
+    }
+
+    pub fn index(&self) -> usize {
+        self.link.index()
+    }
+
+    pub fn count(&self) -> usize {
+        self.link.count()
+    }
+
+    /// The node's quantised time range `(start, end)`.
+    pub fn time_range(&self) -> (u16, u16) {
+        (self.time as u16, (self.time >> 16) as u16)
+    }
+
+    #[inline(always)]
+    pub fn alive_at(&self, tq: f32) -> bool {
+        alive(self.time, tq)
+    }
+}
+
+/// A node with **linear motion bounds**: 64 bytes. At normalised node time
+/// `τ ∈ [0, 1]` over its time range the box is `lo + τ·dlo`, `hi + τ·dhi`; it holds
+/// every primitive alive at that time. Rounding of that evaluation (and of `τ`)
+/// is already folded into the stored values, so evaluating it in `f32` is
+/// conservative. Over the whole range the node covers `[min(lo, lo + dlo),
+/// max(hi, hi + dhi)]`, the box that time-free queries test.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
+pub(super) struct MotionNode {
+    pub lo: [f32; 3],
+    pub hi: [f32; 3],
+    pub dlo: [f32; 3],
+    pub dhi: [f32; 3],
+    pub link: Link,
+    time: u32,
+    /// `1 / (q1 - q0)` of the time range.
+    time_scale: f32,
+    _pad: u32,
+}
+
+impl MotionNode {
+    pub fn new(lo: [f32; 3], hi: [f32; 3], dlo: [f32; 3], dhi: [f32; 3], q0: u16, q1: u16, link: Link) -> MotionNode {
+        let span = (q1 as f32 - q0 as f32).max(1.0);
+        MotionNode { lo, hi, dlo, dhi, link, time: pack_time(q0, q1), time_scale: 1.0 / span, _pad: 0 }
+    }
+
+    pub fn time_range(&self) -> (u16, u16) {
+        (self.time as u16, (self.time >> 16) as u16)
+    }
+
+    #[inline(always)]
+    pub fn alive_at(&self, tq: f32) -> bool {
+        alive(self.time, tq)
+    }
+
+    /// The box at the quantised ray time `tq`. A NaN time, or one outside the
+    /// range (only through rounding, after [`Self::alive_at`]), gives the box over
+    /// the whole range.
+    #[inline(always)]
+    pub fn box_at(&self, tq: f32) -> ([f32; 3], [f32; 3]) {
+        let tau = (tq - (self.time & 0xffff) as f32) * self.time_scale;
+        if !(0.0..=1.0).contains(&tau) {
+            return self.swept();
+        }
+        let mut lo = [0.0; 3];
+        let mut hi = [0.0; 3];
+        for i in 0..3 {
+            lo[i] = self.lo[i] + self.dlo[i] * tau;
+            hi[i] = self.hi[i] + self.dhi[i] * tau;
+        }
+        (lo, hi)
+    }
+
+    /// The box over the whole time range.
+    #[inline(always)]
+    pub fn swept(&self) -> ([f32; 3], [f32; 3]) {
+        let mut lo = [0.0; 3];
+        let mut hi = [0.0; 3];
+        for i in 0..3 {
+            let l1 = self.lo[i] + self.dlo[i];
+            let h1 = self.hi[i] + self.dhi[i];
+            lo[i] = if l1 < self.lo[i] { l1 } else { self.lo[i] };
+            hi[i] = if h1 > self.hi[i] { h1 } else { self.hi[i] };
+        }
+        (lo, hi)
+    }
 }
 
 /// The two children of an inner node, side by side in one 64-byte cache line
@@ -36,53 +206,10 @@ pub(super) struct Node {
 #[repr(C, align(64))]
 pub(super) struct NodePair(pub [Node; 2]);
 
-impl Node {
-    pub fn inner(lo: [f32; 3], hi: [f32; 3], q0: u16, q1: u16, pair: usize) -> Node {
-        debug_assert!(pair <= MAX_INDEX);
-        Node { lo, hi, link: pair as u32 & INDEX_MASK, time: q0 as u32 | (q1 as u32) << 16 }
-    }
-
-    pub fn leaf(lo: [f32; 3], hi: [f32; 3], q0: u16, q1: u16, first: usize, count: usize) -> Node {
-        debug_assert!(first <= MAX_INDEX && (1..=MAX_LEAF_PRIMS).contains(&count));
-        Node {
-            lo,
-            hi,
-            link: (first as u32 & INDEX_MASK) | (count as u32) << INDEX_BITS,
-            time: q0 as u32 | (q1 as u32) << 16,
-        }
-    }
-
-    #[inline(always)]
-    pub fn count(&self) -> usize {
-        (self.link >> INDEX_BITS) as usize
-    }
-
-    #[inline(always)]
-    pub fn index(&self) -> usize {
-        (self.link & INDEX_MASK) as usize
-    }
-
-    #[inline(always)]
-    pub fn is_leaf(&self) -> bool {
-        self.count() != 0
-    }
-
-    /// The node's quantised time range `(start, end)`.
-    pub fn time_range(&self) -> (u16, u16) {
-        (self.time as u16, (self.time >> 16) as u16)
-    }
-
-    /// Whether the node can hold a primitive alive at the quantised ray time
-    /// `tq = t · TIME_STEPS` (computed in `f32` from `t ∈ [0, 1]`). Conservative:
-    /// the stored range is rounded outwards and rounding of `tq` is monotone, so a
-    /// time inside the exact range is never rejected. A NaN time is never rejected.
-    #[inline(always)]
-    pub fn alive_at(&self, tq: f32) -> bool {
-        let q0 = (self.time & 0xffff) as f32;
-        let q1 = (self.time >> 16) as f32;
-        !(tq < q0 || tq > q1)
-    }
-}
+/// Two children with linear motion bounds (two cache lines).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub(super) struct MotionPair(pub [MotionNode; 2]);
 
 /// `1 + 2 γ₃` of Ize (2013), rounded up: scaling each slab's far distance by it
 /// makes the float slab test accept every ray that meets the exact box.
@@ -169,22 +296,38 @@ mod tests {
     use super::*;
 
     #[test]
-    fn node_packs_fields() {
-        let n = Node::leaf([0.0; 3], [1.0; 3], 7, 9, MAX_INDEX, MAX_LEAF_PRIMS);
-        assert_eq!((n.index(), n.count(), n.time_range()), (MAX_INDEX, MAX_LEAF_PRIMS, (7, 9)));
-        let n = Node::inner([0.0; 3], [1.0; 3], 0, u16::MAX, 12345);
-        assert!(!n.is_leaf());
-        assert_eq!((n.index(), n.time_range()), (12345, (0, u16::MAX)));
+    fn links_and_nodes_pack_fields() {
+        let l = Link::leaf(MAX_INDEX, MAX_LEAF_PRIMS);
+        assert_eq!((l.index(), l.count(), l.is_leaf(), l.is_motion()), (MAX_INDEX, MAX_LEAF_PRIMS, true, false));
+        let l = Link::inner(12345, false);
+        assert_eq!((l.index(), l.count(), l.is_leaf(), l.is_motion()), (12345, 0, false, false));
+        let l = Link::inner(MAX_INDEX, true);
+        assert_eq!((l.index(), l.count(), l.is_leaf(), l.is_motion()), (MAX_INDEX, 0, false, true));
+        let n = Node::new([0.0; 3], [1.0; 3], 7, 9, l);
+        assert_eq!(n.time_range(), (7, 9));
         assert_eq!(std::mem::size_of::<Node>(), 32);
         assert_eq!(std::mem::size_of::<NodePair>(), 64);
+        assert_eq!(std::mem::size_of::<MotionNode>(), 64);
+        assert_eq!(std::mem::size_of::<MotionPair>(), 128);
     }
 
     #[test]
     fn alive_at_is_inclusive_and_keeps_nan() {
-        let n = Node::leaf([0.0; 3], [1.0; 3], 100, 200, 0, 1);
+        let n = Node::new([0.0; 3], [1.0; 3], 100, 200, Link::leaf(0, 1));
         assert!(n.alive_at(100.0) && n.alive_at(200.0) && n.alive_at(150.0));
         assert!(!n.alive_at(99.9) && !n.alive_at(200.1));
         assert!(n.alive_at(f32::NAN));
+    }
+
+    #[test]
+    fn motion_boxes_interpolate() {
+        let n = MotionNode::new([0.0; 3], [1.0; 3], [2.0, 0.0, -1.0], [2.0, 0.0, 0.0], 100, 300, Link::leaf(0, 1));
+        assert_eq!(n.box_at(100.0), ([0.0; 3], [1.0; 3]));
+        assert_eq!(n.box_at(200.0), ([1.0, 0.0, -0.5], [2.0, 1.0, 1.0]));
+        assert_eq!(n.box_at(300.0), ([2.0, 0.0, -1.0], [3.0, 1.0, 1.0]));
+        assert_eq!(n.swept(), ([0.0, 0.0, -1.0], [3.0, 1.0, 1.0]));
+        assert_eq!(n.box_at(f32::NAN), n.swept());
+        assert_eq!(n.box_at(99.0), n.swept());
     }
 
     #[test]
