@@ -9,18 +9,16 @@
 //!
 //! Run: `cargo bench --bench bvh` (add `-- <filter>` to pick benchmarks). Summary
 //! lines (mean candidates per query, hit rates, bytes per primitive) go to stderr.
+//! Under `cargo test` every function runs once on scenes 25 times smaller.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{Quat, Vec3};
-use staa::accel::bvh::{Bvh, BvhOptions};
+use staa::accel::bvh::{Bvh, BvhInfo, BvhOptions};
 use staa::accel::{Accel, Candidate, Ray};
 use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Duration;
-
-/// Rays per measured batch.
-const RAYS: usize = 20_000;
 
 struct Rng(u64);
 
@@ -62,8 +60,8 @@ fn object(name: &str, keys: Vec<Vec<Vec3>>, triangles: Vec<[u32; 3]>) -> Object 
 
 /// A UV sphere of radius 1 at `(0, 0, -4)`, `2 · slices · (stacks - 1)` triangles
 /// (250 × 200: 99,500), translating by its radius along x over the shutter.
-fn moving_sphere(segments: u32) -> Scene {
-    let (slices, stacks) = (250u32, 200u32);
+fn moving_sphere(segments: u32, small: bool) -> Scene {
+    let (slices, stacks) = if small { (50u32, 40u32) } else { (250u32, 200u32) };
     let centre = Vec3::new(0.0, 0.0, -4.0);
     let mut rest = Vec::new();
     for i in 0..=stacks {
@@ -96,11 +94,11 @@ fn moving_sphere(segments: u32) -> Scene {
 }
 
 /// 100k static random triangles of edge ≈ 0.03 in a 3 × 3 × 3 box at z = -4.
-fn random_soup() -> Scene {
+fn random_soup(small: bool) -> Scene {
     let mut rng = Rng(1);
     let mut verts = Vec::new();
     let mut tris = Vec::new();
-    for i in 0..100_000u32 {
+    for i in 0..if small { 4_000 } else { 100_000u32 } {
         let c = Vec3::new(rng.range(-1.5, 1.5), rng.range(-1.5, 1.5), rng.range(-5.5, -2.5));
         for _ in 0..3 {
             verts.push(c + Vec3::new(rng.range(-0.03, 0.03), rng.range(-0.03, 0.03), rng.range(-0.03, 0.03)));
@@ -112,8 +110,8 @@ fn random_soup() -> Scene {
 
 /// A 2 × 2 door of 20,000 triangles spinning half a turn about its hinge (the y
 /// axis at x = 0, z = -5) with 32 segments.
-fn spinning_door() -> Scene {
-    let (nx, ny) = (50u32, 200u32);
+fn spinning_door(small: bool) -> Scene {
+    let (nx, ny) = if small { (10u32, 40u32) } else { (50u32, 200u32) };
     let mut rest = Vec::new();
     for i in 0..=ny {
         for j in 0..=nx {
@@ -146,10 +144,10 @@ struct RaySet {
     shadow: Vec<Ray>,
 }
 
-fn rays(reference: &dyn Accel, window: (Vec3, Vec3)) -> RaySet {
+fn rays(reference: &dyn Accel, window: (Vec3, Vec3), count: usize) -> RaySet {
     let mut rng = Rng(7);
     let (lo, hi) = window;
-    let primary: Vec<Ray> = (0..RAYS)
+    let primary: Vec<Ray> = (0..count)
         .map(|_| {
             let target = Vec3::new(rng.range(lo.x, hi.x), rng.range(lo.y, hi.y), lo.z);
             Ray { origin: Vec3::ZERO, dir: target, tmin: 0.0, tmax: f32::INFINITY, time: rng.f32() }
@@ -169,24 +167,44 @@ fn rays(reference: &dyn Accel, window: (Vec3, Vec3)) -> RaySet {
     RaySet { primary, shadow }
 }
 
-type Builder = fn(&Scene) -> Box<dyn Accel>;
+/// A built backend: the accelerator, and the BVH's shape where it is one.
+struct Built {
+    accel: Box<dyn Accel>,
+    info: Option<BvhInfo>,
+}
+
+type Builder = fn(&Scene) -> Built;
+
+fn bvh_with(scene: &Scene, options: &BvhOptions) -> Built {
+    let bvh = Bvh::with_options(scene, options).expect("bvh build");
+    let info = Some(bvh.info());
+    Built { accel: Box::new(bvh), info }
+}
 
 fn backends() -> Vec<(&'static str, Builder)> {
     let wanted = std::env::var("STAA_BENCH_BACKENDS").unwrap_or_else(|_| "bvh,bvh-no-time-splits".into());
     let mut all: Vec<(&'static str, Builder)> = vec![
-        ("bvh", |s| Box::new(Bvh::new(s).expect("bvh build"))),
-        ("bvh-no-time-splits", |s| {
-            Box::new(Bvh::with_options(s, &BvhOptions { time_splits: false, ..BvhOptions::default() }).expect("bvh build"))
-        }),
+        ("bvh", |s| bvh_with(s, &BvhOptions::default())),
+        ("bvh-no-time-splits", |s| bvh_with(s, &BvhOptions { time_splits: false, ..BvhOptions::default() })),
     ];
     #[cfg(feature = "embree")]
-    all.push(("embree", |s| Box::new(staa::accel::embree::EmbreeAccel::new(s).expect("embree build"))));
+    all.push(("embree", |s| Built {
+        accel: Box::new(staa::accel::embree::EmbreeAccel::new(s).expect("embree build")),
+        info: None,
+    }));
     all.retain(|(name, _)| wanted.split(',').any(|w| w.trim() == *name));
     all
 }
 
+/// Whether criterion runs as a benchmark (`cargo bench`) rather than once per
+/// function as a test (`cargo test --all-targets`): tests get small scenes.
+fn benchmarking() -> bool {
+    std::env::args().any(|a| a == "--bench")
+}
+
 /// Candidate queries, closest-hit and occlusion rays for one backend.
 fn bench_queries(c: &mut Criterion, scene_name: &str, backend: &str, accel: &dyn Accel, rays: &RaySet) {
+    let n = rays.primary.len();
     // Summary outside the timing.
     let mut out: Vec<Candidate> = Vec::new();
     let mut total = 0usize;
@@ -199,22 +217,22 @@ fn bench_queries(c: &mut Criterion, scene_name: &str, backend: &str, accel: &dyn
     let occluded = rays.shadow.iter().filter(|r| accel.occluded(r)).count();
     eprintln!(
         "{scene_name}/{backend}: {:.1} candidates per query, {:.1} % primary hits, {:.1} % shadow rays occluded",
-        total as f64 / RAYS as f64,
-        100.0 * hits as f64 / RAYS as f64,
-        100.0 * occluded as f64 / RAYS as f64
+        total as f64 / n as f64,
+        100.0 * hits as f64 / n as f64,
+        100.0 * occluded as f64 / n as f64
     );
 
     let mut g = c.benchmark_group(format!("{scene_name}/{backend}"));
-    g.throughput(Throughput::Elements(RAYS as u64));
+    g.throughput(Throughput::Elements(n as u64));
     g.bench_function("candidates", |b| {
         b.iter(|| {
-            let mut n = 0usize;
+            let mut count = 0usize;
             for r in &rays.primary {
                 out.clear();
                 accel.candidates(black_box(r.origin), black_box(r.dir), &mut out);
-                n += out.len();
+                count += out.len();
             }
-            n
+            count
         })
     });
     g.bench_function("intersect", |b| {
@@ -234,19 +252,22 @@ fn bench_build(c: &mut Criterion, scene_name: &str, scene: &Scene) {
 }
 
 fn benches(c: &mut Criterion) {
+    let small = !benchmarking();
     let cases: Vec<(&str, Scene, (Vec3, Vec3))> = vec![
-        ("sphere-k1", moving_sphere(1), (Vec3::new(-1.4, -1.4, -4.0), Vec3::new(2.4, 1.6, -4.0))),
-        ("sphere-k4", moving_sphere(4), (Vec3::new(-1.4, -1.4, -4.0), Vec3::new(2.4, 1.6, -4.0))),
-        ("soup", random_soup(), (Vec3::new(-1.2, -1.2, -4.0), Vec3::new(1.2, 1.2, -4.0))),
-        ("door-k32", spinning_door(), (Vec3::new(-2.4, -1.2, -5.0), Vec3::new(2.4, 1.2, -5.0))),
+        ("sphere-k1", moving_sphere(1, small), (Vec3::new(-1.4, -1.4, -4.0), Vec3::new(2.4, 1.4, -4.0))),
+        ("sphere-k4", moving_sphere(4, small), (Vec3::new(-1.4, -1.4, -4.0), Vec3::new(2.4, 1.4, -4.0))),
+        ("soup", random_soup(small), (Vec3::new(-1.2, -1.2, -4.0), Vec3::new(1.2, 1.2, -4.0))),
+        ("door-k32", spinning_door(small), (Vec3::new(-2.4, -1.2, -5.0), Vec3::new(2.4, 1.2, -5.0))),
     ];
     for (name, scene, window) in &cases {
         bench_build(c, name, scene);
-        let ref_accel = Bvh::new(scene).expect("bvh");
-        let set = rays(&ref_accel, *window);
+        // The same rays for every backend, from a reference BVH.
+        let reference = Bvh::new(scene).expect("bvh");
+        let set = rays(&reference, *window, if small { 500 } else { 10_000 });
+        drop(reference);
         for (backend, build) in backends() {
-            let accel = build(scene);
-            let stats = accel.build_stats();
+            let built = build(scene);
+            let stats = built.accel.build_stats();
             let prims: usize = scene.objects.iter().map(|o| o.mesh.triangles.len() * o.mesh.segments().max(1) as usize).sum();
             eprint!(
                 "{name}/{backend}: {} triangles, {prims} primitives, built in {:.1} ms, {:.1} MB held",
@@ -254,13 +275,7 @@ fn benches(c: &mut Criterion) {
                 stats.build_seconds * 1e3,
                 stats.memory_bytes as f64 / 1e6,
             );
-            if backend.starts_with("bvh") {
-                let bvh = Bvh::with_options(
-                    scene,
-                    &BvhOptions { time_splits: *backend == *"bvh", ..BvhOptions::default() },
-                )
-                .expect("bvh");
-                let i = bvh.info();
+            if let Some(i) = built.info {
                 eprint!(
                     ", {:.1} bytes/primitive (nodes + references), {} nodes ({} moving), {} leaves, depth {}",
                     i.bytes_per_primitive(),
@@ -271,7 +286,7 @@ fn benches(c: &mut Criterion) {
                 );
             }
             eprintln!();
-            bench_queries(c, name, backend, accel.as_ref(), &set);
+            bench_queries(c, name, backend, built.accel.as_ref(), &set);
         }
     }
 }

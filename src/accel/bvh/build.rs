@@ -54,7 +54,7 @@ pub struct BvhOptions {
 
 impl Default for BvhOptions {
     fn default() -> Self {
-        BvhOptions { bins: 16, time_splits: true, max_leaf: 8, traversal_cost: 1.0, parallel: true }
+        BvhOptions { bins: 16, time_splits: true, max_leaf: 8, traversal_cost: 2.0, parallel: true }
     }
 }
 

@@ -241,11 +241,11 @@ impl SlabRay {
             return None;
         }
         let mut r = SlabRay { near_origin: origin, far_origin: origin, inv: [0.0; 3], negative: [false; 3] };
-        for i in 0..3 {
-            let inv = 1.0 / dir[i];
+        for (i, &d) in dir.iter().enumerate() {
+            let inv = 1.0 / d;
             r.negative[i] = inv.is_sign_negative();
             r.inv[i] = inv;
-            if dir[i] != 0.0 && inv.is_infinite() {
+            if d != 0.0 && inv.is_infinite() {
                 r.inv[i] = f32::INFINITY;
                 r.negative[i] = false;
                 r.near_origin[i] = f32::INFINITY;
