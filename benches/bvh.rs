@@ -4,12 +4,19 @@
 //!
 //! Every measurement is a generic function over `&dyn Accel`, so backends run side
 //! by side on the same rays. `STAA_BENCH_BACKENDS` (comma-separated, default
-//! `bvh,bvh-no-time-splits`) picks them; `embree` is available with the `embree`
-//! feature once that backend is implemented.
+//! `bvh,bvh-no-time-splits`) picks them: `bvh` (the default options),
+//! `bvh-no-time-splits`, `bvh-swept-boxes` (no linear motion bounds), and
+//! `embree` with the `embree` feature once that backend is implemented.
 //!
 //! Run: `cargo bench --bench bvh` (add `-- <filter>` to pick benchmarks). Summary
 //! lines (mean candidates per query, hit rates, bytes per primitive) go to stderr.
 //! Under `cargo test` every function runs once on scenes 25 times smaller.
+//!
+//! Queries are timed by the CPU time of the benchmarking thread (Linux
+//! `/proc/thread-self/schedstat`), which a machine shared with other jobs
+//! disturbs far less than the wall clock; `STAA_BENCH_CLOCK=wall` restores the
+//! wall clock. Builds are timed by the wall clock (they use the rayon pool); the
+//! summary line adds the single-threaded CPU time.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{Quat, Vec3};
@@ -18,7 +25,7 @@ use staa::accel::{Accel, Candidate, Ray};
 use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
 use std::hint::black_box;
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 struct Rng(u64);
 
@@ -186,6 +193,7 @@ fn backends() -> Vec<(&'static str, Builder)> {
     let mut all: Vec<(&'static str, Builder)> = vec![
         ("bvh", |s| bvh_with(s, &BvhOptions::default())),
         ("bvh-no-time-splits", |s| bvh_with(s, &BvhOptions { time_splits: false, ..BvhOptions::default() })),
+        ("bvh-swept-boxes", |s| bvh_with(s, &BvhOptions { motion_bounds: false, ..BvhOptions::default() })),
     ];
     #[cfg(feature = "embree")]
     all.push(("embree", |s| Built {
@@ -200,6 +208,31 @@ fn backends() -> Vec<(&'static str, Builder)> {
 /// function as a test (`cargo test --all-targets`): tests get small scenes.
 fn benchmarking() -> bool {
     std::env::args().any(|a| a == "--bench")
+}
+
+/// CPU time of the calling thread (Linux), so that queries are timed by the work
+/// they do even on a machine shared with other jobs; `None` elsewhere or when
+/// `STAA_BENCH_CLOCK=wall`.
+fn thread_cpu() -> Option<Duration> {
+    if std::env::var("STAA_BENCH_CLOCK").is_ok_and(|c| c == "wall") {
+        return None;
+    }
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok().map(Duration::from_nanos)
+}
+
+/// Runs `f` `iters` times, timed by [`thread_cpu`] where available, else by the
+/// wall clock.
+fn timed(iters: u64, mut f: impl FnMut()) -> Duration {
+    let wall = Instant::now();
+    let cpu = thread_cpu();
+    for _ in 0..iters {
+        f();
+    }
+    match (cpu, thread_cpu()) {
+        (Some(a), Some(b)) => b.saturating_sub(a),
+        _ => wall.elapsed(),
+    }
 }
 
 /// Candidate queries, closest-hit and occlusion rays for one backend.
@@ -225,20 +258,30 @@ fn bench_queries(c: &mut Criterion, scene_name: &str, backend: &str, accel: &dyn
     let mut g = c.benchmark_group(format!("{scene_name}/{backend}"));
     g.throughput(Throughput::Elements(n as u64));
     g.bench_function("candidates", |b| {
-        b.iter(|| {
-            let mut count = 0usize;
-            for r in &rays.primary {
-                out.clear();
-                accel.candidates(black_box(r.origin), black_box(r.dir), &mut out);
-                count += out.len();
-            }
-            count
+        b.iter_custom(|iters| {
+            timed(iters, || {
+                for r in &rays.primary {
+                    out.clear();
+                    accel.candidates(black_box(r.origin), black_box(r.dir), &mut out);
+                    black_box(out.len());
+                }
+            })
         })
     });
     g.bench_function("intersect", |b| {
-        b.iter(|| rays.primary.iter().filter(|r| accel.intersect(black_box(r)).is_some()).count())
+        b.iter_custom(|iters| {
+            timed(iters, || {
+                black_box(rays.primary.iter().filter(|r| accel.intersect(black_box(r)).is_some()).count());
+            })
+        })
     });
-    g.bench_function("occluded", |b| b.iter(|| rays.shadow.iter().filter(|r| accel.occluded(black_box(r))).count()));
+    g.bench_function("occluded", |b| {
+        b.iter_custom(|iters| {
+            timed(iters, || {
+                black_box(rays.shadow.iter().filter(|r| accel.occluded(black_box(r))).count());
+            })
+        })
+    });
     g.finish();
 }
 
@@ -275,6 +318,16 @@ fn benches(c: &mut Criterion) {
                 stats.build_seconds * 1e3,
                 stats.memory_bytes as f64 / 1e6,
             );
+            if backend.starts_with("bvh") {
+                let options = BvhOptions {
+                    parallel: false,
+                    time_splits: backend != "bvh-no-time-splits",
+                    motion_bounds: backend != "bvh-swept-boxes",
+                    ..BvhOptions::default()
+                };
+                let cpu = timed(1, || drop(black_box(Bvh::with_options(scene, &options))));
+                eprint!(" ({:.1} ms on one thread)", cpu.as_secs_f64() * 1e3);
+            }
             if let Some(i) = built.info {
                 eprint!(
                     ", {:.1} bytes/primitive (nodes + references), {} nodes ({} moving), {} leaves, depth {}",

@@ -48,6 +48,9 @@ fn only_moving_geometry_gets_linear_motion_bounds() {
     ]);
     let info = Bvh::new(&moving).unwrap().info();
     assert!(info.moving_nodes > 0 && info.moving_nodes < info.nodes, "{info:?}");
+    let swept = Bvh::with_options(&moving, &BvhOptions { motion_bounds: false, ..Default::default() }).unwrap().info();
+    assert_eq!(swept.moving_nodes, 0, "{swept:?}");
+    assert!(swept.node_bytes < info.node_bytes);
 }
 
 #[test]
@@ -306,7 +309,11 @@ fn spinning_door_with_many_segments() {
     let s = scene(vec![object("door", keys, tris, true), floor]);
     let stats = check_random(&s, 17, 200);
     assert!(stats.hits > 0);
-    for opts in [BvhOptions::default(), BvhOptions { time_splits: false, ..Default::default() }] {
+    for opts in [
+        BvhOptions::default(),
+        BvhOptions { time_splits: false, ..Default::default() },
+        BvhOptions { motion_bounds: false, ..Default::default() },
+    ] {
         let bvh = Bvh::with_options(&s, &opts).unwrap();
         let brute = BruteForce::new(&s);
         let mut rng = Rng(18);

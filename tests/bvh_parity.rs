@@ -61,13 +61,15 @@ proptest! {
     }
 
     #[test]
-    fn bvh_without_time_splits_matches_brute_force(specs in prop::collection::vec(object_spec(), 1..4), seed in any::<u64>()) {
-        // The same checks on a tree built from spatial splits only, with one bin
-        // pair and leaves of one primitive (another shape of tree).
+    fn other_tree_shapes_match_brute_force(specs in prop::collection::vec(object_spec(), 1..4), seed in any::<u64>()) {
+        // The same checks on trees built from spatial splits only, with swept
+        // boxes instead of linear motion bounds, with two bins and leaves of one
+        // primitive, and with big leaves.
         let scene = build_scene(&specs, seed);
         let brute = BruteForce::new(&scene);
         for opts in [
             BvhOptions { time_splits: false, ..BvhOptions::default() },
+            BvhOptions { motion_bounds: false, parallel: false, ..BvhOptions::default() },
             BvhOptions { bins: 2, max_leaf: 1, ..BvhOptions::default() },
             BvhOptions { max_leaf: 15, traversal_cost: 100.0, ..BvhOptions::default() },
         ] {

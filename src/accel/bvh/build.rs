@@ -50,11 +50,15 @@ pub struct BvhOptions {
     pub traversal_cost: f64,
     /// Whether large subtrees are built on the rayon pool.
     pub parallel: bool,
+    /// Whether moving nodes get linear motion bounds (64 bytes) rather than the
+    /// box swept over their time range (32 bytes; much slower time queries on
+    /// moving geometry, same candidates).
+    pub motion_bounds: bool,
 }
 
 impl Default for BvhOptions {
     fn default() -> Self {
-        BvhOptions { bins: 16, time_splits: true, max_leaf: 8, traversal_cost: 2.0, parallel: true }
+        BvhOptions { bins: 16, time_splits: true, max_leaf: 8, traversal_cost: 2.0, parallel: true, motion_bounds: true }
     }
 }
 

@@ -191,7 +191,7 @@ impl Bvh {
             bvh.prims = build_prims.iter().map(|b| refs[b.index as usize]).collect();
             drop(build_prims);
             drop(refs);
-            let tree = bounds::finish(&root, &pairs, &|first, count, out| {
+            let tree = bounds::finish(&root, &pairs, options.motion_bounds, &|first, count, out| {
                 for p in &bvh.prims[first..first + count] {
                     out.push(prim_item(&bvh.objects[p.object as usize].mesh, p));
                 }
