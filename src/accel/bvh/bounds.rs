@@ -34,11 +34,28 @@ pub(super) struct Item {
     pub hi_b: [f64; 3],
 }
 
-/// The final tree.
+/// A tree for traversal: inner links of kind "static" index `static_pairs`,
+/// of kind "motion" `motion_pairs`.
+#[derive(Debug, Default)]
 pub(super) struct Tree {
     pub root: MotionNode,
     pub static_pairs: Vec<NodePair>,
     pub motion_pairs: Vec<MotionPair>,
+}
+
+impl Tree {
+    /// Whether any node has linear motion bounds.
+    pub fn moves(&self) -> bool {
+        let r = &self.root;
+        !self.motion_pairs.is_empty() || r.dlo.iter().chain(r.dhi.iter()).any(|&d| d != 0.0)
+    }
+
+    /// Bytes held (the root included).
+    pub fn bytes(&self) -> u64 {
+        (std::mem::size_of::<MotionNode>()
+            + self.static_pairs.capacity() * std::mem::size_of::<NodePair>()
+            + self.motion_pairs.capacity() * std::mem::size_of::<MotionPair>()) as u64
+    }
 }
 
 /// Converts the builder's tree rooted at `root` (children in `pairs`).

@@ -20,14 +20,19 @@
 //!
 //! Every node stores the union time interval of its primitives (quantised to
 //! `u16`, rounded outwards): a ray at time `t` skips subtrees not alive at `t`.
-//! Its box is, for nodes that do not move, the union box (32-byte nodes, two
-//! children per 64-byte cache line), and for nodes that move, **linear motion
-//! bounds** over its time interval ([`bounds`]; 64-byte nodes): a box that moves
-//! linearly and holds every primitive alive at each time, so a ray at time `t`
-//! meets the box of the geometry at `t` rather than the box swept over the whole
-//! segment (measured: 12× more closest-hit rays per second on a sphere moving by
-//! its radius with one segment). Its hull over the interval is the swept box, so
-//! time-free queries lose nothing. Leaves hold up to 14 primitives.
+//! The builder's tree stores for each node the box swept over that interval
+//! (32-byte nodes, the two children of a node in one 64-byte cache line); it
+//! answers candidate queries. When something moves, a second copy of the same
+//! tree answers time queries: its moving nodes carry **linear motion bounds** over
+//! their interval ([`bounds`]; 64-byte nodes), a box that moves linearly and holds
+//! every primitive alive at each time, so a ray at time `t` meets the box of the
+//! geometry at `t` rather than the box swept over the segment. Measured with
+//! `cargo bench --bench bvh` (CPU time, this 2-core machine): on a 100k-triangle
+//! sphere moving by its radius with one segment, closest-hit rays 10× faster
+//! (1.8 M/s against 0.17 M/s), occlusion 6×; candidate queries are 1.1–1.7×
+//! faster on the compact swept tree than on the motion tree, hence two trees. The
+//! copy costs about 13–28 bytes per primitive;
+//! [`BvhOptions::motion_bounds`] = false drops it. Leaves hold up to 14 primitives.
 //!
 //! Traversal tests both children of a node, descends into the nearer first (by
 //! entry distance, which subsumes ordering by the direction signs) and keeps the
@@ -60,8 +65,8 @@ use crate::scene::{MotionMesh, Scene, SegmentIndex};
 use crate::{Error, Result};
 use build::BuildPrim;
 use glam::Vec3;
-use bounds::Item;
-use node::{prune_limit, Link, MotionNode, MotionPair, Node, NodePair, SlabRay, MAX_INDEX, TIME_STEPS};
+use bounds::{Item, Tree};
+use node::{prune_limit, Link, MotionNode, Node, SlabRay, MAX_INDEX, TIME_STEPS};
 use std::time::Instant;
 
 /// Entries of the traversal stack. The builder bounds the depth by
@@ -119,11 +124,13 @@ impl BvhInfo {
 /// The pure-Rust BVH accelerator.
 #[derive(Debug)]
 pub struct Bvh {
-    root: MotionNode,
-    /// Children of inner nodes whose children do not move.
-    static_pairs: Vec<NodePair>,
-    /// Children of inner nodes where at least one child moves.
-    motion_pairs: Vec<MotionPair>,
+    /// The builder's tree: boxes swept over each node's time range, 32-byte
+    /// nodes. Answers candidate queries (which ignore time), and time queries
+    /// when there is no `timed` tree.
+    swept: Tree,
+    /// The same tree with linear motion bounds on moving nodes, for time queries;
+    /// absent when nothing moves or [`BvhOptions::motion_bounds`] is off.
+    timed: Option<Tree>,
     prims: Vec<PrimRef>,
     objects: Vec<ObjectData>,
     info: BvhInfo,
@@ -177,28 +184,29 @@ impl Bvh {
             }
         }
 
-        let mut bvh = Bvh {
-            root: MotionNode::default(),
-            static_pairs: Vec::new(),
-            motion_pairs: Vec::new(),
-            prims: Vec::new(),
-            objects,
-            info: BvhInfo::default(),
-            build_seconds: 0.0,
-        };
+        let mut bvh = Bvh { swept: Tree::default(), timed: None, prims: Vec::new(), objects, info: BvhInfo::default(), build_seconds: 0.0 };
         if !build_prims.is_empty() {
-            let (root, pairs) = build::build(&mut build_prims, options);
+            let (root, mut pairs) = build::build(&mut build_prims, options);
+            pairs.shrink_to_fit();
             bvh.prims = build_prims.iter().map(|b| refs[b.index as usize]).collect();
             drop(build_prims);
             drop(refs);
-            let tree = bounds::finish(&root, &pairs, options.motion_bounds, &|first, count, out| {
-                for p in &bvh.prims[first..first + count] {
-                    out.push(prim_item(&bvh.objects[p.object as usize].mesh, p));
+            if options.motion_bounds {
+                let timed = bounds::finish(&root, &pairs, true, &|first, count, out| {
+                    for p in &bvh.prims[first..first + count] {
+                        out.push(prim_item(&bvh.objects[p.object as usize].mesh, p));
+                    }
+                });
+                if timed.moves() {
+                    bvh.timed = Some(timed);
                 }
-            });
-            bvh.root = tree.root;
-            bvh.static_pairs = tree.static_pairs;
-            bvh.motion_pairs = tree.motion_pairs;
+            }
+            let (q0, q1) = root.time_range();
+            bvh.swept = Tree {
+                root: MotionNode::new(root.lo, root.hi, [0.0; 3], [0.0; 3], q0, q1, root.link),
+                static_pairs: pairs,
+                motion_pairs: Vec::new(),
+            };
         }
         bvh.info = bvh.measure();
         bvh.build_seconds = start.elapsed().as_secs_f64();
@@ -213,9 +221,7 @@ impl Bvh {
     fn measure(&self) -> BvhInfo {
         let mut info = BvhInfo {
             primitives: self.prims.len(),
-            node_bytes: (std::mem::size_of::<MotionNode>()
-                + self.static_pairs.capacity() * std::mem::size_of::<NodePair>()
-                + self.motion_pairs.capacity() * std::mem::size_of::<MotionPair>()) as u64,
+            node_bytes: self.swept.bytes() + self.timed.as_ref().map_or(0, Tree::bytes),
             primitive_bytes: (self.prims.capacity() * std::mem::size_of::<PrimRef>()) as u64,
             mesh_bytes: self
                 .objects
@@ -225,44 +231,33 @@ impl Bvh {
                     (keys + o.mesh.triangles.capacity() * 12) as u64
                 })
                 .sum(),
+            moving_nodes: self.timed.as_ref().map_or(0, |t| 2 * t.motion_pairs.len()),
             ..BvhInfo::default()
         };
         if self.prims.is_empty() {
             return info;
         }
-        let mut stack = vec![(self.root.link, 0u32)];
+        let mut stack = vec![(self.swept.root.link, 0u32)];
         while let Some((link, depth)) = stack.pop() {
             info.nodes += 1;
             info.max_depth = info.max_depth.max(depth);
             if link.is_leaf() {
                 info.leaves += 1;
             } else {
-                if link.is_motion() {
-                    info.moving_nodes += 2;
-                }
-                for c in self.children(link) {
-                    stack.push((c, depth + 1));
+                for c in self.swept.static_pairs[link.index()].0 {
+                    stack.push((c.link, depth + 1));
                 }
             }
         }
         info
     }
 
-    /// The links of an inner node's two children.
-    fn children(&self, link: Link) -> [Link; 2] {
-        if link.is_motion() {
-            self.motion_pairs[link.index()].0.map(|n| n.link)
-        } else {
-            self.static_pairs[link.index()].0.map(|n| n.link)
-        }
-    }
-
     /// Entry distances (within `limit`) of the two children of inner node `link`
-    /// at the quantised time `tq`, with their links.
+    /// of `tree` at the quantised time `tq`, with their links.
     #[inline(always)]
-    fn enter_children(&self, link: Link, slab: &SlabRay, tq: f32, limit: f32) -> [(Option<f32>, Link); 2] {
+    fn enter_children(tree: &Tree, link: Link, slab: &SlabRay, tq: f32, limit: f32) -> [(Option<f32>, Link); 2] {
         if link.is_motion() {
-            let pair = &self.motion_pairs[link.index()].0;
+            let pair = &tree.motion_pairs[link.index()].0;
             let test = |c: &MotionNode| {
                 let d = if c.alive_at(tq) {
                     let (lo, hi) = c.box_at(tq);
@@ -274,7 +269,7 @@ impl Bvh {
             };
             [test(&pair[0]), test(&pair[1])]
         } else {
-            let pair = &self.static_pairs[link.index()].0;
+            let pair = &tree.static_pairs[link.index()].0;
             let test = |c: &Node| (if c.alive_at(tq) { slab.enter(&c.lo, &c.hi, limit) } else { None }, c.link);
             [test(&pair[0]), test(&pair[1])]
         }
@@ -299,14 +294,15 @@ impl Bvh {
         let mut best_s = tmax;
         let mut limit = prune_limit(tmax);
 
-        if !self.root.alive_at(tq) {
+        let tree = self.timed.as_ref().unwrap_or(&self.swept);
+        if !tree.root.alive_at(tq) {
             return None;
         }
-        let (lo, hi) = self.root.box_at(tq);
+        let (lo, hi) = tree.root.box_at(tq);
         slab.enter(&lo, &hi, limit)?;
         let mut stack = [(Link::default(), 0.0f32); STACK_SIZE];
         let mut sp = 0usize;
-        let mut link = self.root.link;
+        let mut link = tree.root.link;
         'walk: loop {
             if link.is_leaf() {
                 for p in &self.prims[link.index()..link.index() + link.count()] {
@@ -337,7 +333,7 @@ impl Bvh {
                     }
                 }
             } else {
-                match self.enter_children(link, &slab, tq, limit) {
+                match Self::enter_children(tree, link, &slab, tq, limit) {
                     [(Some(d0), l0), (Some(d1), l1)] => {
                         let (near, far, d_far) = if d1 < d0 { (l1, l0, d0) } else { (l0, l1, d1) };
                         stack[sp] = (far, d_far);
@@ -460,13 +456,13 @@ impl Accel for Bvh {
         }
         let Some(slab) = SlabRay::new(origin.to_array(), dir.to_array()) else { return };
         let inf = f32::INFINITY;
-        let (lo, hi) = self.root.swept();
-        if slab.enter(&lo, &hi, inf).is_none() {
+        let tree = &self.swept;
+        if slab.enter(&tree.root.lo, &tree.root.hi, inf).is_none() {
             return;
         }
         let mut stack = [Link::default(); STACK_SIZE];
         let mut sp = 0usize;
-        let mut link = self.root.link;
+        let mut link = tree.root.link;
         loop {
             if link.is_leaf() {
                 for p in &self.prims[link.index()..link.index() + link.count()] {
@@ -476,19 +472,10 @@ impl Accel for Bvh {
                     }
                 }
             } else {
-                let hits = if link.is_motion() {
-                    let pair = &self.motion_pairs[link.index()].0;
-                    let test = |c: &MotionNode| {
-                        let (lo, hi) = c.swept();
-                        (slab.enter(&lo, &hi, inf).is_some(), c.link)
-                    };
-                    [test(&pair[0]), test(&pair[1])]
-                } else {
-                    let pair = &self.static_pairs[link.index()].0;
-                    let test = |c: &Node| (slab.enter(&c.lo, &c.hi, inf).is_some(), c.link);
-                    [test(&pair[0]), test(&pair[1])]
-                };
-                match hits {
+                // The swept tree has static pairs only.
+                let pair = &tree.static_pairs[link.index()].0;
+                let test = |c: &Node| (slab.enter(&c.lo, &c.hi, inf).is_some(), c.link);
+                match [test(&pair[0]), test(&pair[1])] {
                     [(true, l0), (true, l1)] => {
                         stack[sp] = l1;
                         sp += 1;
