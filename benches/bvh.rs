@@ -311,7 +311,8 @@ fn benches(c: &mut Criterion) {
         for (backend, build) in backends() {
             let built = build(scene);
             let stats = built.accel.build_stats();
-            let prims: usize = scene.objects.iter().map(|o| o.mesh.triangles.len() * o.mesh.segments().max(1) as usize).sum();
+            let prims: usize =
+                scene.objects.iter().map(|o| o.mesh.triangles.len() * o.mesh.segments().max(1) as usize).sum();
             eprint!(
                 "{name}/{backend}: {} triangles, {prims} primitives, built in {:.1} ms, {:.1} MB held",
                 scene.triangle_count(),

@@ -404,10 +404,13 @@ fn ill_conditioned_distances_stay_close() {
 fn invalid_meshes_are_reported() {
     let bad_index = scene(vec![object("bad", vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y]], vec![[0, 1, 3]], true)]);
     match Bvh::new(&bad_index) {
-        Err(Error::Invalid { message, .. }) => assert!(message.contains("bad") && message.contains("vertex"), "{message}"),
+        Err(Error::Invalid { message, .. }) => {
+            assert!(message.contains("bad") && message.contains("vertex"), "{message}")
+        }
         other => panic!("{other:?}"),
     }
-    let bad_keys = scene(vec![object("keys", vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![Vec3::ZERO]], vec![[0, 1, 2]], true)]);
+    let bad_keys =
+        scene(vec![object("keys", vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![Vec3::ZERO]], vec![[0, 1, 2]], true)]);
     assert!(matches!(Bvh::new(&bad_keys), Err(Error::Invalid { .. })));
     let no_keys = scene(vec![object("nokeys", vec![], vec![[0, 1, 2]], true)]);
     assert!(matches!(Bvh::new(&no_keys), Err(Error::Invalid { .. })));

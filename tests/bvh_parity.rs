@@ -12,9 +12,9 @@ mod bvh_support;
 
 use bvh_support::*;
 use proptest::prelude::*;
+use staa::accel::brute::BruteForce;
 use staa::accel::bvh::{Bvh, BvhOptions};
 use staa::accel::{Accel, Ray};
-use staa::accel::brute::BruteForce;
 
 #[derive(Debug, Clone)]
 struct ObjectSpec {
@@ -25,12 +25,7 @@ struct ObjectSpec {
 }
 
 fn object_spec() -> impl Strategy<Value = ObjectSpec> {
-    (
-        prop::sample::select(vec![0u32, 0, 1, 2, 3, 4, 5, 8, 32]),
-        1usize..60,
-        any::<bool>(),
-        prop::bool::weighted(0.8),
-    )
+    (prop::sample::select(vec![0u32, 0, 1, 2, 3, 4, 5, 8, 32]), 1usize..60, any::<bool>(), prop::bool::weighted(0.8))
         .prop_map(|(segments, triangles, spin, shadow)| ObjectSpec { segments, triangles, spin, shadow })
 }
 
@@ -89,10 +84,11 @@ proptest! {
 /// The suite must see hits, misses and occlusion, or it tests little.
 #[test]
 fn random_scenes_exercise_hits_and_candidates() {
-    let specs: Vec<ObjectSpec> = [(0, 50, false, true), (4, 40, true, false), (32, 30, true, true), (3, 50, false, true)]
-        .iter()
-        .map(|&(segments, triangles, spin, shadow)| ObjectSpec { segments, triangles, spin, shadow })
-        .collect();
+    let specs: Vec<ObjectSpec> =
+        [(0, 50, false, true), (4, 40, true, false), (32, 30, true, true), (3, 50, false, true)]
+            .iter()
+            .map(|&(segments, triangles, spin, shadow)| ObjectSpec { segments, triangles, spin, shadow })
+            .collect();
     let scene = build_scene(&specs, 7);
     let mut rng = Rng(99);
     let stats = check_scene(&scene, &mut rng, 1000).unwrap();

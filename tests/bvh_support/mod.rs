@@ -8,9 +8,7 @@ use glam::{DVec3, Quat, Vec3};
 use staa::accel::brute::{ray_triangle_f64, triangle_at_f64, BruteForce};
 use staa::accel::bvh::Bvh;
 use staa::accel::{Accel, Candidate, Hit, Ray};
-use staa::scene::{
-    Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter,
-};
+use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
@@ -92,7 +90,14 @@ pub enum Motion {
 /// A random triangle soup of `triangles` triangles with `segments` motion segments
 /// (0: static). A fraction of the triangles are degenerate (repeated or collinear
 /// vertices); vertices are shared between triangles.
-pub fn random_object(rng: &mut Rng, name: &str, segments: u32, triangles: usize, motion: Motion, shadow: bool) -> Object {
+pub fn random_object(
+    rng: &mut Rng,
+    name: &str,
+    segments: u32,
+    triangles: usize,
+    motion: Motion,
+    shadow: bool,
+) -> Object {
     let centre = rng.vec3(-3.0, 3.0);
     let size = rng.range(0.05, 1.5);
     let nv = (triangles * 2).max(3);

@@ -60,17 +60,10 @@ impl Tree {
 
 /// Converts the builder's tree rooted at `root` (children in `pairs`).
 /// `leaf_items(first, count, out)` appends the items of a leaf's primitives.
-/// With `motion` off every node gets the box swept over its time range (a
-/// static node), which is what the builder scored.
-pub(super) fn finish(
-    root: &Node,
-    pairs: &[NodePair],
-    motion: bool,
-    leaf_items: &dyn Fn(usize, usize, &mut Vec<Item>),
-) -> Tree {
+pub(super) fn finish(root: &Node, pairs: &[NodePair], leaf_items: &dyn Fn(usize, usize, &mut Vec<Item>)) -> Tree {
     let mut tree = Tree { root: MotionNode::default(), static_pairs: Vec::new(), motion_pairs: Vec::new() };
     let mut scratch = Vec::new();
-    let mut cx = Context { pairs, motion, leaf_items, tree: &mut tree, scratch: &mut scratch };
+    let mut cx = Context { pairs, leaf_items, tree: &mut tree, scratch: &mut scratch };
     let (node, _) = convert(root, &mut cx);
     tree.root = node;
     tree.static_pairs.shrink_to_fit();
@@ -80,7 +73,6 @@ pub(super) fn finish(
 
 struct Context<'a> {
     pairs: &'a [NodePair],
-    motion: bool,
     leaf_items: &'a dyn Fn(usize, usize, &mut Vec<Item>),
     tree: &'a mut Tree,
     scratch: &'a mut Vec<Item>,
@@ -91,7 +83,7 @@ fn convert(node: &Node, cx: &mut Context) -> (MotionNode, Item) {
     if node.is_leaf() {
         cx.scratch.clear();
         (cx.leaf_items)(node.index(), node.count(), cx.scratch);
-        let fitted = fit_with(cx.scratch, q0, q1, node.link, cx.motion);
+        let fitted = fit(cx.scratch, q0, q1, node.link);
         return (fitted, item_of(&fitted));
     }
     let pair = &cx.pairs[node.index()].0;
@@ -106,7 +98,7 @@ fn convert(node: &Node, cx: &mut Context) -> (MotionNode, Item) {
         tree.static_pairs.push(NodePair([still(&c0), still(&c1)]));
         Link::inner(tree.static_pairs.len() - 1, false)
     };
-    let fitted = fit_with(&[i0, i1], q0, q1, link, cx.motion);
+    let fitted = fit(&[i0, i1], q0, q1, link);
     (fitted, item_of(&fitted))
 }
 
@@ -128,15 +120,8 @@ fn item_of(m: &MotionNode) -> Item {
 }
 
 /// Fits linear bounds over `[q0, q1]` holding every item.
-#[cfg(test)]
 fn fit(items: &[Item], q0: u16, q1: u16, link: Link) -> MotionNode {
-    fit_with(items, q0, q1, link, true)
-}
-
-/// Fits linear bounds over `[q0, q1]` holding every item; without `motion`, the
-/// box holding them over the whole range.
-fn fit_with(items: &[Item], q0: u16, q1: u16, link: Link, motion: bool) -> MotionNode {
-    let frame = Frame { start: q0 as f64, span: (q1 as f64 - q0 as f64).max(1.0), motion };
+    let frame = Frame { start: q0 as f64, span: (q1 as f64 - q0 as f64).max(1.0) };
     let mut lo = [0.0f32; 3];
     let mut dlo = [0.0f32; 3];
     let mut hi = [0.0f32; 3];
@@ -154,8 +139,6 @@ fn fit_with(items: &[Item], q0: u16, q1: u16, link: Link, motion: bool) -> Motio
 struct Frame {
     start: f64,
     span: f64,
-    /// Whether the faces may move.
-    motion: bool,
 }
 
 impl Frame {
@@ -186,9 +169,7 @@ fn lower_face(items: &[Item], frame: &Frame, face: impl Fn(&Item) -> (f64, f64))
     };
     let first = &items[0];
     let shared = items.iter().all(|it| it.a == first.a && it.b == first.b);
-    let slope = if !frame.motion {
-        0.0
-    } else if shared {
+    let slope = if shared {
         // One time range for all: the chord through the minima is the tightest.
         let va = items.iter().map(|it| face(it).0).fold(f64::INFINITY, f64::min);
         let vb = items.iter().map(|it| face(it).1).fold(f64::INFINITY, f64::min);

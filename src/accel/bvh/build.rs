@@ -50,15 +50,22 @@ pub struct BvhOptions {
     pub traversal_cost: f64,
     /// Whether large subtrees are built on the rayon pool.
     pub parallel: bool,
-    /// Whether moving nodes get linear motion bounds (64 bytes) rather than the
-    /// box swept over their time range (32 bytes; much slower time queries on
-    /// moving geometry, same candidates).
+    /// Whether time queries on moving geometry get their own copy of the tree with
+    /// linear motion bounds (see [`super`]); without it they use the boxes swept
+    /// over each node's time range (leaner, much slower on moving geometry).
     pub motion_bounds: bool,
 }
 
 impl Default for BvhOptions {
     fn default() -> Self {
-        BvhOptions { bins: 16, time_splits: true, max_leaf: 8, traversal_cost: 2.0, parallel: true, motion_bounds: true }
+        BvhOptions {
+            bins: 16,
+            time_splits: true,
+            max_leaf: 8,
+            traversal_cost: 2.0,
+            parallel: true,
+            motion_bounds: true,
+        }
     }
 }
 
@@ -83,7 +90,11 @@ impl BuildPrim {
     pub fn new(lo: [f32; 3], hi: [f32; 3], q0: u16, q1: u16, index: u32) -> BuildPrim {
         let lo = lo.map(|x| if x.is_nan() { f32::MIN } else { x.clamp(f32::MIN, f32::MAX) });
         let hi = hi.map(|x| if x.is_nan() { f32::MAX } else { x.clamp(f32::MIN, f32::MAX) });
-        BuildPrim { lo: Vec4::new(lo[0], lo[1], lo[2], q0 as f32), hi: Vec4::new(hi[0], hi[1], hi[2], q1 as f32), index }
+        BuildPrim {
+            lo: Vec4::new(lo[0], lo[1], lo[2], q0 as f32),
+            hi: Vec4::new(hi[0], hi[1], hi[2], q1 as f32),
+            index,
+        }
     }
 
     /// Centroid `(x, y, z, time midpoint)`, as `0.5 lo + 0.5 hi` so that it never
@@ -203,7 +214,13 @@ fn shift(n: Node, by: usize) -> Node {
     Node::inner(n.lo, n.hi, q0, q1, n.index() + by)
 }
 
-fn sequential(prims: &mut [BuildPrim], offset: usize, depth: u32, opts: &BvhOptions, pairs: &mut Vec<NodePair>) -> Node {
+fn sequential(
+    prims: &mut [BuildPrim],
+    offset: usize,
+    depth: u32,
+    opts: &BvhOptions,
+    pairs: &mut Vec<NodePair>,
+) -> Node {
     let (bounds, cmin, cmax) = bounds_of(prims);
     match choose_split(prims, &bounds, cmin, cmax, depth, opts) {
         Split::Leaf => leaf(&bounds, offset),
@@ -278,7 +295,14 @@ impl Binner {
 }
 
 /// Decides how to divide `prims` (and partitions them accordingly).
-fn choose_split(prims: &mut [BuildPrim], bounds: &Bounds, cmin: Vec4, cmax: Vec4, depth: u32, opts: &BvhOptions) -> Split {
+fn choose_split(
+    prims: &mut [BuildPrim],
+    bounds: &Bounds,
+    cmin: Vec4,
+    cmax: Vec4,
+    depth: u32,
+    opts: &BvhOptions,
+) -> Split {
     let n = prims.len();
     if n <= 1 {
         return Split::Leaf;

@@ -28,11 +28,11 @@
 //! every primitive alive at each time, so a ray at time `t` meets the box of the
 //! geometry at `t` rather than the box swept over the segment. Measured with
 //! `cargo bench --bench bvh` (CPU time, this 2-core machine): on a 100k-triangle
-//! sphere moving by its radius with one segment, closest-hit rays 10× faster
-//! (1.8 M/s against 0.17 M/s), occlusion 6×; candidate queries are 1.1–1.7×
+//! sphere moving by its radius with one segment, closest-hit rays about 9× faster
+//! (1.6 M/s against 0.18 M/s), occlusion 5×; candidate queries were up to 1.7×
 //! faster on the compact swept tree than on the motion tree, hence two trees. The
-//! copy costs about 13–28 bytes per primitive;
-//! [`BvhOptions::motion_bounds`] = false drops it. Leaves hold up to 14 primitives.
+//! copy costs 22–28 bytes per primitive; [`BvhOptions::motion_bounds`] = false
+//! drops it. Leaves hold up to 14 primitives.
 //!
 //! Traversal tests both children of a node, descends into the nearer first (by
 //! entry distance, which subsumes ordering by the direction signs) and keeps the
@@ -63,9 +63,9 @@ use super::brute::{ray_triangle_f64, triangle_at_f64};
 use super::{pad_box, Accel, BuildStats, Candidate, Hit, Ray};
 use crate::scene::{MotionMesh, Scene, SegmentIndex};
 use crate::{Error, Result};
+use bounds::{Item, Tree};
 use build::BuildPrim;
 use glam::Vec3;
-use bounds::{Item, Tree};
 use node::{prune_limit, Link, MotionNode, Node, SlabRay, MAX_INDEX, TIME_STEPS};
 use std::time::Instant;
 
@@ -99,11 +99,12 @@ pub struct BvhInfo {
     /// Nodes, the root included.
     pub nodes: usize,
     pub leaves: usize,
-    /// Nodes with linear motion bounds (64 bytes; the others are 32).
+    /// Nodes with linear motion bounds (64 bytes each) in the copy of the tree
+    /// that answers time queries; the others are 32.
     pub moving_nodes: usize,
     /// Longest root-to-leaf path (the root alone has depth 0).
     pub max_depth: u32,
-    /// Bytes of nodes.
+    /// Bytes of nodes (both trees).
     pub node_bytes: u64,
     /// Bytes of primitive references (12 per primitive).
     pub primitive_bytes: u64,
@@ -184,7 +185,14 @@ impl Bvh {
             }
         }
 
-        let mut bvh = Bvh { swept: Tree::default(), timed: None, prims: Vec::new(), objects, info: BvhInfo::default(), build_seconds: 0.0 };
+        let mut bvh = Bvh {
+            swept: Tree::default(),
+            timed: None,
+            prims: Vec::new(),
+            objects,
+            info: BvhInfo::default(),
+            build_seconds: 0.0,
+        };
         if !build_prims.is_empty() {
             let (root, mut pairs) = build::build(&mut build_prims, options);
             pairs.shrink_to_fit();
@@ -192,7 +200,7 @@ impl Bvh {
             drop(build_prims);
             drop(refs);
             if options.motion_bounds {
-                let timed = bounds::finish(&root, &pairs, true, &|first, count, out| {
+                let timed = bounds::finish(&root, &pairs, &|first, count, out| {
                     for p in &bvh.prims[first..first + count] {
                         out.push(prim_item(&bvh.objects[p.object as usize].mesh, p));
                     }
@@ -318,7 +326,8 @@ impl Bvh {
                     if !(s > tmin && s < tmax) {
                         continue;
                     }
-                    let hit = Hit { object: p.object, triangle: p.triangle, distance: s as f32, u: u as f32, v: v as f32 };
+                    let hit =
+                        Hit { object: p.object, triangle: p.triangle, distance: s as f32, u: u as f32, v: v as f32 };
                     if shadow {
                         return Some(hit);
                     }
@@ -521,7 +530,9 @@ mod tests {
 
     #[test]
     fn pad_of_matches_pad_box() {
-        for (lo, hi) in [(Vec3::ZERO, Vec3::ONE), (Vec3::splat(-1e30), Vec3::splat(3.0)), (Vec3::splat(1e-38), Vec3::splat(2e-38))] {
+        for (lo, hi) in
+            [(Vec3::ZERO, Vec3::ONE), (Vec3::splat(-1e30), Vec3::splat(3.0)), (Vec3::splat(1e-38), Vec3::splat(2e-38))]
+        {
             let p = pad_of(lo, hi);
             assert_eq!(pad_box(lo, hi), (lo - Vec3::splat(p), hi + Vec3::splat(p)));
         }
