@@ -5,7 +5,8 @@
 //! Every measurement is a generic function over `&dyn Accel`, so backends run side
 //! by side on the same rays. `STAA_BENCH_BACKENDS` (comma-separated, default
 //! `bvh,bvh-no-time-splits`) picks them: `bvh` (the default options),
-//! `bvh-no-time-splits`, `bvh-swept-boxes` (no linear motion bounds), and
+//! `bvh-no-time-splits`, `bvh-swept-boxes` (no linear motion bounds),
+//! `bvh-swept-no-time-splits` (neither), and
 //! `embree` with the `embree` feature once that backend is implemented.
 //!
 //! Run: `cargo bench --bench bvh` (add `-- <filter>` to pick benchmarks). Summary
@@ -194,6 +195,9 @@ fn backends() -> Vec<(&'static str, Builder)> {
         ("bvh", |s| bvh_with(s, &BvhOptions::default())),
         ("bvh-no-time-splits", |s| bvh_with(s, &BvhOptions { time_splits: false, ..BvhOptions::default() })),
         ("bvh-swept-boxes", |s| bvh_with(s, &BvhOptions { motion_bounds: false, ..BvhOptions::default() })),
+        ("bvh-swept-no-time-splits", |s| {
+            bvh_with(s, &BvhOptions { motion_bounds: false, time_splits: false, ..BvhOptions::default() })
+        }),
     ];
     #[cfg(feature = "embree")]
     all.push(("embree", |s| Built {
@@ -322,8 +326,8 @@ fn benches(c: &mut Criterion) {
             if backend.starts_with("bvh") {
                 let options = BvhOptions {
                     parallel: false,
-                    time_splits: backend != "bvh-no-time-splits",
-                    motion_bounds: backend != "bvh-swept-boxes",
+                    time_splits: !backend.ends_with("no-time-splits"),
+                    motion_bounds: !backend.starts_with("bvh-swept"),
                     ..BvhOptions::default()
                 };
                 let cpu = timed(1, || drop(black_box(Bvh::with_options(scene, &options))));

@@ -315,16 +315,23 @@ pub fn point_on_scene(rng: &mut Rng, scene: &Scene, t: f32) -> Option<Vec3> {
 }
 
 /// Interesting shutter times for a scene: uniform ones, segment ends of every
-/// object's `K`, the shutter ends, times outside `[0, 1]`, NaN.
+/// object's `K` and their neighbouring floats, the shutter ends, times outside
+/// `[0, 1]`, NaN.
 pub fn random_time(rng: &mut Rng, scene: &Scene) -> f32 {
     match rng.below(10) {
-        0 => {
+        0 | 2 => {
+            // A segment end, or the float just before or after it.
             let ks: Vec<u32> = scene.objects.iter().map(|o| o.mesh.segments()).filter(|&k| k > 0).collect();
             if ks.is_empty() {
                 return rng.f32();
             }
             let k = ks[rng.below(ks.len())];
-            rng.below(k as usize + 1) as f32 / k as f32
+            let t = rng.below(k as usize + 1) as f32 / k as f32;
+            match rng.below(3) {
+                0 => t,
+                1 => f32::from_bits(t.to_bits().saturating_sub(1)),
+                _ => f32::from_bits(t.to_bits() + 1),
+            }
         }
         1 => [0.0, 1.0, -0.25, 1.5, f32::NAN][rng.below(5)],
         _ => rng.f32(),
