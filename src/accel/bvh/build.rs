@@ -44,7 +44,7 @@ pub struct BvhOptions {
     pub bins: usize,
     /// Whether time is a fourth split axis.
     pub time_splits: bool,
-    /// Largest leaf the SAH may choose, clamped to `1..=15`.
+    /// Largest leaf the SAH may choose, clamped to `1..=14`.
     pub max_leaf: usize,
     /// Cost of visiting an inner node relative to testing one primitive.
     pub traversal_cost: f64,

@@ -14,7 +14,7 @@
 //! box **swept over the segment** (min/max of the six vertex positions at the
 //! segment's two keys, padded by [`pad_box`]); its time interval is
 //! `[k/K, (k+1)/K]` (static meshes: the triangle's box, segment 0, `[0, 1]`).
-//! The tree is built by a binned SAH over x, y, z **and time** ([`build`]): a time
+//! The tree is built by a binned SAH over x, y, z **and time** (module `build`): a time
 //! split separates motion segments, so the boxes of different segments of a
 //! spinning object do not inflate each other.
 //!
@@ -24,7 +24,7 @@
 //! (32-byte nodes, the two children of a node in one 64-byte cache line); it
 //! answers candidate queries. When something moves, a second copy of the same
 //! tree answers time queries: its moving nodes carry **linear motion bounds** over
-//! their interval ([`bounds`]; 64-byte nodes), a box that moves linearly and holds
+//! their interval (module `bounds`; 64-byte nodes), a box that moves linearly and holds
 //! every primitive alive at each time, so a ray at time `t` meets the box of the
 //! geometry at `t` rather than the box swept over the segment. Measured with
 //! `cargo bench --bench bvh` (CPU time, this 2-core machine): on a 100k-triangle
@@ -43,7 +43,7 @@
 //! * [`Accel::candidates`] ignores time: every primitive whose padded swept box the
 //!   ray meets at some `s ≥ 0` (nodes by their boxes over their whole time interval,
 //!   leaves each primitive's own swept box). The slab test
-//!   ([`node::SlabRay`]) is conservative (Ize 2013, and careful with zero direction
+//!   (`node::SlabRay`) is conservative (Ize 2013, and careful with zero direction
 //!   components and rays starting inside), so nothing the exact box meets is lost.
 //! * [`Accel::intersect`] and [`Accel::occluded`] test, at each leaf, only the
 //!   primitive whose segment contains `ray.time` (the segment the reference picks)

@@ -17,7 +17,7 @@ pub(super) const MAX_LEAF_PRIMS: usize = 14;
 pub(super) const MAX_INDEX: usize = INDEX_MASK as usize;
 
 /// Where a node leads: low 28 bits an index, high 4 bits the kind — 0: inner,
-/// children in a [`StaticPair`]; 15: inner, children in a [`MotionPair`];
+/// children in a [`NodePair`]; 15: inner, children in a [`MotionPair`];
 /// 1..=14: a leaf of that many primitives starting at the index.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 #[repr(transparent)]
