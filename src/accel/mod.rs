@@ -11,11 +11,12 @@
 //!   methods, shadow rays).
 //!
 //! Backends: [`embree`] (Intel Embree 3 through FFI — the only module with
-//! `unsafe`) and [`brute`] (every triangle is tested; the reference the others are
-//! validated against). Kernels are plain `&self` code; threads come from the tile
+//! `unsafe`), [`bvh`] (a pure-Rust BVH over space and time) and [`brute`] (every
+//! triangle is tested; the reference the others are validated against). Kernels are plain `&self` code; threads come from the tile
 //! scheduler.
 
 pub mod brute;
+pub mod bvh;
 #[cfg(feature = "embree")]
 pub mod embree;
 
@@ -98,7 +99,7 @@ pub fn build(scene: &Scene, kind: AccelKind) -> Result<Box<dyn Accel>> {
         AccelKind::Embree => Err(crate::Error::NotSupported(
             "this staa was built without the `embree` feature; use accel = \"bvh\"".into(),
         )),
-        AccelKind::Bvh => Err(crate::Error::NotSupported("the pure-Rust BVH is not built yet".into())),
+        AccelKind::Bvh => Ok(Box::new(bvh::Bvh::new(scene)?)),
         AccelKind::BruteForce => Ok(Box::new(brute::BruteForce::new(scene))),
     }
 }
