@@ -256,13 +256,19 @@ fn analytic_images_do_not_depend_on_the_accelerator() {
     for name in ["door_swing.toml", "spot_sweep.toml", "checker_fall.toml"] {
         let scene = paper(name, &[("render.width", "32"), ("render.height", "32"), ("render.shading_adaptive", "4")]);
         let brute = accel::build(&scene, AccelKind::BruteForce).unwrap();
-        let fast = accel::build(&scene, default_accel()).unwrap();
         let (a, _) = render_with(&scene, brute.as_ref(), true);
-        let (b, _) = render_with(&scene, fast.as_ref(), true);
-        for ((na, da), (nb, db)) in a.channels.iter().zip(&b.channels) {
-            assert_eq!(na, nb);
-            let same = da.iter().zip(db).all(|(x, y)| x.to_bits() == y.to_bits());
-            assert!(same, "{name}: channel {na} differs between brute force and {}", fast.name());
+        let mut kinds = vec![AccelKind::Bvh];
+        if cfg!(feature = "embree") {
+            kinds.push(AccelKind::Embree);
+        }
+        for kind in kinds {
+            let fast = accel::build(&scene, kind).unwrap();
+            let (b, _) = render_with(&scene, fast.as_ref(), true);
+            for ((na, da), (nb, db)) in a.channels.iter().zip(&b.channels) {
+                assert_eq!(na, nb);
+                let same = da.iter().zip(db).all(|(x, y)| x.to_bits() == y.to_bits());
+                assert!(same, "{name}: channel {na} differs between brute force and {}", fast.name());
+            }
         }
     }
 }
