@@ -115,6 +115,30 @@ fn moving_sphere(rings: u32, segs: u32, segments: u32) -> Scene {
     scene_of(vec![object("sphere", mesh)])
 }
 
+/// `n × n` moving spheres (each `rings × segs × 2` triangles, radius 0.3) on a
+/// grid in `[-2, 2]² × [-9, -3]`, each translating 0.1–0.6 units in its own
+/// direction over the shutter (one segment): a scene of many moving objects.
+fn many_spheres(n: u32, rings: u32, segs: u32) -> Scene {
+    let one = moving_sphere(rings, segs, 1);
+    let base = &one.objects[0].mesh;
+    let mut rng = Rng(99);
+    let mut objects = Vec::new();
+    for i in 0..n * n {
+        let c = Vec3::new(
+            -2.0 + 4.0 * ((i % n) as f32 + 0.5) / n as f32,
+            -2.0 + 4.0 * ((i / n) as f32 + 0.5) / n as f32,
+            rng.range(-9.0, -3.0),
+        );
+        let motion = rng.unit() * rng.range(0.1, 0.6);
+        let keys = (0..2)
+            .map(|k| base.rest.iter().map(|&p| c + p * 0.3 + motion * (k as f32 - 0.5)).collect())
+            .collect();
+        let mesh = MotionMesh { keys, normals: None, rest: base.rest.clone(), uvs: None, triangles: base.triangles.clone() };
+        objects.push(object(&format!("sphere{i}"), mesh));
+    }
+    scene_of(objects)
+}
+
 /// `count` random triangles of size ~0.02–0.1 in `[-2, 2]² × [-7, -3]`, each moving
 /// 0.1–0.3 units in a random direction over the shutter (one segment).
 fn random_soup(count: u32) -> Scene {
@@ -175,6 +199,15 @@ fn workloads() -> Vec<Workload> {
         Workload::new("sphere-k4", moving_sphere(224, 224, 4), 0.5, 0.35, sphere, 3.0, 1.2),
         Workload::new("soup", random_soup(100_000), 0.6, 0.6, Vec3::new(0.0, 0.0, -5.0), 4.0, 2.0),
     ]
+    .into_iter()
+    // 100 spheres × 10,176 triangles ≈ 1.02 M triangles; only under `cargo bench`
+    // (criterion gets `--bench`), not in the quick test-mode run of `cargo test`.
+    .chain(
+        std::env::args()
+            .any(|a| a == "--bench")
+            .then(|| Workload::new("many-1m", many_spheres(10, 49, 106), 0.45, 0.45, Vec3::new(0.0, 0.0, -6.0), 4.0, 2.5)),
+    )
+    .collect()
 }
 
 // ---- backends --------------------------------------------------------------------
@@ -183,8 +216,7 @@ type BuildFn = fn(&Scene) -> staa::Result<Box<dyn Accel>>;
 
 /// The backends compared; add new ones here.
 fn backends() -> Vec<(&'static str, BuildFn)> {
-    #[allow(unused_mut)]
-    let mut list: Vec<(&'static str, BuildFn)> = Vec::new();
+    let mut list: Vec<(&'static str, BuildFn)> = vec![("bvh", |s| Ok(Box::new(staa::accel::bvh::Bvh::new(s)?)))];
     #[cfg(feature = "embree")]
     {
         use staa::accel::embree::{BuildQuality, EmbreeAccel, EmbreeOptions};
