@@ -20,6 +20,10 @@
 //!   constant motion, integer sample counts; 11.1 MB raw): ZIP 1.05 MB, written in
 //!   167 ms and read in 44 ms; PIZ 1.45 MB, 249 ms and 104 ms. PIZ won only on RGB
 //!   that is noise everywhere, by 5 % (3.37 vs 3.53 MB of 3.69 MB raw).
+//! * **Data and display window** from [`Image::origin`] and [`Image::display`]: a
+//!   full frame has both at `(0, 0)` and equal; a crop's data window is the crop
+//!   rectangle and its display window the full frame, the standard way for
+//!   compositors (and `staa merge`) to know where a crop's pixels go.
 //! * **Header attributes** from [`Image::attributes`] (`Text` as UTF-8 bytes, `F32`,
 //!   `F64`, `I32`), plus the standard `software` attribute (`staa <version>`). Names
 //!   that OpenEXR reserves for standard attributes (`owner`, `comments`, ...) are
@@ -31,12 +35,12 @@ use ::exr::meta::attribute::Text as ExrText;
 use ::exr::meta::header::standard_names;
 use ::exr::prelude::{
     AnyChannel, AnyChannels, AttributeValue, Blocks, Compression, Encoding, FlatSamples,
-    Image as ExrImage, Layer, LayerAttributes, LineOrder, ReadChannels, ReadLayers, SmallVec, Vec2,
-    WritableImage,
+    Image as ExrImage, ImageAttributes, IntegerBounds, Layer, LayerAttributes, LineOrder,
+    ReadChannels, ReadLayers, SmallVec, Vec2, WritableImage,
 };
 
 use super::atomic::write_atomically;
-use super::image::{AttrValue, Channel, Image};
+use super::image::{AttrValue, Channel, Image, Window};
 use crate::{Error, Result};
 
 /// The encoding every staa EXR uses (see the module documentation).
@@ -72,6 +76,7 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
 
     let mut attributes = LayerAttributes {
         software_name: Some(text(&format!("staa {}", env!("CARGO_PKG_VERSION")))),
+        layer_position: Vec2(image.origin.0, image.origin.1),
         ..LayerAttributes::default()
     };
     for (name, value) in &image.attributes {
@@ -101,7 +106,16 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
         ENCODING,
         AnyChannels::sort(channels),
     );
-    let exr_image = ExrImage::from_layer(layer);
+    // For a full frame this is what `ExrImage::from_layer` does: the display window
+    // is the data window.
+    let display = image.display_window();
+    let exr_image = ExrImage::new(
+        ImageAttributes::new(IntegerBounds::new(
+            Vec2(display.x, display.y),
+            Vec2(display.width, display.height),
+        )),
+        layer,
+    );
 
     write_atomically(path, |w| {
         exr_image.write().to_buffered(&mut *w).map_err(|e| match e {
@@ -117,7 +131,8 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
 /// * Channels come back in file order, which OpenEXR sorts by name.
 /// * `HALF` converts exactly; `UINT` converts with `as f32` (exact below 2^24).
 /// * Of a mip- or rip-mapped file the full-resolution level is read.
-/// * The image is the data window; its position in the display window is not kept.
+/// * The pixels are the data window: [`Image::origin`] is its minimum corner and
+///   [`Image::display`] the display window, `None` when the two are equal.
 /// * Attributes: the custom (non-standard) header attributes of type string, float,
 ///   double and int, sorted by name. Other attribute types are skipped.
 ///
@@ -149,6 +164,13 @@ pub fn read_exr(path: &Path) -> Result<Image> {
 
     let (width, height) = (layer.size.0, layer.size.1);
     let mut image = Image::new(width, height);
+    let position = layer.attributes.layer_position;
+    image.origin = (position.0, position.1);
+    let dw = exr_image.attributes.display_window;
+    let display = Window::new(dw.position.0, dw.position.1, dw.size.0, dw.size.1);
+    if display != image.data_window() {
+        image.display = Some(display);
+    }
     for c in layer.channel_data.list {
         let name = untext(&c.name);
         if c.sampling != Vec2(1, 1) {
@@ -510,6 +532,74 @@ mod tests {
     }
 
     #[test]
+    fn crop_windows_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("crop.exr");
+        let mut im = sample_image(7, 5, 9);
+        im.origin = (3, 11);
+        im.display = Some(Window::new(0, 0, 20, 30));
+        write_exr(&p, &im).unwrap();
+
+        // The header says where the pixels go, as OpenEXR readers see it.
+        let meta = ::exr::meta::MetaData::read_from_file(&p, true).unwrap();
+        let h = &meta.headers[0];
+        assert_eq!(h.own_attributes.layer_position, Vec2(3, 11));
+        assert_eq!(h.layer_size, Vec2(7, 5));
+        assert_eq!(
+            h.shared_attributes.display_window,
+            IntegerBounds::new(Vec2(0, 0), Vec2(20, 30))
+        );
+        // Scan-line blocks are labelled with frame rows: 11, then 11 + 16 would be
+        // past the 5 rows, so one block at y = 11.
+        assert_eq!(h.chunk_count, 1);
+
+        let back = read_exr(&p).unwrap();
+        assert_same_bits(&im, &back);
+        assert_eq!(back.origin, (3, 11));
+        assert_eq!(back.display, Some(Window::new(0, 0, 20, 30)));
+        assert!(back.is_crop());
+
+        // A full frame reads back with no display window of its own, and a display
+        // window equal to the data window is written as a full frame.
+        let full = sample_image(7, 5, 9);
+        write_exr(&p, &full).unwrap();
+        let back = read_exr(&p).unwrap();
+        assert_eq!((back.origin, back.display), ((0, 0), None));
+        let mut same = full.clone();
+        same.display = Some(same.data_window());
+        let q = dir.path().join("same.exr");
+        write_exr(&q, &same).unwrap();
+        // (Not byte for byte: the crate keeps custom attributes in a hash map, so
+        // their order in the header varies from write to write.)
+        let windows = |path: &std::path::Path| {
+            let meta = ::exr::meta::MetaData::read_from_file(path, true).unwrap();
+            let h = &meta.headers[0];
+            (h.own_attributes.layer_position, h.layer_size, h.shared_attributes.display_window)
+        };
+        assert_eq!(windows(&p), windows(&q));
+        assert_eq!(windows(&q), (Vec2(0, 0), Vec2(7, 5), IntegerBounds::new(Vec2(0, 0), Vec2(7, 5))));
+        let back = read_exr(&q).unwrap();
+        assert_same_bits(&full, &back);
+        assert_eq!((back.origin, back.display), ((0, 0), None));
+
+        // Negative and offset display windows (other writers make them) survive.
+        let mut odd = sample_image(4, 3, 2);
+        odd.origin = (-5, -2);
+        odd.display = Some(Window::new(-10, -4, 40, 9));
+        write_exr(&p, &odd).unwrap();
+        let back = read_exr(&p).unwrap();
+        assert_eq!((back.origin, back.display), (odd.origin, odd.display));
+        assert_same_bits(&odd, &back);
+
+        // A window outside OpenEXR's range is refused before anything is written.
+        let mut bad = sample_image(4, 3, 2);
+        bad.origin = (i32::MAX - 1, 0);
+        let r = dir.path().join("bad.exr");
+        assert!(matches!(write_exr(&r, &bad), Err(Error::Internal(_))));
+        assert!(!r.exists());
+    }
+
+    #[test]
     fn long_names_round_trip() {
         // Names of 32+ bytes need the "long names" flag in the version field.
         let dir = tempfile::tempdir().unwrap();
@@ -555,9 +645,17 @@ mod tests {
             im.set_attribute("f", AttrValue::F32(f));
             im.set_attribute("i", AttrValue::I32(i));
             im.set_attribute("d", AttrValue::F64(d));
+            // Half the cases are crops somewhere inside a larger frame.
+            if seed % 2 == 1 {
+                let (x, y) = ((seed >> 8) as i32 % 50 - 10, (seed >> 20) as i32 % 50 - 10);
+                im.origin = (x, y);
+                im.display = Some(Window::new(x - 3, y - 1, w + 5, h + 2));
+            }
             write_exr(&p, &im).unwrap();
             let back = read_exr(&p).unwrap();
             assert_same_bits(&im, &back);
+            prop_assert_eq!(back.origin, im.origin);
+            prop_assert_eq!(back.display, im.display);
             let bits = |v: Option<&AttrValue>| match v {
                 Some(AttrValue::F32(x)) => x.to_bits() as u64,
                 Some(AttrValue::F64(x)) => x.to_bits(),

@@ -1,5 +1,7 @@
 //! The in-memory image the renderer fills and the writers encode: named `f32`
-//! channels of one size, plus typed header attributes.
+//! channels of one size, plus typed header attributes, plus where the pixels sit in
+//! the full frame (OpenEXR's data window inside its display window), so a crop
+//! rendered on one machine can be put back in place on another.
 
 use crate::{Error, Result};
 
@@ -25,28 +27,107 @@ pub enum AttrValue {
     I32(i32),
 }
 
+/// A rectangle of pixels in OpenEXR's integer pixel space: the top-left pixel
+/// `(x, y)` (`y` grows downwards, as in the image) and the size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct Window {
+    pub x: i32,
+    pub y: i32,
+    pub width: usize,
+    pub height: usize,
+}
+
+impl Window {
+    pub fn new(x: i32, y: i32, width: usize, height: usize) -> Self {
+        Window {
+            x,
+            y,
+            width,
+            height,
+        }
+    }
+
+    /// One past the right-most column.
+    pub fn x_end(&self) -> i64 {
+        self.x as i64 + self.width as i64
+    }
+
+    /// One past the bottom row.
+    pub fn y_end(&self) -> i64 {
+        self.y as i64 + self.height as i64
+    }
+
+    /// Whether every pixel of `inner` lies inside `self`.
+    pub fn contains(&self, inner: &Window) -> bool {
+        inner.x >= self.x
+            && inner.y >= self.y
+            && inner.x_end() <= self.x_end()
+            && inner.y_end() <= self.y_end()
+    }
+
+    /// `x0,y0,x1,y1` with exclusive ends, the form `staa render --crop` takes.
+    pub fn to_crop_string(&self) -> String {
+        format!("{},{},{},{}", self.x, self.y, self.x_end(), self.y_end())
+    }
+}
+
 /// A multichannel float image.
 ///
 /// Invariant checked by [`Image::validate`] (and so by every writer): every channel
 /// holds `width * height` values, channel names are unique, non-empty, shorter than
-/// 256 bytes and free of NUL; attribute names likewise.
+/// 256 bytes and free of NUL; attribute names likewise; the data window and the
+/// display window fit OpenEXR's coordinate range.
+///
+/// Position: the pixels cover [`Image::data_window`], `width × height` pixels whose
+/// top-left pixel is `origin` in the coordinates of the full frame,
+/// [`Image::display_window`]. A full render has `origin = (0, 0)` and
+/// `display = None` (the display window is the data window); a crop of a
+/// `W × H` frame has `origin = (x0, y0)` and
+/// `display = Some(Window::new(0, 0, W, H))`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Image {
     pub width: usize,
     pub height: usize,
     pub channels: Vec<Channel>,
     pub attributes: Vec<(String, AttrValue)>,
+    /// Position of the top-left pixel in the full frame (the OpenEXR data window's
+    /// minimum corner). `(0, 0)` for a full frame.
+    pub origin: (i32, i32),
+    /// The full frame (the OpenEXR display window) when it is not the data window
+    /// itself, as for a crop. `None` means "the same as the data window".
+    pub display: Option<Window>,
 }
 
+/// OpenEXR (and the `exr` crate) keep window corners within ±(2³¹ − 1) / 2.
+const MAX_COORD: i64 = (i32::MAX / 2) as i64;
+
 impl Image {
-    /// An image of the given size with no channels and no attributes.
+    /// An image of the given size with no channels and no attributes, at the
+    /// origin, that is its own display window.
     pub fn new(width: usize, height: usize) -> Self {
         Image {
             width,
             height,
             channels: Vec::new(),
             attributes: Vec::new(),
+            origin: (0, 0),
+            display: None,
         }
+    }
+
+    /// Where the pixels are: `width × height` at `origin`.
+    pub fn data_window(&self) -> Window {
+        Window::new(self.origin.0, self.origin.1, self.width, self.height)
+    }
+
+    /// The full frame the pixels belong to: `display`, or the data window.
+    pub fn display_window(&self) -> Window {
+        self.display.unwrap_or_else(|| self.data_window())
+    }
+
+    /// Whether this image is only part of its display window.
+    pub fn is_crop(&self) -> bool {
+        self.display_window() != self.data_window()
     }
 
     /// Number of pixels, `width * height`.
@@ -145,6 +226,19 @@ impl Image {
         let n = self.width.checked_mul(self.height).ok_or_else(|| {
             Error::Internal(format!("image {}x{} is too large", self.width, self.height))
         })?;
+        for (what, w) in [
+            ("data", self.data_window()),
+            ("display", self.display_window()),
+        ] {
+            let fits = |lo: i32, end: i64| lo as i64 > -MAX_COORD && end - 1 < MAX_COORD;
+            if w.width == 0 || w.height == 0 || !fits(w.x, w.x_end()) || !fits(w.y, w.y_end())
+            {
+                return Err(Error::Internal(format!(
+                    "{what} window {}x{} at ({}, {}) is empty or outside OpenEXR's coordinate range",
+                    w.width, w.height, w.x, w.y
+                )));
+            }
+        }
         for (i, c) in self.channels.iter().enumerate() {
             check_name("channel", &c.name)?;
             if c.data.len() != n {
@@ -262,5 +356,32 @@ mod tests {
 
         assert!(Image::new(0, 4).validate().is_err());
         assert!(Image::new(4, 0).validate().is_err());
+
+        let mut im = good.clone();
+        im.display = Some(Window::new(0, 0, 0, 5));
+        assert!(im.validate().is_err());
+        let mut im = good.clone();
+        im.origin = (i32::MAX / 2 - 1, 0);
+        assert!(im.validate().is_err());
+        im.origin = (i32::MAX / 2 - 2, -(i32::MAX / 2) + 1);
+        assert!(im.validate().is_ok());
+    }
+
+    #[test]
+    fn windows() {
+        let mut im = Image::new(4, 3);
+        assert_eq!(im.data_window(), Window::new(0, 0, 4, 3));
+        assert_eq!(im.display_window(), im.data_window());
+        assert!(!im.is_crop());
+        im.origin = (2, 5);
+        im.display = Some(Window::new(0, 0, 10, 10));
+        assert_eq!(im.data_window(), Window::new(2, 5, 4, 3));
+        assert!(im.is_crop());
+        assert!(im.display_window().contains(&im.data_window()));
+        assert!(!Window::new(0, 0, 5, 7).contains(&im.data_window()));
+        assert_eq!(im.data_window().to_crop_string(), "2,5,6,8");
+        // A display window equal to the data window is not a crop.
+        im.display = Some(im.data_window());
+        assert!(!im.is_crop());
     }
 }

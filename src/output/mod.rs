@@ -16,6 +16,8 @@
 //!   increasing line order, ZIP compression, dotted channel names in one layer.
 //! * [`write_png_preview`] / [`write_heatmap_png`] (in `png_file.rs`) — 8-bit sRGB
 //!   previews and colour-ramp maps (sample counts, differences).
+//! * [`merge_crops`] (in `merge.rs`) — crops back into their full frame, bit for
+//!   bit, with the checks that they belong together and tile it exactly.
 //! * [`diff`] (in `diff.rs`) — RMSE / PSNR / max difference over R, G, B.
 //! * `atomic.rs` — every file is written to a temporary file in the target's
 //!   directory, fsynced and renamed over the target, so a crash or an error never
@@ -25,11 +27,13 @@ mod atomic;
 mod diff;
 mod exr_file;
 mod image;
+mod merge;
 mod png_file;
 
 pub use diff::{abs_diff_map, diff, DiffStats};
 pub use exr_file::{read_exr, write_exr};
-pub use image::{AttrValue, Channel, Image};
+pub use image::{AttrValue, Channel, Image, Window};
+pub use merge::{merge_crops, RENDER_SECONDS};
 pub use png_file::{
     heatmap_colour, linear_to_srgb, linear_to_srgb8, write_heatmap_png, write_png_preview,
 };

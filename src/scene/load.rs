@@ -4,7 +4,9 @@
 //! ([`super::parse`]), checks everything serde cannot, reads the OBJ and PNG files it
 //! references (relative to the scene file), and bakes all motion into render space:
 //!
-//! * Shutter time `t ∈ [0, 1]` is scene time `open + t (close - open)`.
+//! * Shutter time `t ∈ [0, 1]` is scene time `frame + open + t (close - open)`, with
+//!   `frame = render.frame` (default 0; `staa render --frames` sets it per frame), so
+//!   the shutter is relative to the frame and keys are in frames.
 //! * The camera (`K_cam` segments) and each object (`K_obj`) are sampled at their own
 //!   uniform keys; an object's render-space keys are uniform at `t_k = k / K` with
 //!   `K = lcm(K_obj if it moves in the world, K_cam if the camera moves)`, and a
@@ -358,7 +360,9 @@ impl Loader {
         Ok(points.iter().map(|p| (p[0].0 as f32, p[1].0 as f32)).collect())
     }
 
+    /// The shutter in absolute scene time: `[shutter]` is relative to `render.frame`.
     fn shutter(&self, doc: &SceneFile) -> Result<Shutter> {
+        let frame = doc.render.frame.map_or(0.0, |n| n.0);
         let open = doc.shutter.open.map_or(0.0, |n| n.0);
         let close = doc.shutter.close.map_or(1.0, |n| n.0);
         if close < open {
@@ -371,6 +375,17 @@ impl Loader {
             return Err(self.err(
                 &KeyPath::root().key("shutter").key("close"),
                 format!("the shutter length {close} - {open} is too large"),
+            ));
+        }
+        if frame == 0.0 {
+            // Exactly the file's numbers (also for a `-0.0` frame).
+            return Ok(Shutter { open, close });
+        }
+        let (open, close) = (frame + open, frame + close);
+        if !(open.is_finite() && close.is_finite() && (close - open).is_finite()) {
+            return Err(self.err(
+                &KeyPath::root().key("render").key("frame"),
+                format!("frame {frame}: the shutter's scene times {open} .. {close} are out of range"),
             ));
         }
         Ok(Shutter { open, close })
@@ -1079,6 +1094,49 @@ mod tests {
         }
         // The static object follows only the camera: its own 5 segments do not count.
         assert_eq!(s.objects[1].mesh.segments(), 2);
+    }
+
+    #[test]
+    fn frame_shifts_the_shutter_and_keys_are_in_frames() {
+        // Keys at frames 10 and 20: x = 0 at frame 10, x = 10 at frame 20. Shutter
+        // [0, 0.5] relative to the frame (a 180° shutter).
+        let text = "[shutter]\nopen = 0\nclose = 0.5\n\
+                    [[objects]]\nshape = { quad = { size = [2, 2] } }\n\
+                    [[objects.keys]]\ntime = 10\ntranslate = [0, 0, -5]\n\
+                    [[objects.keys]]\ntime = 20\ntranslate = [10, 0, -5]\n";
+        let p = Path::new("/x/s.toml");
+        let at = |frame: &str| load_scene_str(p, text, &[("render.frame".into(), frame.into())]).unwrap();
+        let centre = |s: &Scene, k: usize| (s.objects[0].mesh.keys[k][0] + s.objects[0].mesh.keys[k][2]) / 2.0;
+
+        let s = at("13");
+        assert_eq!(s.shutter, Shutter { open: 13.0, close: 13.5 });
+        assert!(close(centre(&s, 0), Vec3::new(3.0, 0.0, -5.0), 1e-6), "{}", centre(&s, 0));
+        assert!(close(centre(&s, 1), Vec3::new(3.5, 0.0, -5.0), 1e-6), "{}", centre(&s, 1));
+        // Before the first key and after the last, the end keys hold (static).
+        assert!(at("2").objects[0].mesh.is_static());
+        assert!(close(centre(&at("25"), 0), Vec3::new(10.0, 0.0, -5.0), 1e-6));
+        // A fractional frame, and the same scene through [shutter] alone: equal.
+        let s = at("12.25");
+        assert_eq!(s.shutter, Shutter { open: 12.25, close: 12.75 });
+        let direct = load_scene_str(
+            p,
+            text,
+            &[("shutter.open".into(), "12.25".into()), ("shutter.close".into(), "12.75".into())],
+        )
+        .unwrap();
+        assert_eq!(direct.objects[0].mesh.keys, s.objects[0].mesh.keys);
+        // No frame (or frame 0) is the file's shutter exactly.
+        assert_eq!(load_scene_str(p, text, &[]).unwrap().shutter, Shutter { open: 0.0, close: 0.5 });
+        assert_eq!(at("0").shutter, Shutter { open: 0.0, close: 0.5 });
+        // In the file itself, and bad values name the key.
+        let s = load("[render]\nframe = 4\n").unwrap();
+        assert_eq!(s.shutter, Shutter { open: 4.0, close: 5.0 });
+        let e = load("[render]\nframe = \"x\"\n").unwrap_err().to_string();
+        assert!(e.contains("test.toml:2"), "{e}");
+        let e = load("[render]\nframe = 1.7e308\n[shutter]\nopen = 1.7e308\nclose = 1.7e308\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("render.frame") || e.contains("test.toml:2"), "{e}");
     }
 
     #[test]

@@ -186,9 +186,13 @@ pub struct RenderSpec {
     pub instant_time: Option<Num>,
     pub accel: Option<AccelSpec>,
     pub tile_size: Option<u32>,
+    /// The frame being rendered (scene time of its start); the shutter is relative
+    /// to it. `staa render --frames` sets it per frame.
+    pub frame: Option<Num>,
 }
 
-/// `[shutter]`: scene times (frames) at `t = 0` and `t = 1`.
+/// `[shutter]`: scene times (frames) at `t = 0` and `t = 1`, relative to
+/// `render.frame`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShutterSpec {

@@ -1,0 +1,508 @@
+//! `staa render`: one frame, a frame list (`--frames`), a crop window (`--crop`).
+//!
+//! For each frame in turn: load the scene at that frame (`render.frame`, so scene
+//! time differs), build the accelerator, render, write the EXR (and the optional
+//! preview and stats) atomically. A crop's EXR holds only the crop's pixels; its data
+//! window is the crop and its display window the full frame. SIGINT/SIGTERM set the
+//! render's cancel flag: the current frame stops after the tiles in flight, nothing
+//! is written for it, and the command fails with [`Error::Aborted`] (exit 1). A second
+//! signal ends the process at once.
+//!
+//! Touches: the scene file and what it references (reading), the output files, stderr.
+
+use super::frames::{check_pattern, frame_path, parse_frames};
+use super::progress::Progress;
+use crate::accel;
+use crate::output::{self, AttrValue, Channel, Image, Window};
+use crate::render::film::Rect;
+use crate::render::{self, RenderOptions, RenderOutput};
+use crate::scene::{load::load_scene, Method, Scene};
+use crate::{Error, Result};
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Debug, Args)]
+pub(super) struct RenderArgs {
+    /// The scene file (TOML; see scenes/README.md).
+    scene: PathBuf,
+    /// Output EXR (default: the scene's [output] path, else SCENE_STEM.exr, or
+    /// SCENE_STEM.####.exr with --frames). With several frames the name needs a run
+    /// of `#`, replaced by the zero-padded frame number: out.####.exr.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// analytic | stochastic | instantaneous (scene key render.method).
+    #[arg(long)]
+    method: Option<String>,
+    /// Samples per pixel: render.spp for stochastic/instantaneous,
+    /// render.visibility_samples for analytic.
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Resolution WxH (render.width, render.height).
+    #[arg(long, value_name = "WxH")]
+    res: Option<String>,
+    /// Worker threads (default: all cores). Does not change the image.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Random seed (render.seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Accelerator: embree | bvh | brute (render.accel).
+    #[arg(long)]
+    accel: Option<String>,
+    /// Render only the pixels x0 <= x < x1, y0 <= y < y1 (row 0 at the top) of the
+    /// full frame, exactly as the full render has them; `staa merge` puts crops together.
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    crop: Option<String>,
+    /// Frames to render, in turn: A-B, A-BxS (every S-th), A,B,C, or combinations
+    /// such as 1-10,20,30-40x5. Scene time of shutter time t is
+    /// frame + open + t (close - open).
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    frames: Option<String>,
+    /// Skip frames whose output EXR already exists (and say so).
+    #[arg(long)]
+    skip_existing: bool,
+    /// Write render statistics as JSON (with several frames: a name with `#`).
+    #[arg(long, value_name = "FILE.json")]
+    stats: Option<PathBuf>,
+    /// Also write an sRGB PNG preview (with several frames: a name with `#`).
+    #[arg(long, value_name = "FILE.png")]
+    preview: Option<PathBuf>,
+    /// Override any scene setting by its dotted key, e.g. render.pixel_filter.width=2.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// No progress display and no messages but errors.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// The scene-key overrides implied by the command-line flags, then `--set`s.
+fn overrides(args: &RenderArgs) -> Result<Vec<(String, String)>> {
+    let mut o = Vec::new();
+    if let Some(m) = &args.method {
+        if Method::parse(m).is_none() {
+            return Err(Error::invalid(format!("--method {m:?}: expected analytic, stochastic or instantaneous")));
+        }
+        o.push(("render.method".into(), format!("{m:?}")));
+    }
+    if let Some(spp) = args.spp {
+        if spp == 0 {
+            return Err(Error::invalid("--spp must be at least 1"));
+        }
+        // Only the key of the effective method is used; setting both is harmless.
+        o.push(("render.spp".into(), spp.to_string()));
+        o.push(("render.visibility_samples".into(), spp.to_string()));
+    }
+    if let Some(res) = &args.res {
+        let (w, h) = parse_res(res)?;
+        o.push(("render.width".into(), w.to_string()));
+        o.push(("render.height".into(), h.to_string()));
+    }
+    if let Some(seed) = args.seed {
+        o.push(("render.seed".into(), seed.to_string()));
+    }
+    if let Some(a) = &args.accel {
+        o.push(("render.accel".into(), format!("{a:?}")));
+    }
+    for kv in &args.set {
+        let Some((k, v)) = kv.split_once('=') else {
+            return Err(Error::invalid(format!("--set {kv:?}: expected KEY=VALUE")));
+        };
+        if k.trim().is_empty() {
+            return Err(Error::invalid(format!("--set {kv:?}: empty key")));
+        }
+        o.push((k.trim().to_string(), v.trim().to_string()));
+    }
+    Ok(o)
+}
+
+fn parse_res(s: &str) -> Result<(u32, u32)> {
+    let bad = || Error::invalid(format!("--res {s:?}: expected WIDTHxHEIGHT with positive integers, e.g. 512x512"));
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// `x0,y0,x1,y1` with `x0 < x1`, `y0 < y1` (whether it fits the frame is checked
+/// once the scene's resolution is known).
+pub(crate) fn parse_crop(s: &str) -> Result<Rect> {
+    let bad = |why: &str| {
+        Error::invalid(format!(
+            "--crop {s:?}: {why}; expected X0,Y0,X1,Y1, the pixels x0 <= x < x1, y0 <= y < y1 (row 0 at the top)"
+        ))
+    };
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    if v.len() != 4 {
+        return Err(bad("four numbers needed"));
+    }
+    let mut n = [0u32; 4];
+    for (slot, text) in n.iter_mut().zip(&v) {
+        if text.is_empty() || !text.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(bad(&format!("{text:?} is not a non-negative integer")));
+        }
+        *slot = text.parse().map_err(|_| bad(&format!("{text} is too large")))?;
+    }
+    let [x0, y0, x1, y1] = n;
+    if x0 >= x1 || y0 >= y1 {
+        return Err(bad("the window is empty (x1 must exceed x0, y1 must exceed y0)"));
+    }
+    Ok(Rect::new(x0, y0, x1, y1))
+}
+
+/// The output name (pattern) when `-o` is not given.
+fn default_output(args: &RenderArgs, scene: &Scene) -> PathBuf {
+    if let Some(p) = &scene.outputs.path {
+        return p.clone();
+    }
+    let stem = args.scene.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "staa".into());
+    if args.frames.is_some() {
+        PathBuf::from(format!("{stem}.####.exr"))
+    } else {
+        PathBuf::from(format!("{stem}.exr"))
+    }
+}
+
+/// Samples per pixel of the method that runs (for stats and headers).
+fn samples_per_pixel(scene: &Scene) -> u32 {
+    match scene.settings.method {
+        Method::Analytic => scene.settings.visibility_samples,
+        Method::Stochastic | Method::Instantaneous => scene.settings.spp,
+    }
+}
+
+/// SIGINT and SIGTERM set the returned flag; a second one ends the process (exit 1).
+fn install_signal_handlers() -> Result<Arc<AtomicBool>> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // Order matters: the shutdown hook sees the flag as it was before this signal.
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&cancel))
+            .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&cancel)))
+            .map_err(|e| Error::Internal(format!("cannot install the signal handler: {e}")))?;
+    }
+    Ok(cancel)
+}
+
+/// What every frame of one command shares.
+struct Job<'a> {
+    args: &'a RenderArgs,
+    overrides: Vec<(String, String)>,
+    crop: Option<Rect>,
+    cancel: Arc<AtomicBool>,
+    progress: Arc<Progress>,
+    /// Frames to render (after --skip-existing).
+    count: usize,
+    /// Whether --frames was given (frame numbers appear in messages and headers).
+    framed: bool,
+}
+
+impl Job<'_> {
+    fn load(&self, frame: Option<u32>) -> Result<Scene> {
+        let mut o = self.overrides.clone();
+        if let Some(f) = frame {
+            // Last, so it wins over a --set render.frame.
+            o.push(("render.frame".into(), f.to_string()));
+        }
+        load_scene(&self.args.scene, &o)
+    }
+
+    fn frame_label(&self, frame: Option<u32>) -> String {
+        frame.map(|f| format!(" of frame {f}")).unwrap_or_default()
+    }
+
+    fn aborted(&self, what: String, index: usize) -> Error {
+        let written = if self.framed { format!(" ({index} of {} frames written before it)", self.count) } else { String::new() };
+        Error::Aborted(format!("{what}{written}"))
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+
+    /// Renders and writes one frame; `index` is its place in the job.
+    /// `preloaded`: the scene of this frame if it was loaded already.
+    fn frame(&self, index: usize, frame: Option<u32>, preloaded: Option<Scene>, out_path: &Path) -> Result<()> {
+        let args = self.args;
+        let wall = Instant::now();
+        let scene = match preloaded {
+            Some(scene) => scene,
+            None => self.load(frame)?,
+        };
+        let s = &scene.settings;
+        if let Some(c) = self.crop {
+            if c.x1 > s.width || c.y1 > s.height {
+                return Err(Error::invalid(format!(
+                    "--crop {},{},{},{}: outside the {}x{} frame",
+                    c.x0, c.y0, c.x1, c.y1, s.width, s.height
+                )));
+            }
+        }
+        let load_seconds = wall.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        let accel = accel::build(&scene, scene.settings.accel)?;
+        let accel_seconds = t.elapsed().as_secs_f64();
+        if self.cancelled() {
+            return Err(self.aborted(format!("interrupted before rendering{}; no output written", self.frame_label(frame)), index));
+        }
+
+        let progress = Arc::clone(&self.progress);
+        let opts = RenderOptions {
+            threads: args.threads,
+            crop: self.crop,
+            aovs: scene.outputs.aovs,
+            cancel: Some(Arc::clone(&self.cancel)),
+            shortcuts: true,
+            progress: Some(Box::new(move |done, total| progress.update(index, done, total))),
+        };
+        let out = match render::render(&scene, accel.as_ref(), &opts) {
+            Ok(out) => out,
+            Err(Error::Aborted(m)) => {
+                // "interrupted after 37 of 64 tiles; no output written"
+                let m = match frame {
+                    Some(f) if self.framed => m.replacen(" tiles;", &format!(" tiles of frame {f};"), 1),
+                    _ => m,
+                };
+                return Err(self.aborted(m, index));
+            }
+            Err(e) => return Err(e),
+        };
+
+        let t = Instant::now();
+        let image = to_image(&scene, accel.name(), &out, frame);
+        output::write_exr(out_path, &image)?;
+        let preview = args.preview.as_ref().map(|p| path_for(p, frame)).transpose()?;
+        if let Some(p) = &preview {
+            output::write_png_preview(p, &image)?;
+        }
+        let write_seconds = t.elapsed().as_secs_f64();
+
+        if let Some(stats) = &args.stats {
+            let stats = path_for(stats, frame)?;
+            let json = stats_json(&scene, accel.as_ref(), &out, frame, wall.elapsed().as_secs_f64(), load_seconds, accel_seconds, write_seconds);
+            write_text_atomic(&stats, &json)?;
+        }
+        if !args.quiet {
+            let w = out.frame.window;
+            let crop = if self.crop.is_some() { format!(", crop {},{},{},{}", w.x0, w.y0, w.x1, w.y1) } else { String::new() };
+            let frame_text = match frame {
+                Some(f) if self.framed => format!("frame {f}: "),
+                _ => String::new(),
+            };
+            self.progress.message(&format!(
+                "staa: {frame_text}wrote {} ({}x{}{crop}, {}, {} spp) in {:.2} s",
+                out_path.display(),
+                s.width,
+                s.height,
+                s.method.name(),
+                samples_per_pixel(&scene),
+                wall.elapsed().as_secs_f64()
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `pattern` for `frame` (unchanged without --frames).
+fn path_for(pattern: &Path, frame: Option<u32>) -> Result<PathBuf> {
+    match frame {
+        Some(f) => frame_path(pattern, f),
+        None => Ok(pattern.to_path_buf()),
+    }
+}
+
+pub(super) fn run(args: &RenderArgs) -> Result<()> {
+    let start = Instant::now();
+    let overrides = overrides(args)?;
+    if args.threads == Some(0) {
+        return Err(Error::invalid("--threads must be at least 1"));
+    }
+    let crop = args.crop.as_deref().map(parse_crop).transpose()?;
+    let frames = args.frames.as_deref().map(parse_frames).transpose()?;
+    let n_frames = frames.as_ref().map(Vec::len);
+    for (what, p) in [("--stats", &args.stats), ("--preview", &args.preview)] {
+        if let Some(p) = p {
+            check_pattern(what, p, n_frames)?;
+        }
+    }
+    if let Some(o) = &args.output {
+        check_pattern("-o", o, n_frames)?;
+    }
+    let cancel = install_signal_handlers()?;
+
+    let list: Vec<Option<u32>> = match &frames {
+        Some(f) => f.iter().copied().map(Some).collect(),
+        None => vec![None],
+    };
+    let mut job = Job {
+        args,
+        overrides,
+        crop,
+        cancel,
+        progress: Arc::new(Progress::new(true, 1)),
+        count: 0,
+        framed: frames.is_some(),
+    };
+
+    // The output name; without -o it comes from the scene, so load the first frame.
+    let mut preloaded: Option<(Option<u32>, Scene)> = None;
+    let pattern = match &args.output {
+        Some(o) => o.clone(),
+        None => {
+            let scene = job.load(list[0])?;
+            let p = default_output(args, &scene);
+            check_pattern("the output path", &p, n_frames)?;
+            preloaded = Some((list[0], scene));
+            p
+        }
+    };
+
+    let mut todo = Vec::with_capacity(list.len());
+    for frame in list {
+        let out = path_for(&pattern, frame)?;
+        if args.skip_existing && out.exists() {
+            if !args.quiet {
+                let what = frame.map(|f| format!("frame {f}")).unwrap_or_else(|| "the render".into());
+                eprintln!("staa: skipping {what}: {} exists", out.display());
+            }
+        } else {
+            todo.push((frame, out));
+        }
+    }
+    job.count = todo.len();
+    job.progress = Arc::new(Progress::new(args.quiet, todo.len()));
+
+    for (index, (frame, out)) in todo.iter().enumerate() {
+        if job.cancelled() {
+            job.progress.clear();
+            return Err(job.aborted(format!("interrupted before{}; no output written for it", job.frame_label(*frame)), index));
+        }
+        job.progress.start_frame(index, *frame);
+        let scene = match preloaded.take() {
+            Some((f, scene)) if f == *frame => Some(scene),
+            _ => None,
+        };
+        let result = job.frame(index, *frame, scene, out);
+        if let Err(e) = result {
+            job.progress.clear();
+            if let (Some(f), false) = (frame, matches!(e, Error::Aborted(_))) {
+                eprintln!("staa: frame {f} failed ({index} of {} frames written before it)", job.count);
+            }
+            return Err(e);
+        }
+    }
+    job.progress.finish();
+    if job.framed && !args.quiet && job.count > 1 {
+        eprintln!("staa: {} frames written in {:.2} s", job.count, start.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+fn to_image(scene: &Scene, accel_name: &str, out: &RenderOutput, frame: Option<u32>) -> Image {
+    let s = &scene.settings;
+    let f = &out.frame;
+    let mut attributes = vec![
+        ("staa.method".into(), AttrValue::Text(s.method.name().into())),
+        ("staa.spp".into(), AttrValue::I32(samples_per_pixel(scene) as i32)),
+        ("staa.seed".into(), AttrValue::Text(s.seed.to_string())),
+        ("staa.shutter".into(), AttrValue::Text(format!("{} {}", scene.shutter.open, scene.shutter.close))),
+        ("staa.renderSeconds".into(), AttrValue::F32(out.stats.render_seconds as f32)),
+        ("staa.accel".into(), AttrValue::Text(accel_name.into())),
+        ("staa.version".into(), AttrValue::Text(env!("CARGO_PKG_VERSION").into())),
+    ];
+    if let Some(frame) = frame {
+        // parse_frames keeps frames within i32.
+        attributes.push(("staa.frame".into(), AttrValue::I32(frame as i32)));
+    }
+    let full = Window::new(0, 0, f.full_width as usize, f.full_height as usize);
+    let window = Window::new(f.window.x0 as i32, f.window.y0 as i32, f.width() as usize, f.height() as usize);
+    Image {
+        width: f.width() as usize,
+        height: f.height() as usize,
+        channels: f.channels.iter().map(|(n, d)| Channel { name: n.clone(), data: d.clone() }).collect(),
+        attributes,
+        origin: (window.x, window.y),
+        display: (window != full).then_some(full),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn stats_json(
+    scene: &Scene,
+    accel: &dyn accel::Accel,
+    out: &RenderOutput,
+    frame: Option<u32>,
+    wall: f64,
+    load: f64,
+    accel_seconds: f64,
+    write: f64,
+) -> String {
+    let s = &scene.settings;
+    let mut counters = serde_json::Map::new();
+    for (k, v) in &out.stats.counters.values {
+        counters.insert((*k).to_string(), serde_json::json!(v));
+    }
+    let build = accel.build_stats();
+    let w = out.frame.window;
+    let json = serde_json::json!({
+        "wall_seconds": wall,
+        "method": s.method.name(),
+        "accel": accel.name(),
+        "width": s.width,
+        "height": s.height,
+        "frame": frame,
+        "window": [w.x0, w.y0, w.x1, w.y1],
+        "samples_per_pixel": samples_per_pixel(scene),
+        "seed": s.seed,
+        "threads": out.stats.threads,
+        "tiles": out.stats.tiles,
+        "triangles": scene.triangle_count(),
+        "objects": scene.objects.len(),
+        "phases": {
+            "load_seconds": load,
+            "accel_build_seconds": accel_seconds,
+            "render_seconds": out.stats.render_seconds,
+            "write_seconds": write,
+        },
+        "accel_memory_bytes": build.memory_bytes,
+        "counters": counters,
+    });
+    serde_json::to_string_pretty(&json).unwrap_or_default() + "\n"
+}
+
+/// Writes a small text file through a temporary name and a rename.
+fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "stats".into());
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::write(path, e)
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::write(path, e)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crop_syntax() {
+        assert_eq!(parse_crop("0,0,64,32").unwrap(), Rect::new(0, 0, 64, 32));
+        assert_eq!(parse_crop(" 3, 4 ,5,6 ").unwrap(), Rect::new(3, 4, 5, 6));
+        for bad in ["", "1,2,3", "1,2,3,4,5", "a,0,1,1", "-1,0,1,1", "5,0,5,1", "6,0,5,1", "0,3,1,3", "0,0,1,1.5", "0,0,99999999999,1"] {
+            match parse_crop(bad) {
+                Err(Error::Invalid { message, .. }) => assert!(message.contains("--crop"), "{bad}: {message}"),
+                other => panic!("{bad:?}: {other:?}"),
+            }
+        }
+    }
+}
