@@ -149,7 +149,9 @@ fn reference_windows(path: &Path) -> (String, String) {
 #[test]
 fn threads_and_tile_sizes_do_not_change_a_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: Vec<(&str, &str, Vec<Option<&str>>, Vec<&str>)> = vec![
+    // (scene, method, --threads values (None: all cores), tile sizes)
+    type Case<'a> = (&'a str, &'a str, Vec<Option<&'a str>>, Vec<&'a str>);
+    let cases: Vec<Case> = vec![
         ("checker_fall.toml", "analytic", vec![Some("1"), Some("2"), Some("3"), None], vec!["7", "16", "64"]),
         ("checker_fall.toml", "stochastic", vec![Some("1"), Some("2"), Some("3"), None], vec!["7", "16", "64"]),
         ("checker_fall.toml", "instantaneous", vec![Some("1"), Some("2"), Some("3"), None], vec!["7", "16", "64"]),

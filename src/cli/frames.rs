@@ -135,7 +135,7 @@ pub fn frame_path(pattern: &Path, frame: u32) -> Result<PathBuf> {
 /// `--frames`. `what` names the option in messages (`-o`, `--stats`, ...).
 pub fn check_pattern(what: &str, pattern: &Path, frames: Option<usize>) -> Result<()> {
     let placeholder = frame_placeholder(pattern)
-        .map_err(|e| Error::invalid(format!("{what}: {}", e.to_string())))?;
+        .map_err(|e| Error::invalid(format!("{what}: {e}")))?;
     match (placeholder, frames) {
         (None, Some(n)) if n > 1 => Err(Error::invalid(format!(
             "{what} {}: {n} frames would all be written to this one file; put a run of `#` \

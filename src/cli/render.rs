@@ -380,7 +380,8 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
     for (index, (frame, out)) in todo.iter().enumerate() {
         if job.cancelled() {
             job.progress.clear();
-            return Err(job.aborted(format!("interrupted before{}; no output written for it", job.frame_label(*frame)), index));
+            let what = frame.map(|f| format!("frame {f}")).unwrap_or_else(|| "rendering".into());
+            return Err(job.aborted(format!("interrupted before {what}; no output written for it"), index));
         }
         job.progress.start_frame(index, *frame);
         let scene = match preloaded.take() {
