@@ -225,15 +225,11 @@ fn reference(src: &SceneSource, base: &[(String, String)], opts: &BenchOptions) 
             let c = cfg("reference", &[("render.method", "\"stochastic\""), ("render.spp", &half.to_string()), ("render.seed", &seed.to_string())]);
             let m = render_config(src, base, &c, &BenchOptions { repeats: 1, ..opts.clone() })?;
             let f = &m.frame;
-            let img = Image {
-                width: f.width() as usize,
-                height: f.height() as usize,
-                channels: ["R", "G", "B"]
-                    .iter()
-                    .map(|n| Channel { name: n.to_string(), data: f.channel(n).unwrap_or(&[]).to_vec() })
-                    .collect(),
-                attributes: vec![],
-            };
+            let mut img = Image::new(f.width() as usize, f.height() as usize);
+            img.channels = ["R", "G", "B"]
+                .iter()
+                .map(|n| Channel { name: n.to_string(), data: f.channel(n).unwrap_or(&[]).to_vec() })
+                .collect();
             output::write_exr(&path, &img)?;
             rgb(f)
         };
