@@ -129,6 +129,9 @@ impl Accel for Faulty<'_> {
     fn occluded(&self, ray: &Ray) -> bool {
         !self.never_occluded && self.inner.occluded(ray)
     }
+    fn occluded_exact(&self, ray: &Ray) -> bool {
+        self.occluded(ray)
+    }
     fn name(&self) -> &'static str {
         "faulty"
     }
