@@ -6,6 +6,7 @@
 #   openexr            exrheader/exrinfo/exrmaketiled: the OpenEXR reference tools, which
 #                      tests/farm.rs reads crop headers and pixels back with
 #   python3-venv       the virtual environment for openjd-cli
+#   fonts-dejavu-core  the font of the plots staa bench draws
 # and, from PyPI, openjd-cli (pinned with its dependencies in .ci/openjd-requirements.txt)
 # in its own virtual environment ($STAA_OPENJD_VENV, default /opt/staa-openjd),
 # linked as /usr/local/bin/openjd: tests/farm.rs runs the OpenJD job template with it.
@@ -16,7 +17,7 @@ here="$(cd "$(dirname "$0")" && pwd)"
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 
-packages=(libembree-dev cmake python-is-python3 g++ openexr python3-venv)
+packages=(libembree-dev cmake python-is-python3 g++ openexr python3-venv fonts-dejavu-core)
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
