@@ -491,6 +491,29 @@ proptest! {
         check(&tri, d, [false; 3])?;
     }
 
+    /// Keys as the renderer stores them: f32 positions, the end key computed per
+    /// vertex in f32 (a pure translation then leaves tiny, rounding-sized quadratic
+    /// and cubic coefficients: the far-away vertex of such a parabola once made the
+    /// tangency test drop real coverage — issue 3, a moving sphere's front face).
+    #[test]
+    fn f32_keys_under_translation(seed in any::<u64>()) {
+        let mut rng = Rng(seed);
+        let size = rng.range(0.005, 0.5);
+        let centre = DVec3::new(rng.range(-1.5, 1.5), rng.range(-1.5, 1.5), -rng.range(1.0, 8.0));
+        let amount = rng.range(0.01, 2.0);
+        let shift = rng.v(amount).as_vec3();
+        let mut start = [DVec3::ZERO; 3];
+        let mut end = [DVec3::ZERO; 3];
+        for i in 0..3 {
+            let p = (centre + rng.v(size)).as_vec3();
+            start[i] = p.as_dvec3();
+            end[i] = (p + shift).as_dvec3();
+        }
+        let tri = MovingTriangle { start, end, ids: ids(&mut rng) };
+        let d = aim(&mut rng, &tri);
+        check(&tri, d, [false; 3])?;
+    }
+
     #[test]
     fn zero_motion(seed in any::<u64>()) {
         let mut rng = Rng(seed);

@@ -763,7 +763,12 @@ pub fn quadratic_sign_changes(c: [f64; 3], cn: [f64; 3], lo: f64, hi: f64) -> Si
             + cn[0]
             + cn[1] * ax
             + cn[2] * ax * ax;
-        if disc <= 0.0 || disc <= 4.0 * c2.abs() * noise {
+        // A tangency (double root) only where the vertex is: in or at the interval.
+        // Far outside it (a tiny leading coefficient, e.g. from f32 rounding of a
+        // pure translation) the noise there says nothing about the interval, where
+        // the quadratic is monotone and the ends decide.
+        let vertex_here = xv >= lo && xv <= hi;
+        if disc <= 0.0 || (vertex_here && disc <= 4.0 * c2.abs() * noise) {
             return SignChanges::constant(sa);
         }
         let q = -0.5 * (c1 + disc.sqrt().copysign(c1));
