@@ -172,7 +172,8 @@ fn depth_crossing_splits_visible_time_at_the_analytic_crossing() {
     let a = accel::build(&scene, scene.settings.accel).unwrap();
     let temporal = Temporal::new(&scene.settings.temporal_filter);
     for shortcuts in [true, false] {
-        let mut vis = Visibility::new(&scene, a.as_ref(), &temporal, shortcuts);
+        let front = staa::render::visibility::front_faces_only(&scene);
+        let mut vis = Visibility::new(&scene, a.as_ref(), &temporal, shortcuts, &front);
         let mut list = VisibleList::default();
         let mut stats = VisStats::default();
         let mut checked = 0;
@@ -234,15 +235,56 @@ fn shortcuts_give_the_same_image() {
         "checker_fall.toml",
         &[("render.width", "48"), ("render.height", "48"), ("objects.0.keys.1.translate", "[0, 0.8, 0]"), ("render.shading_samples", "4")],
     );
-    for scene in [&door, &frozen] {
+    // A moving closed sphere (back faces culled) and one around the eye (not).
+    let sphere = |radius: &str, z: &str| {
+        from_text(
+            &format!(
+                r#"
+[render]
+width = 40
+height = 40
+shading_samples = 2
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.grey]
+albedo = 0.6
+[[objects]]
+name = "ball"
+shape = {{ sphere = {{ radius = {radius}, rings = 24, sectors = 48 }} }}
+material = "grey"
+[[objects.keys]]
+time = 0
+translate = [-0.7, 0, {z}]
+[[objects.keys]]
+time = 1
+translate = [0.7, 0.2, {z}]
+[[lights]]
+type = "point"
+position = [0, 0, 4.5]
+intensity = 20
+"#
+            ),
+            &[],
+        )
+    };
+    let ball = sphere("1", "0");
+    let around = sphere("10", "3");
+    assert_eq!(staa::render::visibility::front_faces_only(&ball), vec![true]);
+    assert_eq!(staa::render::visibility::front_faces_only(&around), vec![false], "the eye is inside");
+    for scene in [&door, &frozen, &ball, &around] {
         let a = accel::build(scene, scene.settings.accel).unwrap();
         let (on, stats_on) = render_with(scene, a.as_ref(), true);
         let (off, stats_off) = render_with(scene, a.as_ref(), false);
         let worst = rgb(&on).iter().zip(rgb(&off)).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
         assert!(worst < 1e-5, "shortcuts changed the image by {worst}");
         assert_eq!(on.channel("A"), off.channel("A"), "coverage is exact either way");
-        assert!(stats_on.counters.get("static_coverage_tests") > 0.0);
+        let has_static = scene.objects.iter().any(|o| o.mesh.is_static());
+        assert_eq!(stats_on.counters.get("static_coverage_tests") > 0.0, has_static);
         assert_eq!(stats_off.counters.get("static_coverage_tests"), 0.0);
+        let culls = staa::render::visibility::front_faces_only(scene).iter().any(|&b| b);
+        assert_eq!(stats_on.counters.get("back_faces_skipped") > 0.0, culls);
+        assert_eq!(stats_off.counters.get("back_faces_skipped"), 0.0);
     }
     // Without motion every candidate takes the static test: no root solve at all.
     let a = accel::build(&frozen, frozen.settings.accel).unwrap();

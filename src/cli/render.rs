@@ -82,6 +82,10 @@ pub(super) struct RenderArgs {
     /// several frames: a name with `#`).
     #[arg(long, value_name = "FILE.png")]
     heatmap: Option<PathBuf>,
+    /// Turn off the exact shortcuts (static geometry, time-constant shading,
+    /// back-face skipping, empty tiles): the same image, slower. For measuring them.
+    #[arg(long)]
+    no_shortcuts: bool,
     /// No progress display and no messages but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -282,7 +286,7 @@ impl Job<'_> {
             crop: self.crop,
             aovs,
             cancel: Some(Arc::clone(&self.cancel)),
-            shortcuts: true,
+            shortcuts: !args.no_shortcuts,
             progress: Some(Box::new(move |done, total| progress.update(index, done, total))),
         };
         let out = match render::render(&scene, accel.as_ref(), &opts) {

@@ -68,6 +68,8 @@ pub struct Analytic<'a> {
     shortcuts: bool,
     /// Per object: whether its shading is constant over the shutter.
     constant_shading: Vec<bool>,
+    /// Per object: only its front faces can be visible (closed, seen from outside).
+    front_only: Vec<bool>,
     full: Rect,
 }
 
@@ -130,6 +132,7 @@ impl<'a> Analytic<'a> {
             aovs,
             shortcuts,
             constant_shading: scene.objects.iter().map(|o| shortcuts && lights_static && o.mesh.is_static()).collect(),
+            front_only: if shortcuts { super::visibility::front_faces_only(scene) } else { Vec::new() },
             full: Rect::new(0, 0, s.width, s.height),
         }
     }
@@ -470,7 +473,7 @@ impl RegionSampler for Analytic<'_> {
         // (r2 = r1 + 1 when visibility is adaptive).
         let r1 = region.expand((s.shading_adaptive > 0) as u32, self.full);
         let r2 = r1.expand((s.visibility_adaptive > 0) as u32, self.full);
-        let mut vis = Visibility::new(self.scene, self.accel, &self.temporal, self.shortcuts);
+        let mut vis = Visibility::new(self.scene, self.accel, &self.temporal, self.shortcuts, &self.front_only);
         let mut vstats = VisStats::default();
         let mut work: Vec<PixelWork> = (0..r2.area()).map(|_| PixelWork::default()).collect();
         let at = |px: u32, py: u32| r2.index(px, py);
@@ -610,6 +613,7 @@ impl RegionSampler for Analytic<'_> {
         counters.add("candidates", vstats.candidates as f64);
         counters.add("static_coverage_tests", vstats.static_tests as f64);
         counters.add("moving_coverage_solves", vstats.moving_solves as f64);
+        counters.add("back_faces_skipped", vstats.back_faces_skipped as f64);
         counters.add("visible_spans", vstats.spans as f64);
         counters.add("depth_solves", vstats.depth_solves as f64);
         counters.add("shading_positions_adaptive", extra_positions_total as f64);

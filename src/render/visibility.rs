@@ -64,10 +64,6 @@ pub enum SpanGeometry {
 }
 
 impl SpanGeometry {
-    fn moving(polys: &TrianglePolys, segments: u32) -> Self {
-        SpanGeometry::Moving { edges: polys.edge_polys(), d: polys.depth_poly().0, segments }
-    }
-
     /// Barycentrics `(w0, w1, w2)` and ray distance at shutter time `t`, as
     /// [`TrianglePolys::barycentrics`] and [`TrianglePolys::distance`] give them.
     pub fn at(&self, segment: SegmentIndex, t: f64) -> ([f64; 3], f64) {
@@ -102,6 +98,8 @@ pub struct VisStats {
     pub static_tests: u64,
     /// Candidates of moving meshes decided by the root-finding solver.
     pub moving_solves: u64,
+    /// Candidates skipped as back faces of closed meshes seen from outside.
+    pub back_faces_skipped: u64,
     pub spans: u64,
     pub depth_solves: u64,
     pub seconds_candidates: f64,
@@ -134,18 +132,23 @@ pub struct Visibility<'a> {
     temporal: &'a Temporal,
     /// Use the static fast paths (exact; off only to test that they are).
     pub shortcuts: bool,
+    /// Per object: only front faces can be visible (see [`front_faces_only`]).
+    front_only: &'a [bool],
     cands: Vec<Candidate>,
     geo: Vec<Option<SpanGeometry>>,
     meta: Vec<Candidate>,
     pieces: Vec<Piece>,
     intervals: Vec<(f64, f64)>,
-    events: Vec<f64>,
+    events: Vec<(f64, bool, u32)>,
+    /// Per piece: its depth range over its covering interval, NaN until needed.
+    ranges: Vec<(f64, f64)>,
     /// Direct-mapped cache of the direction-independent part of the solver
     /// (`D(u)` and its sign runs, edge set-up) per (object, triangle, segment):
     /// neighbouring samples of a tile meet the same candidates.
     prepared: Vec<Option<(Candidate, PreparedTriangle)>>,
     static_tests: u64,
     moving_solves: u64,
+    back_faces: u64,
 }
 
 const PREPARED_CACHE: usize = 1 << 12;
@@ -156,21 +159,26 @@ fn cache_slot(c: &Candidate) -> usize {
 }
 
 impl<'a> Visibility<'a> {
-    pub fn new(scene: &'a Scene, accel: &'a dyn Accel, temporal: &'a Temporal, shortcuts: bool) -> Self {
+    /// `front_only` as [`front_faces_only`] gives it (empty: no culling). It is
+    /// ignored when `shortcuts` is off.
+    pub fn new(scene: &'a Scene, accel: &'a dyn Accel, temporal: &'a Temporal, shortcuts: bool, front_only: &'a [bool]) -> Self {
         Visibility {
             scene,
             accel,
             temporal,
             shortcuts,
+            front_only,
             cands: Vec::new(),
             geo: Vec::new(),
             meta: Vec::new(),
             pieces: Vec::new(),
             intervals: Vec::new(),
             events: Vec::new(),
+            ranges: Vec::new(),
             prepared: vec![None; PREPARED_CACHE],
             static_tests: 0,
             moving_solves: 0,
+            back_faces: 0,
         }
     }
 
@@ -196,9 +204,11 @@ impl<'a> Visibility<'a> {
 
         self.static_tests = 0;
         self.moving_solves = 0;
+        self.back_faces = 0;
         self.coverage(d);
         stats.static_tests += self.static_tests;
         stats.moving_solves += self.moving_solves;
+        stats.back_faces_skipped += self.back_faces;
         let t_depth = Instant::now();
         stats.seconds_coverage += (t_depth - t_cov).as_secs_f64();
 
@@ -218,11 +228,19 @@ impl<'a> Visibility<'a> {
             let c = self.cands[ci];
             let mesh = &self.scene.objects[c.object as usize].mesh;
             let idx = mesh.triangles[c.triangle as usize];
-            let verts = mesh.segment_vertices(c.triangle, c.segment);
             let slot = self.geo.len();
+            let front_only = self.shortcuts && self.front_only.get(c.object as usize).copied().unwrap_or(false);
             if mesh.is_static() && self.shortcuts {
+                let verts = mesh.segment_vertices(c.triangle, c.segment);
                 self.static_tests += 1;
                 let tri = verts.map(|v| v[0].as_dvec3());
+                // A back face of a closed mesh seen from outside is never visible.
+                if front_only && !(tri[0].dot(tri[1].cross(tri[2])) < 0.0) {
+                    self.back_faces += 1;
+                    self.geo.push(None);
+                    self.meta.push(c);
+                    continue;
+                }
                 if coverage::static_covers(d, tri, idx) {
                     let polys = TrianglePolys::new(d, &MovingTriangle { start: tri, end: tri, ids: idx });
                     let distance = polys.distance(0.5);
@@ -245,27 +263,37 @@ impl<'a> Visibility<'a> {
             }
             self.moving_solves += 1;
             let slot_c = cache_slot(&c);
-            let polys = match &self.prepared[slot_c] {
-                Some((key, prep)) if *key == c => TrianglePolys::from_prepared(d, prep),
-                _ => {
-                    let tri = MovingTriangle {
-                        start: verts.map(|v| v[0].as_dvec3()),
-                        end: verts.map(|v| v[1].as_dvec3()),
-                        ids: idx,
-                    };
-                    let prep = PreparedTriangle::new(&tri);
-                    let polys = TrianglePolys::from_prepared(d, &prep);
-                    self.prepared[slot_c] = Some((c, prep));
-                    polys
-                }
+            if !matches!(&self.prepared[slot_c], Some((key, _)) if *key == c) {
+                let verts = mesh.segment_vertices(c.triangle, c.segment);
+                let tri = MovingTriangle { start: verts.map(|v| v[0].as_dvec3()), end: verts.map(|v| v[1].as_dvec3()), ids: idx };
+                self.prepared[slot_c] = Some((c, PreparedTriangle::new(&tri)));
+            }
+            let Some((_, prep)) = &self.prepared[slot_c] else {
+                self.geo.push(None);
+                self.meta.push(c);
+                continue;
             };
+            // Back faces of a closed mesh seen from outside are never visible: skip
+            // the solve where `D > 0` throughout (front-facing is `D < 0`), clip the
+            // covered set to `D < 0` otherwise.
+            let d_runs = prep.d_runs();
+            if front_only && d_runs.single_sign().is_some_and(|sg| sg >= 0) {
+                self.back_faces += 1;
+                self.geo.push(None);
+                self.meta.push(c);
+                continue;
+            }
             self.intervals.clear();
-            polys.covered(&mut self.intervals);
+            prep.covered(d, &mut self.intervals);
+            if front_only && d_runs.single_sign().is_none() {
+                clip_to_negative(&mut self.intervals, &d_runs);
+            }
             if self.intervals.is_empty() {
                 self.geo.push(None);
                 self.meta.push(c);
                 continue;
             }
+            let geometry = SpanGeometry::Moving { edges: prep.edge_polys(d), d: prep.d_poly(), segments: mesh.segments().max(1) };
             let segments = mesh.segments();
             let k = c.segment as f64;
             for &(u0, u1) in &self.intervals {
@@ -278,7 +306,7 @@ impl<'a> Visibility<'a> {
                     self.pieces.push(Piece { cand: slot, t0, t1 });
                 }
             }
-            self.geo.push(Some(SpanGeometry::moving(&polys, segments.max(1))));
+            self.geo.push(Some(geometry));
             self.meta.push(c);
         }
         if let Some((_, slot)) = best_static {
@@ -313,35 +341,87 @@ impl<'a> Visibility<'a> {
         Some(LocalDepth { d, n, lo, hi })
     }
 
+    /// Conservative depth range of a piece over its whole covering interval
+    /// (computed once per piece).
+    fn piece_range(&mut self, piece: u32) -> (f64, f64) {
+        let r = self.ranges[piece as usize];
+        if !r.0.is_nan() {
+            return r;
+        }
+        let p = self.pieces[piece as usize];
+        let r = match self.local_depth(p.cand, p.t0, p.t1) {
+            Some(l) => (l.lo, l.hi),
+            None => (f64::INFINITY, f64::INFINITY),
+        };
+        self.ranges[piece as usize] = r;
+        r
+    }
+
+    /// The live piece whose whole-interval depth range is strictly in front of
+    /// every other live piece's, if there is one.
+    fn dominant(&mut self, live: &[u32]) -> Option<u32> {
+        let mut best: Option<(u32, f64)> = None;
+        for &q in live {
+            let (_, hi) = self.piece_range(q);
+            if best.is_none_or(|b| hi < b.1) {
+                best = Some((q, hi));
+            }
+        }
+        let (front, hi) = best?;
+        for &q in live {
+            if q != front && !(self.piece_range(q).0 > hi) {
+                return None;
+            }
+        }
+        Some(front)
+    }
+
     /// Builds the visible list from the covering pieces.
     fn resolve_depth(&mut self, out: &mut VisibleList, stats: &mut VisStats) {
+        // Sweep the coverage ends in time order: `(time, is_start, piece)`, ends
+        // before starts at equal times, so the active set between two consecutive
+        // distinct times is exactly the pieces covering that elementary interval.
         self.events.clear();
-        for p in &self.pieces {
-            self.events.push(p.t0);
-            self.events.push(p.t1);
+        for (i, p) in self.pieces.iter().enumerate() {
+            self.events.push((p.t0, true, i as u32));
+            self.events.push((p.t1, false, i as u32));
         }
-        self.events.sort_unstable_by(f64::total_cmp);
-        self.events.dedup();
+        self.events.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        self.ranges.clear();
+        self.ranges.resize(self.pieces.len(), (f64::NAN, f64::NAN));
         let mut slot_of_cand: Vec<u32> = vec![u32::MAX; self.geo.len()];
+        let mut live: Vec<u32> = Vec::new();
         let mut active: Vec<usize> = Vec::new();
         let mut locals: Vec<LocalDepth> = Vec::new();
         let mut cuts: Vec<f64> = Vec::new();
-        for w in 0..self.events.len().saturating_sub(1) {
-            let (a, b) = (self.events[w], self.events[w + 1]);
-            if !(b > a) {
+        let mut e = 0;
+        while e < self.events.len() {
+            let a = self.events[e].0;
+            while e < self.events.len() && self.events[e].0 == a {
+                let (_, start, piece) = self.events[e];
+                if start {
+                    live.push(piece);
+                } else if let Some(k) = live.iter().position(|&q| q == piece) {
+                    live.swap_remove(k);
+                }
+                e += 1;
+            }
+            let Some(&(b, _, _)) = self.events.get(e) else { break };
+            if live.is_empty() || !(b > a) {
                 continue;
             }
             active.clear();
-            for p in &self.pieces {
-                if p.t0 <= a && p.t1 >= b {
-                    active.push(p.cand);
-                }
-            }
-            if active.is_empty() {
-                continue;
-            }
+            active.extend(live.iter().map(|&q| self.pieces[q as usize].cand));
             if active.len() == 1 {
                 push_span(out, &mut slot_of_cand, &self.meta, &self.geo, active[0], a, b);
+                continue;
+            }
+            // When one piece's depth range over its whole covering interval lies in
+            // front of every other live piece's, it is the front-most here: no
+            // per-interval bounds, no root solve (the common case of a closed
+            // surface's front and back).
+            if let Some(front) = self.dominant(&live) {
+                push_span(out, &mut slot_of_cand, &self.meta, &self.geo, self.pieces[front as usize].cand, a, b);
                 continue;
             }
             active.sort_unstable();
@@ -409,6 +489,41 @@ impl<'a> Visibility<'a> {
         }
         out.objects.sort_unstable_by_key(|o| o.0);
     }
+}
+
+/// Which objects can show only their front faces: closed, consistently oriented
+/// meshes ([`crate::scene::MotionMesh::is_closed`]) whose bounds over the shutter do
+/// not contain the eye. From outside a closed surface, the front-most hit along any
+/// ray is a front face, so skipping back faces leaves the visible lists unchanged
+/// (the solver is watertight: a front surface never leaks).
+pub fn front_faces_only(scene: &Scene) -> Vec<bool> {
+    scene
+        .objects
+        .iter()
+        .map(|o| {
+            let outside = match o.mesh.bounds() {
+                Some((lo, hi)) => lo.cmpgt(glam::Vec3::ZERO).any() || hi.cmplt(glam::Vec3::ZERO).any(),
+                None => false,
+            };
+            outside && o.mesh.is_closed()
+        })
+        .collect()
+}
+
+/// Intersects sorted disjoint intervals with the pieces where `runs` is negative.
+fn clip_to_negative(intervals: &mut Vec<(f64, f64)>, runs: &crate::math::poly::SignRuns) {
+    let mut out: Vec<(f64, f64)> = Vec::with_capacity(intervals.len());
+    for &(u0, u1) in intervals.iter() {
+        for (lo, hi, sg) in runs.pieces() {
+            if sg < 0 {
+                let (a, b) = (u0.max(lo), u1.min(hi));
+                if b > a {
+                    out.push((a, b));
+                }
+            }
+        }
+    }
+    *intervals = out;
 }
 
 /// Appends a span, merging it with the previous one when it continues the same

@@ -100,6 +100,63 @@ impl MotionMesh {
     }
 }
 
+impl MotionMesh {
+    /// Whether the mesh is a closed, consistently oriented 2-manifold at every
+    /// key: after welding vertices that coincide at every key (copies made for
+    /// texture seams), every directed edge `a → b` is matched by exactly one
+    /// `b → a` and no edge is used more than twice. A mesh with a degenerate
+    /// (repeated-vertex) triangle does not count. Such a mesh, seen from outside,
+    /// shows only front faces.
+    pub fn is_closed(&self) -> bool {
+        let n = self.vertex_count();
+        if self.triangles.is_empty() || self.keys.iter().any(|k| k.len() != n) {
+            return false;
+        }
+        // Weld: vertices with bit-identical positions at every key.
+        let key_of = |v: usize| -> Vec<u32> { self.keys.iter().flat_map(|k| k[v].to_array().map(f32::to_bits)).collect() };
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_cached_key(|&v| (key_of(v), v));
+        let mut weld = vec![0u32; n];
+        let mut i = 0;
+        while i < n {
+            let k = key_of(order[i]);
+            let mut j = i;
+            while j < n && key_of(order[j]) == k {
+                weld[order[j]] = order[i] as u32;
+                j += 1;
+            }
+            i = j;
+        }
+        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(self.triangles.len() * 3);
+        for t in &self.triangles {
+            if t.iter().any(|&v| v as usize >= n) {
+                return false;
+            }
+            let [a, b, c] = t.map(|v| weld[v as usize]);
+            if a == b || b == c || c == a {
+                return false;
+            }
+            edges.extend([(a, b), (b, c), (c, a)]);
+        }
+        let mut forward = edges.clone();
+        forward.sort_unstable();
+        if forward.windows(2).any(|w| w[0] == w[1]) {
+            return false; // a directed edge used twice: inconsistent or non-manifold
+        }
+        let mut reverse: Vec<(u32, u32)> = edges.into_iter().map(|(a, b)| (b, a)).collect();
+        reverse.sort_unstable();
+        forward == reverse
+    }
+
+    /// The render-space bounding box of every key (the mesh stays inside it
+    /// during the whole shutter, since vertices move linearly between keys).
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let mut it = self.keys.iter().flatten();
+        let first = *it.next()?;
+        Some(it.fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))))
+    }
+}
+
 /// The segment of `segments` uniform segments containing `t`, and the local
 /// parameter on it. `t` is clamped to `[0, 1]`; `t = 1` belongs to the last segment.
 pub fn segment_at(segments: u32, t: f32) -> (SegmentIndex, f32) {
@@ -404,5 +461,37 @@ impl Scene {
     /// Whether anything moves in render space during the shutter.
     pub fn has_motion(&self) -> bool {
         self.objects.iter().any(|o| !o.mesh.is_static()) || self.lights.iter().any(|l| !l.is_static())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shapes::{cuboid, quad, sphere, LocalMesh};
+    use super::*;
+    use glam::DVec3;
+
+    fn mesh_of(l: &LocalMesh, moving: bool) -> MotionMesh {
+        let k0: Vec<Vec3> = l.positions.iter().map(|p| p.as_vec3() + Vec3::new(0.0, 0.0, -5.0)).collect();
+        let keys = if moving { vec![k0.clone(), k0.iter().map(|p| *p + Vec3::X).collect()] } else { vec![k0.clone()] };
+        MotionMesh { keys, normals: None, rest: k0, uvs: None, triangles: l.triangles.clone() }
+    }
+
+    #[test]
+    fn closed_meshes_are_recognised() {
+        let bx = cuboid(DVec3::splat(-1.0), DVec3::splat(1.0), false);
+        assert!(mesh_of(&bx, false).is_closed());
+        assert!(mesh_of(&bx, true).is_closed());
+        // Per-face uvs duplicate the corners: welding still sees a closed box.
+        assert!(mesh_of(&cuboid(DVec3::splat(-1.0), DVec3::splat(1.0), true), true).is_closed());
+        // The sphere duplicates its seam and poles for uvs.
+        assert!(mesh_of(&sphere(1.0, 12, 24), true).is_closed());
+        assert!(!mesh_of(&quad(2.0, 2.0), false).is_closed(), "a quad has a boundary");
+        // A box missing a face, and one with a flipped face, are not closed.
+        let mut open = mesh_of(&bx, false);
+        open.triangles.truncate(10);
+        assert!(!open.is_closed());
+        let mut flipped = mesh_of(&bx, false);
+        flipped.triangles[0].swap(1, 2);
+        assert!(!flipped.is_closed());
     }
 }
