@@ -355,3 +355,107 @@ fn paper_scenes_converge_to_the_stochastic_reference() {
         assert!(bias2 < noise_s * (1.0 / 9.0), "{name}: bias² {bias2:.3e} vs stochastic noise² {noise_s:.3e}");
     }
 }
+
+/// Watertightness on the meshes the renderer really sees (f32 render-space keys
+/// from the loader): a closed sphere and a box, translating, spinning (several
+/// segments), sliding (pure translation: rounding-sized higher coefficients) and
+/// seen from many rays — at every time, the number of triangles
+/// covering a ray is even (0 or 2: entry and exit); the measure of time where it is
+/// odd stays below 1e-9 of the shutter.
+#[test]
+fn closed_f32_meshes_are_watertight_in_time() {
+    use staa::coverage::{MovingTriangle, PreparedTriangle};
+    let scene = from_text(
+        r#"
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.grey]
+albedo = 0.5
+[[objects]]
+name = "ball"
+shape = { sphere = { radius = 1.1, rings = 16, sectors = 32 } }
+material = "grey"
+motion_segments = 3
+[[objects.keys]]
+time = 0
+translate = [-0.9, 0.1, 0]
+rotate = { axis = [0.3, 1, 0.2], angle = 0 }
+[[objects.keys]]
+time = 1
+translate = [0.8, -0.2, 0.5]
+rotate = { axis = [0.3, 1, 0.2], angle = 75 }
+[[objects]]
+name = "slide"
+shape = { sphere = { radius = 1, rings = 24, sectors = 48 } }
+material = "grey"
+[[objects.keys]]
+time = 0
+translate = [-0.7, 0, 0]
+[[objects.keys]]
+time = 1
+translate = [0.7, 0.2, 0]
+[[objects]]
+name = "crate"
+shape = { box = { min = [-0.6, -0.4, -0.5], max = [0.6, 0.4, 0.5] } }
+material = "grey"
+motion_segments = 4
+[[objects.keys]]
+time = 0
+translate = [0.5, 0.9, -1]
+rotate = { axis = [1, 1, 0], angle = 0 }
+[[objects.keys]]
+time = 1
+translate = [-0.4, -0.8, -0.5]
+rotate = { axis = [1, 1, 0], angle = 130 }
+"#,
+        &[],
+    );
+    let mut rng = 0x1234_5678_u64;
+    let mut next = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut odd_total = 0.0f64;
+    let mut hits = 0;
+    for obj in &scene.objects {
+        let mesh = &obj.mesh;
+        assert!(mesh.is_closed());
+        let k = mesh.segments();
+        for _ in 0..400 {
+            // Aimed at a random point of a random triangle at a random time.
+            let tri = ((next() * mesh.triangles.len() as f64) as u32).min(mesh.triangles.len() as u32 - 1);
+            let p = staa::accel::brute::triangle_at_f64(mesh, tri, next());
+            let (u, v) = (next(), next());
+            let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+            let dir = (p[0] + (p[1] - p[0]) * u + (p[2] - p[0]) * v).as_vec3().as_dvec3();
+            // Coverage intervals of every triangle, in shutter time.
+            let mut ends: Vec<(f64, f64)> = Vec::new();
+            for tri in 0..mesh.triangles.len() as u32 {
+                for seg in 0..k {
+                    let v = mesh.segment_vertices(tri, seg);
+                    let mt = MovingTriangle { start: v.map(|p| p[0].as_dvec3()), end: v.map(|p| p[1].as_dvec3()), ids: mesh.triangles[tri as usize] };
+                    let mut iv = Vec::new();
+                    PreparedTriangle::new(&mt).covered(dir, &mut iv);
+                    ends.extend(iv.into_iter().map(|(a, b)| ((seg as f64 + a) / k as f64, (seg as f64 + b) / k as f64)));
+                }
+            }
+            hits += (!ends.is_empty()) as u32;
+            let mut cuts: Vec<f64> = ends.iter().flat_map(|e| [e.0, e.1]).chain([0.0, 1.0]).collect();
+            cuts.sort_by(f64::total_cmp);
+            cuts.dedup();
+            for w in cuts.windows(2) {
+                let m = 0.5 * (w[0] + w[1]);
+                let count = ends.iter().filter(|e| e.0 <= m && m < e.1).count();
+                if count % 2 == 1 {
+                    odd_total += w[1] - w[0];
+                }
+            }
+        }
+    }
+    eprintln!("odd-coverage measure {odd_total:.3e} over 1200 rays ({hits} hit)");
+    assert!(hits > 1000, "most rays should meet the objects: {hits}");
+    assert!(odd_total < 1e-9, "gaps or double coverage in time: {odd_total:.3e}");
+}
