@@ -81,6 +81,10 @@ struct DiffArgs {
     json: bool,
 }
 
+/// Most worker threads `--threads` accepts (a thread pool of 10⁵ threads exhausts
+/// the machine's memory before it renders anything).
+pub const MAX_THREADS: usize = 1024;
+
 /// Runs the command line; returns the process exit code.
 pub fn main() -> u8 {
     let cli = match Cli::try_parse() {
@@ -176,8 +180,12 @@ fn samples_per_pixel(scene: &Scene) -> u32 {
 fn cmd_render(args: &RenderArgs) -> Result<()> {
     let wall = Instant::now();
     let overrides = overrides(args)?;
-    if args.threads == Some(0) {
-        return Err(Error::invalid("--threads must be at least 1"));
+    match args.threads {
+        Some(0) => return Err(Error::invalid("--threads must be at least 1")),
+        Some(t) if t > MAX_THREADS => {
+            return Err(Error::invalid(format!("--threads {t}: at most {MAX_THREADS}")));
+        }
+        _ => {}
     }
 
     let t = Instant::now();

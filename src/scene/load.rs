@@ -47,6 +47,37 @@ pub const MAX_RESOLUTION: u32 = 32768;
 pub const MAX_PIXELS: u64 = 1 << 28;
 /// Largest `motion_segments` (Embree takes at most [`MAX_TIME_STEPS`] keys).
 pub const MAX_SEGMENTS: u32 = MAX_TIME_STEPS as u32 - 1;
+/// Largest per-pixel sample count (`spp`, `visibility_samples`, `shading_samples`)
+/// and largest adaptive budget (`visibility_adaptive`, `shading_adaptive`).
+pub const MAX_SAMPLES: u32 = 1 << 16;
+/// Bytes per pixel of the frame's five float channels (R, G, B, A, Z): the least an
+/// image needs, quoted when a resolution is refused.
+pub const FRAME_BYTES_PER_PIXEL: u64 = 5 * 4;
+/// The least memory one reconstructed sample takes (`render::film::Sample`: film
+/// position, RGB, alpha, depth, id, motion).
+pub const SAMPLE_BYTES: u64 = 40;
+/// Largest memory the sample lists of one tile (with its filter apron) may take;
+/// every rendering thread holds one tile at a time.
+pub const MAX_TILE_SAMPLE_BYTES: u64 = 1 << 30;
+/// Largest scene file read, in bytes (the geometry lives in OBJ files).
+pub const MAX_SCENE_BYTES: u64 = 256 << 20;
+/// Largest sphere, in vertices (`(rings + 1) (sectors + 1)`), e.g. 2048 × 2046.
+pub const MAX_SPHERE_VERTICES: u64 = 1 << 22;
+/// Largest render-space geometry of a scene (vertex positions and normals at every
+/// motion key, rest positions, uvs, triangles), in bytes.
+pub const MAX_GEOMETRY_BYTES: u64 = 4 << 30;
+const GIB: f64 = (1u64 << 30) as f64;
+
+/// The least memory the sample lists of one tile take: the tile (clipped to the
+/// image), grown by the pixel filter's apron and the analytic method's two rings of
+/// neighbours, times `samples` per pixel.
+pub fn tile_sample_bytes(s: &RenderSettings, samples: u64) -> u64 {
+    let apron = crate::math::filter::Spatial::new(s.pixel_filter).apron() as u64;
+    let ring = if s.method == Method::Analytic { 2 } else { 0 };
+    let side = |n: u32| (s.tile_size.min(n) as u64 + 2 * (apron + ring)).min(n as u64);
+    side(s.width) * side(s.height) * samples * SAMPLE_BYTES
+}
+
 /// Default vertical field of view: `2 atan(1/2)`, the paper scenes' camera.
 pub const DEFAULT_FOV_DEGREES: f64 = 53.13010235415598;
 
@@ -56,7 +87,14 @@ pub const DEFAULT_FOV_DEGREES: f64 = 53.13010235415598;
 /// A missing or unreadable scene file is [`Error::Io`]; everything else wrong with
 /// the input is [`Error::Invalid`] with the file and, where there is one, the line.
 pub fn load_scene(path: &Path, overrides: &[(String, String)]) -> Result<Scene> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = read_capped(path, MAX_SCENE_BYTES).map_err(|e| Error::io(path, e))?;
+    let Some(bytes) = bytes else {
+        return Err(Error::invalid_at(
+            path,
+            None,
+            format!("the scene file is larger than {} MiB: is it a scene?", MAX_SCENE_BYTES >> 20),
+        ));
+    };
     let text = String::from_utf8(bytes).map_err(|e| {
         let line = super::source::line_of_offset(&String::from_utf8_lossy(e.as_bytes()), e.utf8_error().valid_up_to());
         Error::invalid_at(path, Some(line), "the scene file is not valid UTF-8")
@@ -64,15 +102,38 @@ pub fn load_scene(path: &Path, overrides: &[(String, String)]) -> Result<Scene> 
     load_scene_str(path, &text, overrides)
 }
 
+/// Reads at most `limit` bytes of `path`: `None` if it has more. A scene may come
+/// from a pipe (`/dev/stdin`), so this does not ask for a regular file, but a
+/// device that never ends (`/dev/zero`) stops at the limit.
+fn read_capped(path: &Path, limit: u64) -> std::io::Result<Option<Vec<u8>>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?.take(limit + 1).read_to_end(&mut bytes)?;
+    Ok((bytes.len() as u64 <= limit).then_some(bytes))
+}
+
+/// Reads a file the scene references (OBJ): regular files only, so that a device
+/// or a pipe (`/dev/zero`, `/dev/stdin`) is an error instead of a hang or an
+/// allocation failure. The error is a sentence without the path.
+pub(crate) fn read_regular_file(file: &Path) -> std::result::Result<Vec<u8>, String> {
+    let meta = std::fs::metadata(file).map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        return Err(if meta.is_dir() { "it is a directory".into() } else { "it is not a regular file".into() });
+    }
+    std::fs::read(file).map_err(|e| e.to_string())
+}
+
 /// Loads scene `text` as if read from `path` (which names it in messages and anchors
 /// relative OBJ/PNG paths).
 pub fn load_scene_str(path: &Path, text: &str, overrides: &[(String, String)]) -> Result<Scene> {
     let (doc, src) = read_document(path, text, overrides)?;
-    Loader { src, textures: HashMap::new(), objs: HashMap::new() }.load(&doc)
+    Loader { src, geometry_bytes: 0, textures: HashMap::new(), objs: HashMap::new() }.load(&doc)
 }
 
 struct Loader {
     src: Source,
+    /// Render-space geometry of the objects loaded so far, in bytes.
+    geometry_bytes: u64,
     textures: HashMap<PathBuf, Arc<Texture>>,
     objs: HashMap<PathBuf, Arc<LocalMesh>>,
 }
@@ -236,19 +297,27 @@ impl Loader {
         let d = RenderSettings::default();
         let width = self.positive(r.width, d.width, &path.key("width"))?;
         let height = self.positive(r.height, d.height, &path.key("height"))?;
+        let frame_gib = |w: u32, h: u32| w as f64 * h as f64 * FRAME_BYTES_PER_PIXEL as f64 / GIB;
         for (v, k) in [(width, "width"), (height, "height")] {
             if v > MAX_RESOLUTION {
-                return Err(self.err(&path.key(k), format!("{v} pixels: at most {MAX_RESOLUTION} per side")));
+                return Err(self.err(
+                    &path.key(k),
+                    format!(
+                        "{v} pixels: at most {MAX_RESOLUTION} per side ({width} × {height} would need {:.1} GiB \
+                         for the frame's 5 float channels alone)",
+                        frame_gib(width, height)
+                    ),
+                ));
             }
         }
         let pixels = width as u64 * height as u64;
         if pixels > MAX_PIXELS {
-            let gib = pixels as f64 * 16.0 / (1u64 << 30) as f64;
             return Err(self.err(
                 &path.key(if r.height.is_some() { "height" } else { "width" }),
                 format!(
-                    "{width} × {height} = {pixels} pixels would need {gib:.1} GiB for the RGBA float image alone; \
-                     at most {MAX_PIXELS} pixels"
+                    "{width} × {height} = {pixels} pixels would need {:.1} GiB for the frame's 5 float channels \
+                     alone; at most {MAX_PIXELS} pixels",
+                    frame_gib(width, height)
                 ),
             ));
         }
@@ -258,6 +327,22 @@ impl Loader {
             Some(MethodSpec::Stochastic) => Method::Stochastic,
             Some(MethodSpec::Instantaneous) => Method::Instantaneous,
         };
+        let count = |v: Option<u32>, default: u32, min: u32, max: u32, k: &str| -> Result<u32> {
+            match v {
+                Some(v) if v < min => Err(self.err(&path.key(k), format!("must be at least {min}"))),
+                Some(v) if v > max => Err(self.err(&path.key(k), format!("{v}: at most {max}"))),
+                Some(v) => Ok(v),
+                None => Ok(default),
+            }
+        };
+        let spp = count(r.spp, d.spp, 1, MAX_SAMPLES, "spp")?;
+        let visibility_samples =
+            count(r.visibility_samples, d.visibility_samples, 1, MAX_SAMPLES, "visibility_samples")?;
+        let shading_samples = count(r.shading_samples, d.shading_samples, 1, MAX_SAMPLES, "shading_samples")?;
+        let visibility_adaptive =
+            count(r.visibility_adaptive, d.visibility_adaptive, 0, MAX_SAMPLES, "visibility_adaptive")?;
+        let shading_adaptive = count(r.shading_adaptive, d.shading_adaptive, 0, MAX_SAMPLES, "shading_adaptive")?;
+        let tile_size = count(r.tile_size, d.tile_size, 1, MAX_RESOLUTION, "tile_size")?;
         let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
             match v {
                 Some(n) => Ok(self.non_negative(n.0, &path.key(k))? as f32),
@@ -302,20 +387,16 @@ impl Loader {
             Some(n) => n.0 as f32,
             None => d.instant_time,
         };
-        Ok(RenderSettings {
+        let settings = RenderSettings {
             width,
             height,
             method,
-            spp: self.positive(r.spp, d.spp, &path.key("spp"))?,
-            visibility_samples: self.positive(
-                r.visibility_samples,
-                d.visibility_samples,
-                &path.key("visibility_samples"),
-            )?,
-            shading_samples: self.positive(r.shading_samples, d.shading_samples, &path.key("shading_samples"))?,
-            visibility_adaptive: r.visibility_adaptive.unwrap_or(d.visibility_adaptive),
+            spp,
+            visibility_samples,
+            shading_samples,
+            visibility_adaptive,
             visibility_contrast: contrast(r.visibility_contrast, d.visibility_contrast, "visibility_contrast")?,
-            shading_adaptive: r.shading_adaptive.unwrap_or(d.shading_adaptive),
+            shading_adaptive,
             shading_contrast,
             seed: r.seed.unwrap_or(d.seed),
             pixel_filter,
@@ -327,8 +408,47 @@ impl Loader {
                 Some(AccelSpec::Bvh) => AccelKind::Bvh,
                 Some(AccelSpec::Brute) => AccelKind::BruteForce,
             },
-            tile_size: self.positive(r.tile_size, d.tile_size, &path.key("tile_size"))?,
-        })
+            tile_size,
+        };
+        self.tile_memory(&settings, r, path)?;
+        Ok(settings)
+    }
+
+    /// Refuses sample counts whose per-tile sample lists would not fit in
+    /// [`MAX_TILE_SAMPLE_BYTES`], before anything is allocated.
+    fn tile_memory(&self, s: &RenderSettings, r: &RenderSpec, path: &KeyPath) -> Result<()> {
+        let (samples, keys): (u64, &[&str]) = match s.method {
+            Method::Stochastic | Method::Instantaneous => (s.spp as u64, &["spp"]),
+            Method::Analytic => (
+                s.visibility_samples as u64 + s.visibility_adaptive as u64 + s.shading_adaptive as u64,
+                &["visibility_samples", "visibility_adaptive", "shading_adaptive"],
+            ),
+        };
+        let bytes = tile_sample_bytes(s, samples);
+        if bytes <= MAX_TILE_SAMPLE_BYTES {
+            return Ok(());
+        }
+        // Name the key the user wrote (the last one, if several), else the table.
+        let written = [&["tile_size"][..], keys].concat();
+        let key = written.iter().rev().find(|k| match **k {
+            "tile_size" => r.tile_size.is_some(),
+            "spp" => r.spp.is_some(),
+            "visibility_samples" => r.visibility_samples.is_some(),
+            "visibility_adaptive" => r.visibility_adaptive.is_some(),
+            _ => r.shading_adaptive.is_some(),
+        });
+        let at = key.map_or(path.clone(), |k| path.key(k));
+        let (tw, th) = (s.tile_size.min(s.width), s.tile_size.min(s.height));
+        Err(self.err(
+            &at,
+            format!(
+                "{samples} samples per pixel in tiles of {tw} × {th} pixels would need {:.1} GiB of samples \
+                 per tile being rendered (at least {SAMPLE_BYTES} bytes each, filter apron included); at most \
+                 {:.0} GiB: lower render.tile_size or the sample counts",
+                bytes as f64 / GIB,
+                MAX_TILE_SAMPLE_BYTES as f64 / GIB
+            ),
+        ))
     }
 
     /// A shutter curve: `(t, weight)` points from `t = 0` to `t = 1`, `t` not
@@ -396,7 +516,11 @@ impl Loader {
     fn camera(&self, c: &CameraSpec, shutter: &Shutter) -> Result<(Camera, CameraSamples)> {
         let path = KeyPath::root().key("camera");
         let fov = c.fov.map_or(DEFAULT_FOV_DEGREES, |n| n.0);
-        if !(fov > 0.0 && fov < 180.0) {
+        // Checked as the renderer will use it: in f32 radians, tan(fov/2) > 0 and finite
+        // (a fov that rounds to 0 or to π would give a degenerate or flipped image).
+        let fov_y = fov.to_radians() as f32;
+        let tan_half = (fov_y as f64 * 0.5).tan();
+        if !(fov > 0.0 && fov < 180.0 && fov_y > 0.0 && tan_half > 0.0 && tan_half.is_finite()) {
             return Err(self.err(&path.key("fov"), format!("{fov}°: the vertical field of view must be in (0, 180)")));
         }
         let position = c.position.as_ref().map_or(DVec3::ZERO, v3);
@@ -445,7 +569,7 @@ impl Loader {
         if samples.iter().all(|m| *m == samples[0]) {
             samples.truncate(1);
         }
-        Ok((Camera { fov_y: fov.to_radians() as f32 }, CameraSamples { samples }))
+        Ok((Camera { fov_y }, CameraSamples { samples }))
     }
 
     // -----------------------------------------------------------------------
@@ -527,7 +651,7 @@ impl Loader {
             return Ok(m.clone());
         }
         let bytes =
-            std::fs::read(&file).map_err(|e| self.err(path, format!("cannot read OBJ {}: {e}", file.display())))?;
+            read_regular_file(&file).map_err(|e| self.err(path, format!("cannot read OBJ {}: {e}", file.display())))?;
         let text = String::from_utf8_lossy(&bytes);
         let mesh = parse_obj(&text).map_err(|e| match e.line {
             Some(l) => self.err(path, format!("OBJ {}:{l}: {}", file.display(), e.message)),
@@ -573,8 +697,18 @@ impl Loader {
                 if sectors < 3 {
                     return Err(self.err(&sp.key("sectors"), "a sphere needs at least 3 sectors"));
                 }
-                if (rings as u64 + 1) * (sectors as u64 + 1) > 1 << 26 {
-                    return Err(self.err(&sp, format!("{rings} × {sectors}: at most 2^26 vertices")));
+                let vertices = (rings as u64 + 1) * (sectors as u64 + 1);
+                if vertices > MAX_SPHERE_VERTICES {
+                    // Positions, normals (f64) and uvs, plus 2 triangles per quad.
+                    let bytes = vertices * 56 + 2 * rings as u64 * sectors as u64 * 12;
+                    return Err(self.err(
+                        &sp,
+                        format!(
+                            "{rings} rings × {sectors} sectors = {vertices} vertices would need {:.1} GiB before \
+                             motion; at most {MAX_SPHERE_VERTICES} vertices",
+                            bytes as f64 / GIB
+                        ),
+                    ));
                 }
                 (Arc::new(shapes::sphere(s.radius.0, rings, sectors)), None)
             }
@@ -751,6 +885,32 @@ impl Loader {
                      lcm = {k} render-space segments, {} keys; Embree takes at most {MAX_TIME_STEPS} \
                      (make one count divide the other)",
                     k as u64 + 1
+                ),
+            ));
+        }
+
+        // What the render-space mesh will take, checked before it is built.
+        let per_vertex = (k as u64 + 1) * if first.normals.is_some() { 24 } else { 12 }
+            + 12
+            + if first.uvs.is_some() { 8 } else { 0 };
+        let bytes = nv as u64 * per_vertex + first.triangles.len() as u64 * 12;
+        let before = self.geometry_bytes;
+        self.geometry_bytes = before.saturating_add(bytes);
+        if self.geometry_bytes > MAX_GEOMETRY_BYTES {
+            let others = if before > 0 {
+                format!(", {:.2} GiB with the objects before it", self.geometry_bytes as f64 / GIB)
+            } else {
+                String::new()
+            };
+            return Err(self.err(
+                &path,
+                format!(
+                    "object `{name}`: {nv} vertices × {} motion keys and {} triangles need {:.2} GiB of render-space \
+                     geometry{others}; at most {:.0} GiB per scene",
+                    k + 1,
+                    first.triangles.len(),
+                    bytes as f64 / GIB,
+                    MAX_GEOMETRY_BYTES as f64 / GIB
                 ),
             ));
         }
@@ -1266,6 +1426,87 @@ mod tests {
         )
         .unwrap();
         assert!(s.objects[0].mesh.keys.iter().flatten().all(|p| p.is_finite()));
+    }
+
+    #[test]
+    fn documented_tile_limits_hold() {
+        // scenes/README.md, Limits: with the box filter, spp = 65536 fits 20 × 20 tiles,
+        // the largest analytic counts together fit 7 × 7; one pixel more does not.
+        let fits = |method, tile_size, samples| {
+            let s = RenderSettings { method, tile_size, ..RenderSettings::default() };
+            tile_sample_bytes(&s, samples) <= MAX_TILE_SAMPLE_BYTES
+        };
+        assert!(fits(Method::Stochastic, 20, 65536) && !fits(Method::Stochastic, 21, 65536));
+        assert!(fits(Method::Analytic, 7, 3 * 65536) && !fits(Method::Analytic, 8, 3 * 65536));
+        // A tile larger than the image is the image.
+        let s = RenderSettings { width: 4, height: 2, tile_size: 32768, ..RenderSettings::default() };
+        assert_eq!(tile_sample_bytes(&s, 1), 8 * SAMPLE_BYTES);
+        // Each count alone, and the sum, are checked; the error names the key.
+        let e = load("[render]\nvisibility_adaptive = 65536\n").unwrap_err().to_string();
+        assert!(e.contains(":2:") && e.contains("render.visibility_adaptive") && e.contains("GiB"), "{e}");
+        assert!(load("[render]\nwidth = 4\nheight = 4\nvisibility_adaptive = 65536\n").is_ok());
+        let e = load("[render]\nshading_samples = 65537\n").unwrap_err().to_string();
+        assert!(e.contains("at most 65536"), "{e}");
+    }
+
+    #[test]
+    fn fov_is_checked_as_the_renderer_uses_it() {
+        for bad in ["0", "180", "179.99999999", "1e-300", "-1"] {
+            let e = load(&format!("[camera]\nfov = {bad}\n")).unwrap_err().to_string();
+            assert!(e.contains(":2:") && e.contains("camera.fov"), "{bad}: {e}");
+        }
+        let s = load("[camera]\nfov = 179.9\n").unwrap();
+        assert!((s.camera.fov_y as f64 * 0.5).tan() > 0.0);
+    }
+
+    #[test]
+    fn one_key_tables_deny_a_second_key() {
+        // serde's derived enums read from a table took the first key and ignored the rest.
+        let e = load("[materials.m]\nalbedo = { checker = { cell = 1, even = 1, odd = 0 }, texture = \"x.png\" }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":2:") && e.contains("found both `checker` and `texture`"), "{e}");
+        let e = load("[[objects]]\nshape = { quad = { size = [1, 1] }, sphere = { radius = 1 } }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":2:") && e.contains("found both `quad` and `sphere`"), "{e}");
+        let e = load("[[objects]]\nshape = {}\n").unwrap_err().to_string();
+        assert!(e.contains(":2:") && e.contains("empty table"), "{e}");
+        let e = load("[[objects]]\nshape = \"quad\"\n").unwrap_err().to_string();
+        assert!(e.contains("expected a shape table"), "{e}");
+        let e = load("[materials.m]\nalbedo = { wood = 1 }\n").unwrap_err().to_string();
+        assert!(e.contains("unknown variant `wood`"), "{e}");
+    }
+
+    #[test]
+    fn geometry_is_refused_before_it_is_built() {
+        let e = load("[[objects]]\nshape = { sphere = { radius = 1, rings = 3000, sectors = 3000 } }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":2:") && e.contains("9006001 vertices") && e.contains("GiB"), "{e}");
+        // 2^21 vertices are fine as a sphere, not with 129 keys (6 GiB); the message
+        // counts what the objects before it took.
+        let text = "[[objects]]\nshape = { quad = { size = [1, 1] } }\n\
+                    [[objects]]\nname = \"ball\"\nshape = { sphere = { radius = 1, rings = 1023, sectors = 2047 } }\n\
+                    motion_segments = 128\n[[objects.keys]]\ntime = 0\n[[objects.keys]]\ntime = 1\ntranslate = [1, 0, 0]\n";
+        let e = load(text).unwrap_err().to_string();
+        assert!(e.contains(":3:") && e.contains("object `ball`: 2097152 vertices × 129 motion keys"), "{e}");
+        assert!(
+            e.contains("6.13 GiB") && e.contains("with the objects before it") && e.contains("at most 4 GiB"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn referenced_files_must_be_regular() {
+        assert!(read_regular_file(Path::new("/dev/zero")).unwrap_err().contains("not a regular file"));
+        assert!(read_regular_file(Path::new("/")).unwrap_err().contains("directory"));
+        assert!(read_capped(Path::new("/dev/zero"), 1000).unwrap().is_none());
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("s.toml");
+        std::fs::write(&f, "spp = 1").unwrap();
+        assert_eq!(read_capped(&f, 7).unwrap().as_deref(), Some(&b"spp = 1"[..]));
+        assert!(read_capped(&f, 6).unwrap().is_none());
     }
 
     #[test]

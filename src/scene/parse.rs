@@ -232,11 +232,31 @@ pub struct CheckerSpec {
 }
 
 /// The table forms of an albedo: `{ checker = {...} }` or `{ texture = "file.png" }`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(rename_all = "lowercase")]
-enum AlbedoTable {
-    Checker(CheckerSpec),
-    Texture(String),
+const ALBEDO_TABLES: &[&str] = &["checker", "texture"];
+
+/// The key of a table that must have exactly one (`{ KIND = ... }`, a variant).
+fn first_key<'de, A: MapAccess<'de>>(
+    map: &mut A,
+    what: &str,
+    kinds: &'static [&'static str],
+) -> Result<String, A::Error> {
+    match map.next_key::<String>()? {
+        Some(k) => Ok(k),
+        None => Err(de::Error::custom(format!(
+            "`{what}` takes a table with one key (`{}`), found an empty table",
+            kinds.join("`, `")
+        ))),
+    }
+}
+
+/// Fails if a one-key table has a second key (serde's derived enums would ignore it).
+fn no_second_key<'de, A: MapAccess<'de>>(map: &mut A, what: &str, first: &str) -> Result<(), A::Error> {
+    match map.next_key::<String>()? {
+        Some(k) => {
+            Err(de::Error::custom(format!("`{what}` takes a table with one key, found both `{first}` and `{k}`")))
+        }
+        None => Ok(()),
+    }
 }
 
 /// A material's albedo: a number (grey), `[r, g, b]`, a checker or a texture.
@@ -266,11 +286,15 @@ impl<'de> Visitor<'de> for AlbedoVisitor {
     fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<AlbedoSpec, A::Error> {
         Splat3Visitor.visit_seq(seq).map(AlbedoSpec::Constant)
     }
-    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<AlbedoSpec, A::Error> {
-        Ok(match AlbedoTable::deserialize(de::value::MapAccessDeserializer::new(map))? {
-            AlbedoTable::Checker(c) => AlbedoSpec::Checker(c),
-            AlbedoTable::Texture(t) => AlbedoSpec::Texture(t),
-        })
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<AlbedoSpec, A::Error> {
+        let kind = first_key(&mut map, "albedo", ALBEDO_TABLES)?;
+        let albedo = match kind.as_str() {
+            "checker" => AlbedoSpec::Checker(map.next_value()?),
+            "texture" => AlbedoSpec::Texture(map.next_value()?),
+            other => return Err(de::Error::unknown_variant(other, ALBEDO_TABLES)),
+        };
+        no_second_key(&mut map, "albedo", &kind)?;
+        Ok(albedo)
     }
 }
 
@@ -351,14 +375,42 @@ pub struct SphereSpec {
 }
 
 /// An object's `shape`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone)]
 pub enum ShapeSpec {
     Quad(QuadSpec),
     Box(BoxSpec),
     Sphere(SphereSpec),
     /// A Wavefront OBJ file, relative to the scene file.
     Mesh(String),
+}
+
+const SHAPES: &[&str] = &["quad", "box", "sphere", "mesh"];
+
+struct ShapeVisitor;
+
+impl<'de> Visitor<'de> for ShapeVisitor {
+    type Value = ShapeSpec;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "a shape table: {{ quad = {{ .. }} }}, {{ box = {{ .. }} }}, {{ sphere = {{ .. }} }} or {{ mesh = \"file.obj\" }}")
+    }
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ShapeSpec, A::Error> {
+        let kind = first_key(&mut map, "shape", SHAPES)?;
+        let shape = match kind.as_str() {
+            "quad" => ShapeSpec::Quad(map.next_value()?),
+            "box" => ShapeSpec::Box(map.next_value()?),
+            "sphere" => ShapeSpec::Sphere(map.next_value()?),
+            "mesh" => ShapeSpec::Mesh(map.next_value()?),
+            other => return Err(de::Error::unknown_variant(other, SHAPES)),
+        };
+        no_second_key(&mut map, "shape", &kind)?;
+        Ok(shape)
+    }
+}
+
+impl<'de> Deserialize<'de> for ShapeSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(ShapeVisitor)
+    }
 }
 
 /// `rotate = { axis = [x, y, z], angle = degrees }`.

@@ -12,6 +12,9 @@ use std::path::Path;
 /// Largest texture accepted, in texels (a 16k × 16k image).
 pub const MAX_TEXELS: u64 = 1 << 28;
 
+/// The largest compression ratio of deflate (a 258-byte match in two 1-bit codes).
+const MAX_DEFLATE_RATIO: u64 = 1032;
+
 /// sRGB electro-optical transfer: encoded `[0, 1]` to linear.
 pub fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 {
@@ -24,12 +27,30 @@ pub fn srgb_to_linear(c: f32) -> f32 {
 /// Decodes the PNG at `path`. The error is a sentence without the path.
 pub fn load_png(path: &Path) -> Result<Texture, String> {
     let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    let meta = file.metadata().map_err(|e| format!("cannot open: {e}"))?;
+    if !meta.is_file() {
+        return Err(format!(
+            "cannot open: {}",
+            if meta.is_dir() { "it is a directory" } else { "it is not a regular file" }
+        ));
+    }
     let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
     decoder.set_transformations(png::Transformations::EXPAND);
     let mut reader = decoder.read_info().map_err(|e| format!("not a readable PNG: {e}"))?;
     let (w, h) = reader.info().size();
     if w == 0 || h == 0 || w as u64 * h as u64 > MAX_TEXELS {
         return Err(format!("{w} × {h} texels: textures may have at most {MAX_TEXELS} texels"));
+    }
+    // A file too small to hold its image (deflate compresses at most 1032 : 1) is
+    // refused before its declared size is allocated.
+    let info = reader.info();
+    let raw_bytes = h as u64 * (w as u64 * info.color_type.samples() as u64 * info.bit_depth as u64).div_ceil(8);
+    if raw_bytes > meta.len().saturating_mul(MAX_DEFLATE_RATIO) {
+        return Err(format!(
+            "not a readable PNG: {w} × {h} texels need at least {} bytes of image data, the file has {}",
+            raw_bytes.div_ceil(MAX_DEFLATE_RATIO),
+            meta.len()
+        ));
     }
     let size = reader.output_buffer_size().ok_or("image too large")?;
     let mut buf = vec![0u8; size];
