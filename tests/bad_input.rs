@@ -1,0 +1,434 @@
+//! The bad-input corpus, end to end through the `staa` binary.
+//!
+//! Every malformed input (`tests/fixtures/bad/`, or a bad command line) must exit
+//! with code 2, print one clear `staa: error:` message that names the scene file and
+//! the line marked `# ERROR` in the fixture (and, for an OBJ problem, the OBJ file and
+//! its marked line), never panic, and leave nothing in the output folder: no EXR,
+//! preview, stats or temporary file.
+//!
+//! Degenerate but valid input (`tests/fixtures/valid/`) must render, and render
+//! correctly: values derived from the scene, not from a previous run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn bad(name: &str) -> PathBuf {
+    root().join("tests/fixtures/bad").join(name)
+}
+
+fn valid(name: &str) -> PathBuf {
+    root().join("tests/fixtures/valid").join(name)
+}
+
+/// The 1-based line of the one `# ERROR` marker in `path` (read as lossy UTF-8, so
+/// that a fixture that is not UTF-8 can carry one too).
+fn marked_line(path: &Path) -> usize {
+    let text = String::from_utf8_lossy(&std::fs::read(path).unwrap()).into_owned();
+    let lines: Vec<usize> =
+        text.lines().enumerate().filter(|(_, l)| l.contains("# ERROR")).map(|(i, _)| i + 1).collect();
+    assert_eq!(lines.len(), 1, "{} needs exactly one `# ERROR` marker", path.display());
+    lines[0]
+}
+
+/// Where the message must point.
+enum At {
+    /// The scene file and the line of its `# ERROR` marker.
+    Marked,
+    /// The scene file and the marked line, and `OBJ <obj>:<marked line of the OBJ>`.
+    MarkedObj(&'static str),
+    /// The scene file, without a line (a `--set` override, an I/O error).
+    File,
+    /// No file: the command line itself is wrong.
+    CommandLine,
+}
+
+struct Case {
+    scene: PathBuf,
+    args: Vec<String>,
+    at: At,
+    /// Words the message must contain.
+    words: Vec<&'static str>,
+}
+
+fn case(name: &str, at: At, words: &[&'static str]) -> Case {
+    Case { scene: bad(name), args: Vec::new(), at, words: words.to_vec() }
+}
+
+fn cli(scene: PathBuf, args: &[&str], at: At, words: &[&'static str]) -> Case {
+    Case { scene, args: args.iter().map(|s| s.to_string()).collect(), at, words: words.to_vec() }
+}
+
+/// Runs `staa render SCENE -o DIR/out.exr --preview DIR/out.png --stats DIR/s.json ARGS`.
+fn render(scene: &Path, dir: &Path, args: &[String]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_staa"))
+        .arg("render")
+        .arg(scene)
+        .arg("-o")
+        .arg(dir.join("out.exr"))
+        .arg("--preview")
+        .arg(dir.join("out.png"))
+        .arg("--stats")
+        .arg(dir.join("s.json"))
+        .arg("--quiet")
+        .args(args)
+        .output()
+        .expect("run staa")
+}
+
+/// Checks one case; returns what is wrong with it, if anything.
+fn check(c: &Case) -> Option<String> {
+    let dir = tempfile::tempdir().unwrap();
+    let o = render(&c.scene, dir.path(), &c.args);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let what = format!("{} {:?}", c.scene.display(), c.args);
+    let mut problems = Vec::new();
+    if o.status.code() != Some(2) {
+        problems.push(format!("exit code {:?}, expected 2", o.status.code()));
+    }
+    if err.contains("panicked") || err.contains("RUST_BACKTRACE") {
+        problems.push("panicked".to_string());
+    }
+    // Our own errors start with `staa: error: `; clap's (a value that is not a
+    // number, an unknown flag) with `error: ` and a usage line.
+    let clap = matches!(c.at, At::CommandLine) && err.starts_with("error: ");
+    if !err.starts_with("staa: error: ") && !clap {
+        problems.push("stderr does not start with `staa: error: `".to_string());
+    }
+    let scene = c.scene.display().to_string();
+    match &c.at {
+        At::Marked | At::MarkedObj(_) => {
+            let want = format!("staa: error: {scene}:{}: ", marked_line(&c.scene));
+            if !err.starts_with(&want) {
+                problems.push(format!("does not start with `{want}`"));
+            }
+        }
+        At::File => {
+            let want = format!("staa: error: {scene}: ");
+            if !err.starts_with(&want) {
+                problems.push(format!("does not start with `{want}`"));
+            }
+        }
+        At::CommandLine => {}
+    }
+    if let At::MarkedObj(obj) = &c.at {
+        let obj = bad(obj);
+        let want = format!("OBJ {}:{}: ", obj.display(), marked_line(&obj));
+        if !err.contains(&want) {
+            problems.push(format!("lacks `{want}`"));
+        }
+    }
+    for w in &c.words {
+        if !err.contains(w) {
+            problems.push(format!("lacks `{w}`"));
+        }
+    }
+    if !clap && err.trim_end().lines().count() > 2 {
+        problems.push("more than one message".to_string());
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    if !left.is_empty() {
+        problems.push(format!("files left in the output folder: {left:?}"));
+    }
+    (!problems.is_empty()).then(|| format!("{what}: {}\n    stderr: {err}", problems.join("; ")))
+}
+
+fn run_all(cases: &[Case]) {
+    let failures: Vec<String> = cases.iter().filter_map(check).collect();
+    assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), cases.len(), failures.join("\n"));
+}
+
+// ---------------------------------------------------------------------------
+// Malformed input: exit 2, a clear message, nothing written.
+
+fn toml_cases() -> Vec<Case> {
+    vec![
+        case("syntax.toml", At::Marked, &["TOML syntax error", "width = 512 512"]),
+        case("unterminated_string.toml", At::Marked, &["TOML syntax error"]),
+        case("duplicate_key.toml", At::Marked, &["TOML syntax error", "duplicate key"]),
+        case("duplicate_table.toml", At::Marked, &["TOML syntax error"]),
+        case("not_utf8.toml", At::Marked, &["not valid UTF-8"]),
+        case("unknown_key.toml", At::Marked, &["unknown field `motion_segmnts`", "expected one of"]),
+        case("unknown_nested_key.toml", At::Marked, &["unknown field `sides`"]),
+        case("unknown_table.toml", At::Marked, &["unknown field `rendr`"]),
+        case("unknown_light_key.toml", At::Marked, &["unknown field `intensty`"]),
+        case("wrong_type.toml", At::Marked, &["invalid type", "\"tall\""]),
+        case("float_for_count.toml", At::Marked, &["invalid type", "4.5"]),
+        case("short_vector.toml", At::Marked, &["invalid length 2"]),
+        case("shape_wrong_type.toml", At::Marked, &["invalid type: string \"quad\", expected a shape table"]),
+        case(
+            "shape_two_kinds.toml",
+            At::Marked,
+            &["`shape` takes a table with one key, found both `quad` and `sphere`"],
+        ),
+        case("shape_empty_table.toml", At::Marked, &["`shape` takes a table with one key", "found an empty table"]),
+        case("albedo_two_kinds.toml", At::Marked, &["found both `checker` and `texture`"]),
+        case("bad_enum.toml", At::Marked, &["unknown variant `octree`", "embree"]),
+        case("bad_light_type.toml", At::Marked, &["unknown variant `area`", "spot"]),
+        case("bad_method.toml", At::Marked, &["unknown variant `raytrace`", "analytic"]),
+        case("bad_filter_type.toml", At::Marked, &["unknown variant `lanczos`", "mitchell"]),
+        case("bad_aov.toml", At::Marked, &["unknown variant `normals`"]),
+    ]
+}
+
+fn value_cases() -> Vec<Case> {
+    vec![
+        case("nan.toml", At::Marked, &["finite", "nan"]),
+        case("inf_translate.toml", At::Marked, &["finite", "inf"]),
+        case("huge_coordinates.toml", At::Marked, &["object `far`", "not finite"]),
+        case("huge_scale.toml", At::Marked, &["object `giant`", "not finite"]),
+        case("zero_resolution.toml", At::Marked, &["render.width", "at least 1"]),
+        case("negative_resolution.toml", At::Marked, &["invalid value", "-5"]),
+        case("zero_spp.toml", At::Marked, &["render.spp", "at least 1"]),
+        case("close_before_open.toml", At::Marked, &["closes (0.5) before it opens (1)"]),
+        case("unsorted_keys.toml", At::Marked, &["objects.0.keys.1.time", "0.25 follows 0.5"]),
+        case("too_many_keys.toml", At::Marked, &["object `spinner`", "140", "129"]),
+        case("segments_129.toml", At::Marked, &["129 motion segments", "at most 128", "129 time steps"]),
+        case("light_too_many_keys.toml", At::Marked, &["light `swinging`", "144", "129"]),
+        case("fov_180.toml", At::Marked, &["camera.fov", "(0, 180)"]),
+        case("fov_rounds_to_180.toml", At::Marked, &["camera.fov", "(0, 180)"]),
+        case("camera_looks_nowhere.toml", At::Marked, &["camera.look_at", "looks nowhere"]),
+        case("duplicate_name.toml", At::Marked, &["object name `a` is already used"]),
+        case("unknown_material.toml", At::Marked, &["unknown material `blue`", "red"]),
+        case("spot_without_angle.toml", At::Marked, &["half_angle"]),
+        case("curve_not_ending_at_1.toml", At::Marked, &["t = 0", "t = 1"]),
+        case("shape_and_deform.toml", At::Marked, &["either `shape` or `deform`"]),
+        case("object_without_shape.toml", At::Marked, &["needs a `shape`"]),
+        case("topology_triangles.toml", At::Marked, &["deformation key 1", "topo_b.obj", "triangle 0"]),
+        case("topology_vertices.toml", At::Marked, &["deformation key 2", "topo_c.obj", "5 vertices instead of 4"]),
+        case("topology_attributes.toml", At::Marked, &["deformation key 1", "no normals, key 0 has"]),
+    ]
+}
+
+fn file_cases() -> Vec<Case> {
+    vec![
+        cli(root().join("scenes/no_such_scene.toml"), &[], At::File, &["No such file"]),
+        // A folder is not a scene (root can read anything, so this is the unreadable case).
+        cli(bad(""), &[], At::File, &["Is a directory"]),
+        // A device that never ends: read up to the limit, then refused.
+        cli(PathBuf::from("/dev/zero"), &[], At::File, &["larger than 256 MiB"]),
+        case("missing_obj.toml", At::Marked, &["cannot read OBJ", "does_not_exist.obj", "No such file"]),
+        case("obj_directory.toml", At::Marked, &["cannot read OBJ", "directory"]),
+        case("obj_device.toml", At::Marked, &["cannot read OBJ /dev/zero", "not a regular file"]),
+        case("broken_indices.toml", At::MarkedObj("broken_indices.obj"), &["index 7 is out of range"]),
+        case("obj_index_zero.toml", At::MarkedObj("obj_index_zero.obj"), &["index 0 is invalid"]),
+        case("obj_short_face.toml", At::MarkedObj("obj_short_face.obj"), &["at least 3 vertices"]),
+        case("obj_bad_number.toml", At::MarkedObj("obj_bad_number.obj"), &["`O` is not a number"]),
+        case("nan_obj.toml", At::MarkedObj("nan_obj.obj"), &["`nan` is not a finite number"]),
+        case("obj_no_faces.toml", At::Marked, &["obj_no_faces.obj", "no faces"]),
+        case("huge_obj.toml", At::Marked, &["object `huge`", "not finite"]),
+        case("missing_texture.toml", At::Marked, &["texture", "no_such_texture.png", "cannot open"]),
+        case("corrupt_texture.toml", At::Marked, &["corrupt.png", "not a readable PNG"]),
+        case("truncated_texture.toml", At::Marked, &["truncated_huge.png", "16384 × 16384", "the file has 69"]),
+        case("texture_without_uvs.toml", At::Marked, &["object `crate` has no texture coordinates"]),
+    ]
+}
+
+fn limit_cases() -> Vec<Case> {
+    vec![
+        case("huge_resolution.toml", At::Marked, &["900000000 pixels", "16.8 GiB", "at most 268435456"]),
+        case("side_too_large.toml", At::Marked, &["4294967295 pixels", "at most 32768", "80.0 GiB"]),
+        case("huge_spp.toml", At::Marked, &["render.spp", "at most 65536"]),
+        case("huge_adaptive.toml", At::Marked, &["render.visibility_adaptive", "at most 65536"]),
+        case("huge_shading_samples.toml", At::Marked, &["render.shading_samples", "at most 65536"]),
+        case("huge_tile_size.toml", At::Marked, &["render.tile_size", "at most 32768"]),
+        case("tile_memory.toml", At::Marked, &["65536 samples per pixel", "512 × 512", "640.0 GiB", "tile_size"]),
+        case("huge_sphere.toml", At::Marked, &["10000200001 vertices", "GiB", "at most 4194304"]),
+        case("geometry_budget.toml", At::Marked, &["object `ball`", "129 motion keys", "GiB", "at most 4 GiB"]),
+    ]
+}
+
+fn command_line_cases() -> Vec<Case> {
+    let scene = valid("plane.toml");
+    let c = |args: &[&str], at: At, words: &[&'static str]| cli(scene.clone(), args, at, words);
+    vec![
+        c(&["--res", "0x10"], At::CommandLine, &["--res"]),
+        c(&["--res=-4x4"], At::CommandLine, &["--res"]),
+        c(&["--res", "12"], At::CommandLine, &["--res"]),
+        c(&["--spp", "0"], At::CommandLine, &["--spp must be at least 1"]),
+        c(&["--spp=-1"], At::CommandLine, &["--spp"]),
+        c(&["--res", "100000x100000"], At::File, &["--set render.width=100000", "at most 32768", "GiB"]),
+        c(&["--res", "30000x30000"], At::File, &["--set render.height=30000", "GiB"]),
+        c(&["--spp", "4294967295"], At::File, &["--set render.spp=4294967295", "at most 65536"]),
+        c(&["--set", "render.tile_size=0"], At::File, &["--set render.tile_size=0", "at least 1"]),
+        c(&["--set", "render.visibility_adaptive=65536", "--res", "512x512"], At::File, &["GiB", "tile_size"]),
+        c(&["--set", "render.shading_adaptive=-1"], At::File, &["--set render.shading_adaptive=-1"]),
+        c(&["--set", "objects.9.name=x"], At::File, &["--set objects.9.name=x", "out of range"]),
+        c(&["--set", "camera.fov=nan"], At::File, &["--set camera.fov=nan", "finite"]),
+        c(&["--method", "raytrace"], At::CommandLine, &["--method"]),
+        c(&["--threads", "0"], At::CommandLine, &["--threads must be at least 1"]),
+        c(&["--threads", "100000"], At::CommandLine, &["--threads 100000: at most 1024"]),
+        c(&["--threads", "18446744073709551615"], At::CommandLine, &["at most 1024"]),
+    ]
+}
+
+#[test]
+fn malformed_toml_is_refused_at_its_line() {
+    run_all(&toml_cases());
+}
+
+#[test]
+fn bad_values_are_refused_at_their_line() {
+    run_all(&value_cases());
+}
+
+#[test]
+fn missing_unreadable_and_broken_files_are_refused() {
+    run_all(&file_cases());
+}
+
+#[test]
+fn absurd_sizes_are_refused_with_the_memory_they_would_take() {
+    run_all(&limit_cases());
+}
+
+#[test]
+fn bad_command_lines_are_refused() {
+    run_all(&command_line_cases());
+}
+
+#[test]
+fn the_corpus_is_large_and_covers_every_fixture() {
+    let all: Vec<Case> = [toml_cases(), value_cases(), file_cases(), limit_cases(), command_line_cases()]
+        .into_iter()
+        .flatten()
+        .collect();
+    assert!(all.len() >= 30, "only {} cases", all.len());
+    // Every bad scene fixture is in the corpus (valid.toml is the base for --set cases
+    // in tests/scene_errors.rs).
+    for e in std::fs::read_dir(bad("")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") && !p.ends_with("valid.toml") {
+            assert!(all.iter().any(|c| c.scene == p), "{} is not in the corpus", p.display());
+        }
+    }
+}
+
+/// The renderer's per-tile memory estimate quotes at least the real sample size.
+#[test]
+fn sample_size_estimate_is_a_lower_bound() {
+    assert!(std::mem::size_of::<staa::render::film::Sample>() as u64 >= staa::scene::load::SAMPLE_BYTES);
+}
+
+// ---------------------------------------------------------------------------
+// Degenerate but valid input: renders, correctly.
+
+/// Renders `scene` with `args` and returns the EXR's channels by name.
+fn render_ok(scene: &Path, args: &[&str]) -> staa::output::Image {
+    let dir = tempfile::tempdir().unwrap();
+    let args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+    let o = render(scene, dir.path(), &args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{} {args:?}: {err}", scene.display());
+    assert!(!err.contains("panicked"), "{err}");
+    staa::output::read_exr(&dir.path().join("out.exr")).unwrap()
+}
+
+fn channel<'a>(img: &'a staa::output::Image, name: &str) -> &'a [f32] {
+    &img.channels.iter().find(|c| c.name == name).unwrap_or_else(|| panic!("no channel {name}")).data
+}
+
+const METHODS: [&str; 3] = ["analytic", "stochastic", "instantaneous"];
+
+#[test]
+fn empty_scene_renders_the_background_exactly() {
+    for method in METHODS {
+        for extra in [&[][..], &["--res", "1x1", "--spp", "1"]] {
+            let args: Vec<&str> = ["--method", method].iter().copied().chain(extra.iter().copied()).collect();
+            let img = render_ok(&valid("empty.toml"), &args);
+            let n = img.width * img.height;
+            assert_eq!(n, if extra.is_empty() { 48 } else { 1 });
+            for (name, want) in [("R", 0.25), ("G", 0.5), ("B", 0.75), ("A", 0.0), ("Z", f32::INFINITY)] {
+                let c = channel(&img, name);
+                assert_eq!(c.len(), n);
+                assert!(c.iter().all(|&v| v == want), "{method} {extra:?} {name}: {c:?}");
+            }
+        }
+    }
+}
+
+/// Checks that `img` is the lit plane of `plane.toml`: radiance 0.5 (albedo 0.5
+/// under a sun of irradiance π), fully covered, at distance >= 4 (the plane z = 0
+/// seen from z = 4). A degenerate triangle in front would lower Z below 3.
+fn assert_plane(img: &staa::output::Image, what: &str) {
+    for name in ["R", "G", "B"] {
+        let c = channel(img, name);
+        assert!(c.iter().all(|&v| (v - 0.5).abs() < 1e-6), "{what} {name}: {c:?}");
+    }
+    assert!(channel(img, "A").iter().all(|&a| a == 1.0), "{what} A");
+    assert!(channel(img, "Z").iter().all(|&z| (4.0 - 1e-5..5.0).contains(&z)), "{what} Z: {:?}", channel(img, "Z"));
+}
+
+fn assert_same(a: &staa::output::Image, b: &staa::output::Image, what: &str) {
+    assert_eq!((a.width, a.height), (b.width, b.height), "{what}");
+    for (ca, cb) in a.channels.iter().zip(&b.channels) {
+        assert_eq!(ca.name, cb.name);
+        assert!(ca.data.iter().zip(&cb.data).all(|(x, y)| x.to_bits() == y.to_bits()), "{what}: channel {}", ca.name);
+    }
+}
+
+#[test]
+fn degenerate_triangles_render_as_nothing() {
+    // Zero-area quads, boxes and spheres, collinear and repeated OBJ corners, moving
+    // and spinning ones, and triangles both the camera and the sun see edge-on:
+    // the plane behind them is exactly what it is alone, unshadowed.
+    for method in METHODS {
+        for accel in ["embree", "brute"] {
+            let args = ["--method", method, "--accel", accel];
+            let alone = render_ok(&valid("plane.toml"), &args);
+            assert_plane(&alone, &format!("plane {method} {accel}"));
+            let with = render_ok(&valid("degenerate.toml"), &args);
+            assert_plane(&with, &format!("degenerate {method} {accel}"));
+            assert_same(&alone, &with, &format!("{method} {accel}"));
+        }
+    }
+}
+
+#[test]
+fn one_pixel_and_one_sample_render() {
+    for method in METHODS {
+        let img = render_ok(&valid("degenerate.toml"), &["--method", method, "--res", "1x1", "--spp", "1"]);
+        assert_eq!((img.width, img.height), (1, 1));
+        assert_plane(&img, &format!("1x1 {method}"));
+        let img = render_ok(&valid("plane.toml"), &["--method", method, "--res", "1x7", "--spp", "1"]);
+        assert_eq!((img.width, img.height), (1, 7));
+        assert_plane(&img, &format!("1x7 {method}"));
+    }
+}
+
+#[test]
+fn large_limits_render_where_memory_allows() {
+    // One tile for the whole image: the same image as the default tiles.
+    for method in METHODS {
+        let default = render_ok(&valid("degenerate.toml"), &["--method", method]);
+        let one_tile = render_ok(&valid("degenerate.toml"), &["--method", method, "--set", "render.tile_size=32768"]);
+        assert_same(&default, &one_tile, &format!("tile_size 32768 {method}"));
+    }
+    // The largest counts are accepted on small images.
+    let img = render_ok(&valid("plane.toml"), &["--method", "stochastic", "--spp", "65536", "--res", "2x2"]);
+    assert_plane(&img, "spp 65536");
+    let img = render_ok(
+        &valid("plane.toml"),
+        &["--set", "render.visibility_adaptive=65536", "--set", "render.shading_adaptive=65536", "--res", "4x4"],
+    );
+    assert_plane(&img, "adaptive 65536");
+    let img = render_ok(&valid("plane.toml"), &["--threads", "1024", "--res", "4x4"]);
+    assert_plane(&img, "1024 threads");
+}
+
+#[test]
+fn textured_quad_has_the_texel_value() {
+    // sRGB 188 decoded to linear, computed here independently of staa.
+    let c = 188.0f64 / 255.0;
+    let want = ((c + 0.055) / 1.055).powf(2.4) as f32;
+    for method in METHODS {
+        let img = render_ok(&valid("textured.toml"), &["--method", method]);
+        for name in ["R", "G", "B"] {
+            let v = channel(&img, name);
+            assert!(v.iter().all(|&x| (x - want).abs() < 1e-6), "{method} {name}: {v:?} vs {want}");
+        }
+    }
+}
