@@ -40,6 +40,8 @@ enum At {
     Marked,
     /// The scene file and the marked line, and `OBJ <obj>:<marked line of the OBJ>`.
     MarkedObj(&'static str),
+    /// The scene file and this line (a fixture that cannot carry a marker).
+    Line(usize),
     /// The scene file, without a line (a `--set` override, an I/O error).
     File,
     /// No file: the command line itself is wrong.
@@ -106,6 +108,12 @@ fn check(c: &Case) -> Option<String> {
                 problems.push(format!("does not start with `{want}`"));
             }
         }
+        At::Line(line) => {
+            let want = format!("staa: error: {scene}:{line}: ");
+            if !err.starts_with(&want) {
+                problems.push(format!("does not start with `{want}`"));
+            }
+        }
         At::File => {
             let want = format!("staa: error: {scene}: ");
             if !err.starts_with(&want) {
@@ -147,6 +155,9 @@ fn run_all(cases: &[Case]) {
 fn toml_cases() -> Vec<Case> {
     vec![
         case("syntax.toml", At::Marked, &["TOML syntax error", "width = 512 512"]),
+        // Found by fuzzing: toml_edit 0.23 panicked on it ("setting a key should set a
+        // prefix"); 0.25 reports it.
+        case("parser_panic.toml", At::Line(1), &["TOML syntax error"]),
         case("unterminated_string.toml", At::Marked, &["TOML syntax error"]),
         case("duplicate_key.toml", At::Marked, &["TOML syntax error", "duplicate key"]),
         case("duplicate_table.toml", At::Marked, &["TOML syntax error"]),
