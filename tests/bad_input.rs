@@ -301,6 +301,31 @@ fn bad_command_lines_are_refused() {
     run_all(&command_line_cases());
 }
 
+/// A scene or OBJ without read permission (meaningful only when not run as root,
+/// who reads anything: then the folder and device cases above stand in for it).
+#[test]
+fn files_without_read_permission_are_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("locked.toml");
+    let obj = dir.path().join("locked.obj");
+    std::fs::write(&scene, "[render]\nspp = 1\n").unwrap();
+    std::fs::write(&obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let open = dir.path().join("open.toml");
+    std::fs::write(&open, "[[objects]]\nshape = { mesh = \"locked.obj\" }   # ERROR\n").unwrap();
+    for f in [&scene, &obj] {
+        std::fs::set_permissions(f, std::fs::Permissions::from_mode(0o000)).unwrap();
+    }
+    if std::fs::read(&scene).is_ok() {
+        eprintln!("running as root: permissions do not stop reading, nothing to test");
+        return;
+    }
+    run_all(&[
+        cli(scene, &[], At::File, &["Permission denied"]),
+        cli(open, &[], At::Marked, &["cannot read OBJ", "locked.obj", "Permission denied"]),
+    ]);
+}
+
 #[test]
 fn the_corpus_is_large_and_covers_every_fixture() {
     let all: Vec<Case> = [toml_cases(), value_cases(), file_cases(), limit_cases(), command_line_cases()]
