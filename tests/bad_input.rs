@@ -155,9 +155,10 @@ fn run_all(cases: &[Case]) {
 fn toml_cases() -> Vec<Case> {
     vec![
         case("syntax.toml", At::Marked, &["TOML syntax error", "width = 512 512"]),
-        // Found by fuzzing: toml_edit 0.23 panicked on it ("setting a key should set a
-        // prefix"); 0.25 reports it.
+        // Found by fuzzing: toml_edit's document builder panicked on these ("setting a
+        // key should set a prefix"; the first in 0.23, the second in 0.25 too).
         case("parser_panic.toml", At::Line(1), &["TOML syntax error"]),
+        case("parser_panic_2.toml", At::Line(1), &["TOML syntax error"]),
         case("unterminated_string.toml", At::Marked, &["TOML syntax error"]),
         case("duplicate_key.toml", At::Marked, &["TOML syntax error", "duplicate key"]),
         case("duplicate_table.toml", At::Marked, &["TOML syntax error"]),

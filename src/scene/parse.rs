@@ -527,6 +527,13 @@ pub fn parse_overrides(overrides: &[(String, String)]) -> crate::Result<Vec<Over
         .iter()
         .map(|(k, v)| {
             let text = format!("{k}={v}");
+            // `toml` checks the key first (see `read_document`).
+            if let Err(e) = toml::from_str::<toml::Table>(&format!("{} = 0", k.trim())) {
+                return Err(Error::invalid(format!(
+                    "--set {text}: `{k}` is not a dotted TOML key: {}",
+                    e.message().trim()
+                )));
+            }
             let keys = toml_edit::Key::parse(k.trim()).map_err(|e| {
                 Error::invalid(format!("--set {text}: `{k}` is not a dotted TOML key: {}", e.message()))
             })?;
@@ -547,8 +554,13 @@ pub fn parse_overrides(overrides: &[(String, String)]) -> crate::Result<Vec<Over
 }
 
 /// The value of an override: a TOML value if it parses as one, else the string.
+/// (`toml` checks it before toml_edit sees it, as in [`read_document`].)
 fn override_value(v: &str) -> toml_edit::Value {
-    v.trim().parse::<toml_edit::Value>().unwrap_or_else(|_| toml_edit::Value::from(v))
+    let v = v.trim();
+    match v.parse::<toml::Value>() {
+        Ok(_) => v.parse::<toml_edit::Value>().unwrap_or_else(|_| toml_edit::Value::from(v)),
+        Err(_) => toml_edit::Value::from(v),
+    }
 }
 
 fn seg_key(seg: &Seg) -> String {
@@ -667,13 +679,16 @@ fn set_in_value(
 /// (quoting the line), or naming the `--set` override responsible.
 pub fn read_document(file: &Path, text: &str, overrides: &[(String, String)]) -> crate::Result<(SceneFile, Source)> {
     let parsed = parse_overrides(overrides)?;
-    let source = Source::new(file, text, parsed.clone());
 
-    // Syntax first, on the original text.
-    if let Err(e) = text.parse::<toml_edit::DocumentMut>() {
+    // Syntax first, on the original text, by `toml` (the parser that reads the
+    // document below). Only text it accepts goes to toml_edit (the source map, the
+    // overrides): toml_edit's document builder panics on some invalid input
+    // (fuzz/README.md, Findings).
+    if let Err(e) = toml::from_str::<toml::Table>(text) {
         let line = e.span().map(|s| line_of_offset(text, s.start));
         return Err(syntax_error(file, text, line, e.message()));
     }
+    let source = Source::new(file, text, parsed.clone());
 
     let effective = if parsed.is_empty() {
         text.to_string()
