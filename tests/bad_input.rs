@@ -356,7 +356,10 @@ fn sample_size_estimate_is_a_lower_bound() {
 /// Renders `scene` with `args` and returns the EXR's channels by name.
 fn render_ok(scene: &Path, args: &[&str]) -> staa::output::Image {
     let dir = tempfile::tempdir().unwrap();
-    let args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+    let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+    if !cfg!(feature = "embree") && !args.iter().any(|a| a == "--accel") {
+        args.extend(["--accel".to_string(), "brute".to_string()]);
+    }
     let o = render(scene, dir.path(), &args);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{} {args:?}: {err}", scene.display());
@@ -413,7 +416,8 @@ fn degenerate_triangles_render_as_nothing() {
     // and spinning ones, and triangles both the camera and the sun see edge-on:
     // the plane behind them is exactly what it is alone, unshadowed.
     for method in METHODS {
-        for accel in ["embree", "brute"] {
+        let accels: &[&str] = if cfg!(feature = "embree") { &["embree", "brute"] } else { &["brute"] };
+        for &accel in accels {
             let args = ["--method", method, "--accel", accel];
             let alone = render_ok(&valid("plane.toml"), &args);
             assert_plane(&alone, &format!("plane {method} {accel}"));
