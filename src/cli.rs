@@ -54,6 +54,10 @@ impl Command {
     }
 }
 
+/// Most worker threads `--threads` accepts (a thread pool of 10⁵ threads exhausts
+/// the machine's memory before it renders anything).
+pub const MAX_THREADS: usize = 1024;
+
 /// Runs the command line; returns the process exit code.
 pub fn main() -> u8 {
     let cli = match Cli::try_parse() {

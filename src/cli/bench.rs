@@ -49,8 +49,8 @@ pub(super) fn run(args: &BenchArgs) -> Result<()> {
             other => return Err(Error::invalid(format!("--suites: unknown suite {other:?} (error, ladder, accel, scaling)"))),
         }
     }
-    if args.repeats == 0 || args.reference_spp < 2 || args.threads == Some(0) || !(args.target_rmse > 0.0) {
-        return Err(Error::invalid("--repeats and --threads must be >= 1, --reference-spp >= 2, --target-rmse > 0"));
+    if args.repeats == 0 || args.reference_spp < 2 || args.threads.is_some_and(|t| t == 0 || t > super::MAX_THREADS) || !(args.target_rmse > 0.0) {
+        return Err(Error::invalid("--repeats must be >= 1, --threads 1..=1024, --reference-spp >= 2, --target-rmse > 0"));
     }
     let scenes = if args.scenes.is_empty() {
         ["checker_fall", "spot_sweep", "door_swing"].iter().map(|s| PathBuf::from(format!("scenes/{s}.toml"))).collect()

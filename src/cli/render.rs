@@ -354,8 +354,12 @@ fn path_for(pattern: &Path, frame: Option<u32>) -> Result<PathBuf> {
 pub(super) fn run(args: &RenderArgs) -> Result<()> {
     let start = Instant::now();
     let overrides = overrides(args)?;
-    if args.threads == Some(0) {
-        return Err(Error::invalid("--threads must be at least 1"));
+    match args.threads {
+        Some(0) => return Err(Error::invalid("--threads must be at least 1")),
+        Some(t) if t > super::MAX_THREADS => {
+            return Err(Error::invalid(format!("--threads {t}: at most {}", super::MAX_THREADS)));
+        }
+        _ => {}
     }
     let crop = args.crop.as_deref().map(parse_crop).transpose()?;
     let frames = args.frames.as_deref().map(parse_frames).transpose()?;

@@ -236,11 +236,31 @@ pub struct CheckerSpec {
 }
 
 /// The table forms of an albedo: `{ checker = {...} }` or `{ texture = "file.png" }`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(rename_all = "lowercase")]
-enum AlbedoTable {
-    Checker(CheckerSpec),
-    Texture(String),
+const ALBEDO_TABLES: &[&str] = &["checker", "texture"];
+
+/// The key of a table that must have exactly one (`{ KIND = ... }`, a variant).
+fn first_key<'de, A: MapAccess<'de>>(
+    map: &mut A,
+    what: &str,
+    kinds: &'static [&'static str],
+) -> Result<String, A::Error> {
+    match map.next_key::<String>()? {
+        Some(k) => Ok(k),
+        None => Err(de::Error::custom(format!(
+            "`{what}` takes a table with one key (`{}`), found an empty table",
+            kinds.join("`, `")
+        ))),
+    }
+}
+
+/// Fails if a one-key table has a second key (serde's derived enums would ignore it).
+fn no_second_key<'de, A: MapAccess<'de>>(map: &mut A, what: &str, first: &str) -> Result<(), A::Error> {
+    match map.next_key::<String>()? {
+        Some(k) => {
+            Err(de::Error::custom(format!("`{what}` takes a table with one key, found both `{first}` and `{k}`")))
+        }
+        None => Ok(()),
+    }
 }
 
 /// A material's albedo: a number (grey), `[r, g, b]`, a checker or a texture.
@@ -270,11 +290,15 @@ impl<'de> Visitor<'de> for AlbedoVisitor {
     fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<AlbedoSpec, A::Error> {
         Splat3Visitor.visit_seq(seq).map(AlbedoSpec::Constant)
     }
-    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<AlbedoSpec, A::Error> {
-        Ok(match AlbedoTable::deserialize(de::value::MapAccessDeserializer::new(map))? {
-            AlbedoTable::Checker(c) => AlbedoSpec::Checker(c),
-            AlbedoTable::Texture(t) => AlbedoSpec::Texture(t),
-        })
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<AlbedoSpec, A::Error> {
+        let kind = first_key(&mut map, "albedo", ALBEDO_TABLES)?;
+        let albedo = match kind.as_str() {
+            "checker" => AlbedoSpec::Checker(map.next_value()?),
+            "texture" => AlbedoSpec::Texture(map.next_value()?),
+            other => return Err(de::Error::unknown_variant(other, ALBEDO_TABLES)),
+        };
+        no_second_key(&mut map, "albedo", &kind)?;
+        Ok(albedo)
     }
 }
 
@@ -355,14 +379,42 @@ pub struct SphereSpec {
 }
 
 /// An object's `shape`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone)]
 pub enum ShapeSpec {
     Quad(QuadSpec),
     Box(BoxSpec),
     Sphere(SphereSpec),
     /// A Wavefront OBJ file, relative to the scene file.
     Mesh(String),
+}
+
+const SHAPES: &[&str] = &["quad", "box", "sphere", "mesh"];
+
+struct ShapeVisitor;
+
+impl<'de> Visitor<'de> for ShapeVisitor {
+    type Value = ShapeSpec;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "a shape table: {{ quad = {{ .. }} }}, {{ box = {{ .. }} }}, {{ sphere = {{ .. }} }} or {{ mesh = \"file.obj\" }}")
+    }
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ShapeSpec, A::Error> {
+        let kind = first_key(&mut map, "shape", SHAPES)?;
+        let shape = match kind.as_str() {
+            "quad" => ShapeSpec::Quad(map.next_value()?),
+            "box" => ShapeSpec::Box(map.next_value()?),
+            "sphere" => ShapeSpec::Sphere(map.next_value()?),
+            "mesh" => ShapeSpec::Mesh(map.next_value()?),
+            other => return Err(de::Error::unknown_variant(other, SHAPES)),
+        };
+        no_second_key(&mut map, "shape", &kind)?;
+        Ok(shape)
+    }
+}
+
+impl<'de> Deserialize<'de> for ShapeSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(ShapeVisitor)
+    }
 }
 
 /// `rotate = { axis = [x, y, z], angle = degrees }`.
@@ -479,6 +531,13 @@ pub fn parse_overrides(overrides: &[(String, String)]) -> crate::Result<Vec<Over
         .iter()
         .map(|(k, v)| {
             let text = format!("{k}={v}");
+            // `toml` checks the key first (see `read_document`).
+            if let Err(e) = toml::from_str::<toml::Table>(&format!("{} = 0", k.trim())) {
+                return Err(Error::invalid(format!(
+                    "--set {text}: `{k}` is not a dotted TOML key: {}",
+                    e.message().trim()
+                )));
+            }
             let keys = toml_edit::Key::parse(k.trim()).map_err(|e| {
                 Error::invalid(format!("--set {text}: `{k}` is not a dotted TOML key: {}", e.message()))
             })?;
@@ -499,8 +558,13 @@ pub fn parse_overrides(overrides: &[(String, String)]) -> crate::Result<Vec<Over
 }
 
 /// The value of an override: a TOML value if it parses as one, else the string.
+/// (`toml` checks it before toml_edit sees it, as in [`read_document`].)
 fn override_value(v: &str) -> toml_edit::Value {
-    v.trim().parse::<toml_edit::Value>().unwrap_or_else(|_| toml_edit::Value::from(v))
+    let v = v.trim();
+    match v.parse::<toml::Value>() {
+        Ok(_) => v.parse::<toml_edit::Value>().unwrap_or_else(|_| toml_edit::Value::from(v)),
+        Err(_) => toml_edit::Value::from(v),
+    }
 }
 
 fn seg_key(seg: &Seg) -> String {
@@ -619,13 +683,16 @@ fn set_in_value(
 /// (quoting the line), or naming the `--set` override responsible.
 pub fn read_document(file: &Path, text: &str, overrides: &[(String, String)]) -> crate::Result<(SceneFile, Source)> {
     let parsed = parse_overrides(overrides)?;
-    let source = Source::new(file, text, parsed.clone());
 
-    // Syntax first, on the original text.
-    if let Err(e) = text.parse::<toml_edit::DocumentMut>() {
+    // Syntax first, on the original text, by `toml` (the parser that reads the
+    // document below). Only text it accepts goes to toml_edit (the source map, the
+    // overrides): toml_edit's document builder panics on some invalid input
+    // (fuzz/README.md, Findings).
+    if let Err(e) = toml::from_str::<toml::Table>(text) {
         let line = e.span().map(|s| line_of_offset(text, s.start));
         return Err(syntax_error(file, text, line, e.message()));
     }
+    let source = Source::new(file, text, parsed.clone());
 
     let effective = if parsed.is_empty() {
         text.to_string()
