@@ -285,7 +285,13 @@ intensity = 20
         let culls = staa::render::visibility::front_faces_only(scene).iter().any(|&b| b);
         assert_eq!(stats_on.counters.get("back_faces_skipped") > 0.0, culls);
         assert_eq!(stats_off.counters.get("back_faces_skipped"), 0.0);
+        assert_eq!(stats_off.counters.get("occluded_skipped"), 0.0);
     }
+    // In front of its own back half, the moving ball hides it: those candidates are
+    // never solved.
+    let a = accel::build(&ball, ball.settings.accel).unwrap();
+    let (_, stats) = render_with(&ball, a.as_ref(), true);
+    assert!(stats.counters.get("occluded_skipped") > 0.0);
     // Without motion every candidate takes the static test: no root solve at all.
     let a = accel::build(&frozen, frozen.settings.accel).unwrap();
     let (_, stats) = render_with(&frozen, a.as_ref(), true);

@@ -614,6 +614,7 @@ impl RegionSampler for Analytic<'_> {
         counters.add("static_coverage_tests", vstats.static_tests as f64);
         counters.add("moving_coverage_solves", vstats.moving_solves as f64);
         counters.add("back_faces_skipped", vstats.back_faces_skipped as f64);
+        counters.add("occluded_skipped", vstats.occluded_skipped as f64);
         counters.add("visible_spans", vstats.spans as f64);
         counters.add("depth_solves", vstats.depth_solves as f64);
         counters.add("shading_positions_adaptive", extra_positions_total as f64);

@@ -100,6 +100,8 @@ pub struct VisStats {
     pub moving_solves: u64,
     /// Candidates skipped as back faces of closed meshes seen from outside.
     pub back_faces_skipped: u64,
+    /// Candidates not solved because something nearer covers the whole shutter.
+    pub occluded_skipped: u64,
     pub spans: u64,
     pub depth_solves: u64,
     pub seconds_candidates: f64,
@@ -142,6 +144,10 @@ pub struct Visibility<'a> {
     events: Vec<(f64, bool, u32)>,
     /// Per piece: its depth range over its covering interval, NaN until needed.
     ranges: Vec<(f64, f64)>,
+    /// Solving order: `(box entry distance, box exit distance, candidate)`.
+    order: Vec<(f64, f64, u32)>,
+    /// Union of the covering pieces found so far (sorted, disjoint).
+    covered: Vec<(f64, f64)>,
     /// Direct-mapped cache of the direction-independent part of the solver
     /// (`D(u)` and its sign runs, edge set-up) per (object, triangle, segment):
     /// neighbouring samples of a tile meet the same candidates.
@@ -149,6 +155,7 @@ pub struct Visibility<'a> {
     static_tests: u64,
     moving_solves: u64,
     back_faces: u64,
+    occluded: u64,
 }
 
 const PREPARED_CACHE: usize = 1 << 12;
@@ -175,10 +182,13 @@ impl<'a> Visibility<'a> {
             intervals: Vec::new(),
             events: Vec::new(),
             ranges: Vec::new(),
+            order: Vec::new(),
+            covered: Vec::new(),
             prepared: vec![None; PREPARED_CACHE],
             static_tests: 0,
             moving_solves: 0,
             back_faces: 0,
+            occluded: 0,
         }
     }
 
@@ -205,10 +215,12 @@ impl<'a> Visibility<'a> {
         self.static_tests = 0;
         self.moving_solves = 0;
         self.back_faces = 0;
+        self.occluded = 0;
         self.coverage(d);
         stats.static_tests += self.static_tests;
         stats.moving_solves += self.moving_solves;
         stats.back_faces_skipped += self.back_faces;
+        stats.occluded_skipped += self.occluded;
         let t_depth = Instant::now();
         stats.seconds_coverage += (t_depth - t_cov).as_secs_f64();
 
@@ -217,18 +229,53 @@ impl<'a> Visibility<'a> {
         stats.seconds_depth += t_depth.elapsed().as_secs_f64();
     }
 
-    /// Exact coverage of every candidate; fills `pieces`, `geo`, `meta`.
+    /// Exact coverage of every candidate; fills `pieces`, `geo`, `meta` (slot `i`
+    /// is candidate `i` of the sorted candidate list).
+    ///
+    /// With the shortcuts on, candidates are solved front to back by the entry
+    /// distance of the ray into their segment's box, and once the covering pieces
+    /// found so far cover the whole shutter with every one of them nearer than
+    /// some depth `T` (their boxes' exit distances), every candidate whose box
+    /// starts beyond `T` is hidden at every time and is not solved (counted as
+    /// `occluded_skipped`). A static covering triangle hides everything beyond
+    /// its distance on its own. The visible lists are the same; the order of
+    /// the pieces (and with it every tie-break downstream) is the candidate
+    /// order either way.
     fn coverage(&mut self, d: DVec3) {
         self.pieces.clear();
         self.geo.clear();
         self.meta.clear();
+        let n = self.cands.len();
+        self.geo.resize(n, None);
+        self.meta.extend_from_slice(&self.cands);
+        self.order.clear();
+        self.covered.clear();
+        if self.shortcuts {
+            for (ci, c) in self.cands.iter().enumerate() {
+                let mesh = &self.scene.objects[c.object as usize].mesh;
+                let (near, far) = box_span(d, &mesh.segment_vertices(c.triangle, c.segment));
+                self.order.push((near, far, ci as u32));
+            }
+            self.order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.2.cmp(&y.2)));
+        } else {
+            self.order.extend((0..n as u32).map(|ci| (0.0, f64::INFINITY, ci)));
+        }
         // Nearest static covering triangle (distance, candidate slot).
         let mut best_static: Option<(f64, usize)> = None;
-        for ci in 0..self.cands.len() {
-            let c = self.cands[ci];
+        // Everything beyond this distance is hidden at every time.
+        let mut hidden_beyond = f64::INFINITY;
+        // Farthest exit distance of the candidates that gave covering pieces.
+        let mut cover_far = 0.0f64;
+        for oi in 0..self.order.len() {
+            let (near, far, ci) = self.order[oi];
+            if near > hidden_beyond {
+                self.occluded += (self.order.len() - oi) as u64;
+                break;
+            }
+            let slot = ci as usize;
+            let c = self.cands[slot];
             let mesh = &self.scene.objects[c.object as usize].mesh;
             let idx = mesh.triangles[c.triangle as usize];
-            let slot = self.geo.len();
             let front_only = self.shortcuts && self.front_only.get(c.object as usize).copied().unwrap_or(false);
             if mesh.is_static() && self.shortcuts {
                 let verts = mesh.segment_vertices(c.triangle, c.segment);
@@ -237,8 +284,6 @@ impl<'a> Visibility<'a> {
                 // A back face of a closed mesh seen from outside is never visible.
                 if front_only && !(tri[0].dot(tri[1].cross(tri[2])) < 0.0) {
                     self.back_faces += 1;
-                    self.geo.push(None);
-                    self.meta.push(c);
                     continue;
                 }
                 if coverage::static_covers(d, tri, idx) {
@@ -253,11 +298,10 @@ impl<'a> Visibility<'a> {
                     if replace {
                         best_static = Some((distance, slot));
                     }
-                    self.geo.push(Some(SpanGeometry::Static { bary, distance }));
-                    self.meta.push(c);
-                } else {
-                    self.geo.push(None);
-                    self.meta.push(c);
+                    // It covers the whole shutter: nothing beyond it shows (the
+                    // box's exit distance bounds the computed distance as well).
+                    hidden_beyond = hidden_beyond.min(far.max(distance));
+                    self.geo[slot] = Some(SpanGeometry::Static { bary, distance });
                 }
                 continue;
             }
@@ -269,8 +313,6 @@ impl<'a> Visibility<'a> {
                 self.prepared[slot_c] = Some((c, PreparedTriangle::new(&tri)));
             }
             let Some((_, prep)) = &self.prepared[slot_c] else {
-                self.geo.push(None);
-                self.meta.push(c);
                 continue;
             };
             // Back faces of a closed mesh seen from outside are never visible: skip
@@ -279,8 +321,6 @@ impl<'a> Visibility<'a> {
             let d_runs = prep.d_runs();
             if front_only && d_runs.single_sign().is_some_and(|sg| sg >= 0) {
                 self.back_faces += 1;
-                self.geo.push(None);
-                self.meta.push(c);
                 continue;
             }
             self.intervals.clear();
@@ -289,13 +329,12 @@ impl<'a> Visibility<'a> {
                 clip_to_negative(&mut self.intervals, &d_runs);
             }
             if self.intervals.is_empty() {
-                self.geo.push(None);
-                self.meta.push(c);
                 continue;
             }
             let geometry = SpanGeometry::Moving { edges: prep.edge_polys(d), d: prep.d_poly(), segments: mesh.segments().max(1) };
             let segments = mesh.segments();
             let k = c.segment as f64;
+            let mut any = false;
             for &(u0, u1) in &self.intervals {
                 let (t0, t1) = if segments == 0 {
                     (u0, u1)
@@ -304,11 +343,23 @@ impl<'a> Visibility<'a> {
                 };
                 if t1 > t0 {
                     self.pieces.push(Piece { cand: slot, t0, t1 });
+                    if self.shortcuts {
+                        add_interval(&mut self.covered, t0, t1);
+                    }
+                    any = true;
                 }
             }
-            self.geo.push(Some(geometry));
-            self.meta.push(c);
+            if any && self.shortcuts {
+                cover_far = cover_far.max(far);
+                if matches!(self.covered.as_slice(), [(a, b)] if *a <= 0.0 && *b >= 1.0) {
+                    hidden_beyond = hidden_beyond.min(cover_far);
+                }
+            }
+            self.geo[slot] = Some(geometry);
         }
+        // Pieces in candidate order (each candidate's in time order), whatever the
+        // order of solving.
+        self.pieces.sort_by_key(|p| p.cand);
         if let Some((_, slot)) = best_static {
             self.pieces.push(Piece { cand: slot, t0: 0.0, t1: 1.0 });
         }
@@ -510,6 +561,53 @@ pub fn front_faces_only(scene: &Scene) -> Vec<bool> {
         .collect()
 }
 
+/// The distances `(near, far)` along the ray `s d`, `s >= 0`, between which it can
+/// meet the triangle of `verts` at any time of its segment: the ray's entry into
+/// and exit from the box of the six key positions (which contains the triangle at
+/// every time between them), widened by a relative 1e-9 for rounding.
+/// `(inf, inf)` when the ray misses the box.
+fn box_span(d: DVec3, verts: &[[glam::Vec3; 2]; 3]) -> (f64, f64) {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for v in verts.iter().flatten() {
+        let p = v.as_dvec3();
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    let (mut near, mut far) = (0.0f64, f64::INFINITY);
+    for axis in 0..3 {
+        let (l, h, di) = (lo[axis], hi[axis], d[axis]);
+        if di == 0.0 {
+            if l > 0.0 || h < 0.0 {
+                return (f64::INFINITY, f64::INFINITY);
+            }
+            continue;
+        }
+        let (a, b) = (l / di, h / di);
+        let (a, b) = if a <= b { (a, b) } else { (b, a) };
+        near = near.max(a);
+        far = far.min(b);
+    }
+    // NaN (non-finite vertices) falls through as "not missed".
+    if near > far * (1.0 + 1e-9) + f64::MIN_POSITIVE {
+        return (f64::INFINITY, f64::INFINITY);
+    }
+    (near * (1.0 - 1e-9), if far.is_nan() { f64::INFINITY } else { far * (1.0 + 1e-9) })
+}
+
+/// Adds `[t0, t1]` to a sorted list of disjoint intervals, merging what touches.
+fn add_interval(list: &mut Vec<(f64, f64)>, t0: f64, t1: f64) {
+    let i = list.partition_point(|iv| iv.1 < t0);
+    let mut j = i;
+    let (mut a, mut b) = (t0, t1);
+    while j < list.len() && list[j].0 <= b {
+        a = a.min(list[j].0);
+        b = b.max(list[j].1);
+        j += 1;
+    }
+    list.splice(i..j, std::iter::once((a, b)));
+}
+
 /// Intersects sorted disjoint intervals with the pieces where `runs` is negative.
 fn clip_to_negative(intervals: &mut Vec<(f64, f64)>, runs: &crate::math::poly::SignRuns) {
     let mut out: Vec<(f64, f64)> = Vec::with_capacity(intervals.len());
@@ -554,4 +652,52 @@ fn push_span(
         }
     }
     out.spans.push(Span { object: c.object, triangle: c.triangle, segment: c.segment, t0, t1, poly: slot_of_cand[slot] });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{add_interval, box_span};
+    use glam::{DVec3, Vec3};
+
+    #[test]
+    fn box_span_brackets_every_hit_of_the_moving_triangle() {
+        let mut state = 0x1234_5678u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for _ in 0..2000 {
+            let mut verts = [[Vec3::ZERO; 2]; 3];
+            for v in &mut verts {
+                let p = Vec3::new(next() as f32, next() as f32, -3.0 + 2.0 * next() as f32);
+                let m = Vec3::new(next() as f32, next() as f32, next() as f32) * 2.0;
+                *v = [p, p + m];
+            }
+            // A point of the triangle at some time, and the eye ray through it.
+            let (t, a, b) = (0.5 + 0.5 * next(), 0.5 + 0.5 * next(), 0.5 + 0.5 * next());
+            let (a, b) = if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) };
+            let at = |k: usize| verts[k][0].as_dvec3() * (1.0 - t) + verts[k][1].as_dvec3() * t;
+            let p = at(0) * (1.0 - a - b) + at(1) * a + at(2) * b;
+            let d = DVec3::new(p.x, p.y, p.z) * 0.37;
+            let s = p.length() / d.length();
+            let (near, far) = box_span(d, &verts);
+            assert!(near <= s && s <= far, "{near} <= {s} <= {far}");
+        }
+        // A box behind the eye is missed.
+        let behind = [[Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.1, 0.0, 2.0)]; 3];
+        assert_eq!(box_span(DVec3::new(0.0, 0.0, -1.0), &behind), (f64::INFINITY, f64::INFINITY));
+    }
+
+    #[test]
+    fn add_interval_merges_touching_and_overlapping() {
+        let mut l = Vec::new();
+        add_interval(&mut l, 0.5, 0.7);
+        add_interval(&mut l, 0.0, 0.2);
+        add_interval(&mut l, 0.8, 1.0);
+        assert_eq!(l, vec![(0.0, 0.2), (0.5, 0.7), (0.8, 1.0)]);
+        add_interval(&mut l, 0.2, 0.5);
+        assert_eq!(l, vec![(0.0, 0.7), (0.8, 1.0)]);
+        add_interval(&mut l, 0.6, 0.9);
+        assert_eq!(l, vec![(0.0, 1.0)]);
+    }
 }
