@@ -57,6 +57,8 @@ pub struct Suites {
     pub ladder: bool,
     pub accel: bool,
     pub scaling: bool,
+    /// The exact shortcuts on and off, and the cost of the AOVs.
+    pub shortcuts: bool,
 }
 
 /// One rendered configuration and what it measured.
@@ -79,6 +81,11 @@ pub struct Row {
     pub visibility_per_nonbg_pixel: Option<f64>,
     pub shading_per_nonbg_pixel: Option<f64>,
     pub candidates_per_visibility_sample: Option<f64>,
+    /// Candidates that reached the solver (root solves and static tests) per
+    /// visibility sample.
+    pub solved_per_visibility_sample: Option<f64>,
+    /// Thread-seconds spent on AOVs.
+    pub aov_seconds: f64,
     /// Free-form x value for scaling curves (resolution, triangles, ...).
     pub x: Option<f64>,
     pub triangles: usize,
@@ -91,6 +98,10 @@ struct Config {
     label: String,
     overrides: Vec<(String, String)>,
     accel: Option<AccelKind>,
+    /// The exact shortcuts ([`RenderOptions::shortcuts`]).
+    shortcuts: bool,
+    /// Every AOV computed (else none beyond the scene's).
+    all_aovs: bool,
 }
 
 fn cfg(label: &str, pairs: &[(&str, &str)]) -> Config {
@@ -98,6 +109,8 @@ fn cfg(label: &str, pairs: &[(&str, &str)]) -> Config {
         label: label.to_string(),
         overrides: pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
         accel: None,
+        shortcuts: true,
+        all_aovs: false,
     }
 }
 
@@ -161,7 +174,12 @@ fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, 
     let t = Instant::now();
     let accel = accel::build(&scene, scene.settings.accel)?;
     let accel_build_seconds = t.elapsed().as_secs_f64();
-    let ropts = RenderOptions { threads: opts.threads, ..RenderOptions::default() };
+    let aovs = if config.all_aovs {
+        crate::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true }
+    } else {
+        crate::scene::Aovs::default()
+    };
+    let ropts = RenderOptions { threads: opts.threads, shortcuts: config.shortcuts, aovs, ..RenderOptions::default() };
     let mut seconds = Vec::new();
     let mut last = None;
     for _ in 0..opts.repeats.max(1) {
@@ -271,6 +289,9 @@ fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Refer
         visibility_per_nonbg_pixel: per("nonbg_visibility_samples", "nonbg_pixels"),
         shading_per_nonbg_pixel: per("nonbg_shading_samples", "nonbg_pixels"),
         candidates_per_visibility_sample: per("candidates", "visibility_samples"),
+        solved_per_visibility_sample: (c.get("visibility_samples") > 0.0)
+            .then(|| (c.get("moving_coverage_solves") + c.get("static_coverage_tests")) / c.get("visibility_samples")),
+        aov_seconds: c.get("seconds.aov"),
         x,
         triangles: m.triangles,
         accel_build_seconds: m.accel_build_seconds,
@@ -376,6 +397,9 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<Row>> {
     if opts.suites.scaling {
         rows.extend(scaling_suite(opts)?);
     }
+    if opts.suites.shortcuts {
+        rows.extend(shortcuts_suite(&sources, &base, opts)?);
+    }
     report::write(opts, &rows)?;
     Ok(rows)
 }
@@ -416,6 +440,40 @@ fn accel_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchO
                     return Err(Error::Internal(format!("{}: analytic images differ between accelerators", src.name())));
                 }
             }
+        }
+    }
+    Ok(rows)
+}
+
+/// The exact shortcuts measured: each scene rendered analytic with them on and
+/// off (the images must agree: coverage `A` bit for bit, colour to 1e-5, the
+/// rounding of the static and moving solver paths), and with every AOV against
+/// none. Rows `"shortcuts on"`, `"shortcuts off"`, `"all AOVs"`.
+fn shortcuts_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchOptions) -> Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    let mut sources = sources.to_vec();
+    sources.push(SceneSource::Text { name: "moving_sphere_100k".into(), text: sphere_scene(158, 316, 1.0, 1) });
+    let analytic = [("render.method", "\"analytic\"")];
+    for src in &sources {
+        let on = cfg("shortcuts on", &analytic);
+        let off = Config { label: "shortcuts off".into(), shortcuts: false, ..on.clone() };
+        let aovs = Config { label: "all AOVs".into(), all_aovs: true, ..on.clone() };
+        let mut frames = Vec::new();
+        for c in [on, off, aovs] {
+            eprintln!("staa bench: shortcuts {} — {}", src.name(), c.label);
+            let m = render_config(src, base, &c, opts)?;
+            rows.push(row("shortcuts", &src.name(), &c, &m, None, None));
+            frames.push(m.frame);
+        }
+        let (a, b) = (&frames[0], &frames[1]);
+        let worst = rgb(a).iter().zip(rgb(b)).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let same_a = a.channel("A").zip(b.channel("A")).is_some_and(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+        if !(worst <= 1e-5) || !same_a {
+            return Err(Error::Internal(format!("{}: the shortcuts changed the image (colour by {worst}, coverage identical: {same_a})", src.name())));
+        }
+        let with_aovs = rgb(&frames[2]);
+        if rgb(a).iter().zip(&with_aovs).any(|(x, y)| x.to_bits() != y.to_bits()) {
+            return Err(Error::Internal(format!("{}: asking for AOVs changed the colour", src.name())));
         }
     }
     Ok(rows)

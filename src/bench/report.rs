@@ -68,12 +68,12 @@ fn write_file(path: &Path, text: &str) -> Result<()> {
 }
 
 fn csv(rows: &[Row]) -> String {
-    let mut s = String::from("suite,scene,label,method,accel,settings,seconds,seconds_min,seconds_max,rmse,rmse_raw,psnr,visibility_per_nonbg_pixel,shading_per_nonbg_pixel,candidates_per_visibility_sample,x,triangles,accel_build_seconds\n");
+    let mut s = String::from("suite,scene,label,method,accel,settings,seconds,seconds_min,seconds_max,rmse,rmse_raw,psnr,visibility_per_nonbg_pixel,shading_per_nonbg_pixel,candidates_per_visibility_sample,solved_per_visibility_sample,aov_seconds,x,triangles,accel_build_seconds\n");
     let o = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.suite,
             r.scene,
             r.label,
@@ -89,6 +89,8 @@ fn csv(rows: &[Row]) -> String {
             o(r.visibility_per_nonbg_pixel),
             o(r.shading_per_nonbg_pixel),
             o(r.candidates_per_visibility_sample),
+            o(r.solved_per_visibility_sample),
+            r.aov_seconds,
             o(r.x),
             r.triangles,
             r.accel_build_seconds
@@ -341,6 +343,38 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
             .collect();
         plot::loglog(&opts.out_dir.join("bench").join(format!("{suite}.png")), title, xlabel, "render seconds", &series)?;
     }
+
+    // Shortcuts.
+    let sc: Vec<&Row> = rows.iter().filter(|r| r.suite == "shortcuts").collect();
+    if !sc.is_empty() {
+        let _ = writeln!(md, "## The exact shortcuts, on and off\n");
+        let _ = writeln!(
+            md,
+            "`--no-shortcuts` turns off, all together, the static-geometry ray test, one temporal shading sample for time-constant shading, back-face skipping on closed meshes, the front-to-back occlusion skip and the empty-tile fill. Before these numbers were written the run checked that the images agree (coverage `A` bit for bit, colour within 1e-5: the static and moving solver paths round differently) and that asking for every AOV leaves the colour bit-identical.\n"
+        );
+        let _ = writeln!(md, "| scene | on s | off s | off / on | solved / vis. sample on | off | all AOVs s | AOV thread-s | AOV thread-s, none asked |");
+        let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+        for scene in &scenes {
+            let find = |l: &str| sc.iter().find(|r| &r.scene == scene && r.label == l);
+            let (Some(on), Some(off), Some(aov)) = (find("shortcuts on"), find("shortcuts off"), find("all AOVs")) else { continue };
+            let _ = writeln!(
+                md,
+                "| {scene} | {:.3} | {:.3} | {:.2} | {} | {} | {:.3} | {:.3} | {:.3} |",
+                on.seconds,
+                off.seconds,
+                off.seconds / on.seconds,
+                f(on.solved_per_visibility_sample, 1),
+                f(off.solved_per_visibility_sample, 1),
+                aov.seconds,
+                aov.aov_seconds,
+                on.aov_seconds
+            );
+        }
+        let _ = writeln!(md);
+    }
+
+    let _ = writeln!(md, "## The 4K production stress frame\n");
+    let _ = writeln!(md, "Measured apart, by `bash benches/stress.sh --doc docs/STRESS.md`: see [STRESS.md](STRESS.md).\n");
 
     // Criterion results, when `cargo bench` has been run in this tree.
     let crit = criterion_table(Path::new("target/criterion"));

@@ -83,7 +83,8 @@ pub(super) struct RenderArgs {
     #[arg(long, value_name = "FILE.png")]
     heatmap: Option<PathBuf>,
     /// Turn off the exact shortcuts (static geometry, time-constant shading,
-    /// back-face skipping, empty tiles): the same image, slower. For measuring them.
+    /// back-face skipping, occlusion skip, empty tiles): the same image, slower.
+    /// For measuring them.
     #[arg(long)]
     no_shortcuts: bool,
     /// No progress display and no messages but errors.
