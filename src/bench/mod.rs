@@ -414,10 +414,21 @@ pub fn accelerators() -> Vec<AccelKind> {
     v
 }
 
+/// The given scenes and the 100k-triangle moving sphere.
+fn with_moving_sphere(sources: &[SceneSource]) -> Vec<SceneSource> {
+    let mut v = sources.to_vec();
+    v.push(SceneSource::Text { name: "moving_sphere_100k".into(), text: sphere_scene(158, 316, 1.0, 1) });
+    v
+}
+
+/// Whether two channels hold the same floats, bit for bit.
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 fn accel_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchOptions) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
-    let mut sources = sources.to_vec();
-    sources.push(SceneSource::Text { name: "moving_sphere_100k".into(), text: sphere_scene(158, 316, 1.0, 1) });
+    let sources = with_moving_sphere(sources);
     for src in &sources {
         let configs = [
             cfg("analytic default", &[("render.method", "\"analytic\"")]),
@@ -433,9 +444,7 @@ fn accel_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchO
                 frames.push(m.frame);
             }
             if frames.len() == 2 && c.label.starts_with("analytic") {
-                let identical = frames[0].channels.iter().zip(&frames[1].channels).all(|(a, b)| {
-                    a.0 == b.0 && a.1.iter().zip(&b.1).all(|(x, y)| x.to_bits() == y.to_bits())
-                });
+                let identical = frames[0].channels.iter().zip(&frames[1].channels).all(|(a, b)| a.0 == b.0 && same_bits(&a.1, &b.1));
                 if !identical {
                     return Err(Error::Internal(format!("{}: analytic images differ between accelerators", src.name())));
                 }
@@ -451,8 +460,7 @@ fn accel_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchO
 /// none. Rows `"shortcuts on"`, `"shortcuts off"`, `"all AOVs"`.
 fn shortcuts_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchOptions) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
-    let mut sources = sources.to_vec();
-    sources.push(SceneSource::Text { name: "moving_sphere_100k".into(), text: sphere_scene(158, 316, 1.0, 1) });
+    let sources = with_moving_sphere(sources);
     let analytic = [("render.method", "\"analytic\"")];
     for src in &sources {
         let on = cfg("shortcuts on", &analytic);
@@ -466,13 +474,13 @@ fn shortcuts_suite(sources: &[SceneSource], base: &[(String, String)], opts: &Be
             frames.push(m.frame);
         }
         let (a, b) = (&frames[0], &frames[1]);
-        let worst = rgb(a).iter().zip(rgb(b)).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
-        let same_a = a.channel("A").zip(b.channel("A")).is_some_and(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+        let colour = rgb(a);
+        let worst = colour.iter().zip(rgb(b)).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let same_a = a.channel("A").zip(b.channel("A")).is_some_and(|(x, y)| same_bits(x, y));
         if !(worst <= 1e-5) || !same_a {
             return Err(Error::Internal(format!("{}: the shortcuts changed the image (colour by {worst}, coverage identical: {same_a})", src.name())));
         }
-        let with_aovs = rgb(&frames[2]);
-        if rgb(a).iter().zip(&with_aovs).any(|(x, y)| x.to_bits() != y.to_bits()) {
+        if !same_bits(&colour, &rgb(&frames[2])) {
             return Err(Error::Internal(format!("{}: asking for AOVs changed the colour", src.name())));
         }
     }
