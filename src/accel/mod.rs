@@ -109,7 +109,11 @@ pub fn build(scene: &Scene, kind: AccelKind) -> Result<Box<dyn Accel>> {
 /// up to ~1e-6 outside the exact box (REFERENCES.md); 16 ulps of the largest
 /// coordinate magnitude of the box plus a tiny absolute term is plenty.
 pub fn pad_box(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
-    let mag = lo.abs().max(hi.abs()).max_element();
-    let pad = mag * (16.0 * f32::EPSILON) + 1e-30;
+    let pad = pad_for(lo.abs().max(hi.abs()).max_element());
     (lo - Vec3::splat(pad), hi + Vec3::splat(pad))
+}
+
+/// The padding [`pad_box`] applies to a box whose largest coordinate magnitude is `mag`.
+pub fn pad_for(mag: f32) -> f32 {
+    mag * (16.0 * f32::EPSILON) + 1e-30
 }

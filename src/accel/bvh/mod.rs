@@ -393,8 +393,7 @@ fn quantised_interval(seg: u32, segments: u32) -> (u16, u16) {
 /// The padding `pad_box` applies to the box `[lo, hi]` (same formula).
 #[inline]
 fn pad_of(lo: Vec3, hi: Vec3) -> f32 {
-    let mag = lo.abs().max(hi.abs()).max_element();
-    mag * (16.0 * f32::EPSILON) + 1e-30
+    crate::accel::pad_for(lo.abs().max(hi.abs()).max_element())
 }
 
 /// The padded box of triangle `tri` swept over segment `seg` (the box of its six

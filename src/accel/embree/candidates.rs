@@ -1,16 +1,22 @@
-//! Candidate collection for the analytic solver: the user-geometry primitives are
-//! (triangle, motion segment) pairs whose boxes are the triangle swept over the
-//! segment (min/max of its 6 key vertices), padded by [`pad_box`]. Embree's
-//! traversal finds the boxes a ray may cross; [`SweptBoxes::visit`] confirms each
-//! with a conservative slab test (Embree skips the box test when the BVH is a single
-//! leaf) and appends the [`Candidate`].
+//! The two user geometries of the Embree backend (safe code only: the FFI glue
+//! is in [`super::scene`]; each touches nothing but the mesh data it copies at
+//! build time):
 //!
-//! Safe code only: the FFI glue is in [`super::scene`]. Touches nothing but the mesh
-//! data it copies at build time.
+//! * [`SweptBoxes`], candidate collection for the analytic solver: primitives are
+//!   (triangle, motion segment) pairs whose boxes are the triangle swept over the
+//!   segment (min/max of its 6 key vertices), padded by [`pad_box`]. Embree's
+//!   traversal finds the boxes a ray may cross; [`SweptBoxes::visit`] confirms each
+//!   with a conservative slab test (Embree skips the box test when the BVH is a
+//!   single leaf) and appends the [`Candidate`].
+//! * [`TimeBoxes`], the exact occlusion test at one time: primitives are the
+//!   triangles of a shadow caster, with one box per motion key (Embree's
+//!   motion-blur user geometry), so a shadow ray at time `t` meets only the boxes
+//!   interpolated to `t` — not every segment's sweep — and [`TimeBoxes::visit`]
+//!   runs the backend-independent exact predicate (`brute::exact_hit_at`) on each.
 
 use super::scene::UserPrimitives;
-use crate::accel::brute::{exact_hit_at, segment_of_time};
-use crate::accel::{pad_box, Candidate};
+use crate::accel::brute::exact_hit_at;
+use crate::accel::{pad_box, pad_for, Candidate};
 use crate::scene::MotionMesh;
 use glam::{DVec3, Vec3};
 
@@ -21,13 +27,10 @@ pub(super) struct SweptBoxes {
     segments: u32,
     /// Padded boxes `[lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]`, one per primitive.
     boxes: Vec<[f32; 6]>,
-    /// Keys and triangles (only) for the exact occlusion test.
-    mesh: MotionMesh,
-    casts_shadows: bool,
 }
 
 impl SweptBoxes {
-    pub(super) fn new(object: u32, mesh: &MotionMesh, casts_shadows: bool) -> SweptBoxes {
+    pub(super) fn new(object: u32, mesh: &MotionMesh) -> SweptBoxes {
         let segments = mesh.segments().max(1);
         let mut boxes = Vec::with_capacity(mesh.triangles.len() * segments as usize);
         for tri in 0..mesh.triangles.len() as u32 {
@@ -39,37 +42,13 @@ impl SweptBoxes {
                 boxes.push([lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]);
             }
         }
-        let mesh = MotionMesh { keys: mesh.keys.clone(), triangles: mesh.triangles.clone(), ..MotionMesh::default() };
-        SweptBoxes { object, segments, boxes, mesh, casts_shadows }
+        SweptBoxes { object, segments, boxes }
     }
 
-    /// Bytes held by the boxes and the copied keys and triangles.
+    /// Bytes held by the boxes.
     pub(super) fn memory_bytes(&self) -> u64 {
-        let keys: usize = self.mesh.keys.iter().map(|k| k.capacity() * std::mem::size_of::<Vec3>()).sum();
-        (self.boxes.capacity() * std::mem::size_of::<[f32; 6]>()
-            + keys
-            + self.mesh.triangles.capacity() * 12
-            + std::mem::size_of::<Self>()) as u64
+        (self.boxes.capacity() * std::mem::size_of::<[f32; 6]>() + std::mem::size_of::<Self>()) as u64
     }
-}
-
-/// An exact occlusion query at one time: the backend-independent shadow test
-/// (`brute::exact_hit_at` on every shadow caster of the segment containing `time`
-/// whose box the ray meets), so every accelerator answers it identically.
-pub(super) struct OcclusionQuery {
-    pub(super) ray: SlabRay,
-    pub(super) origin: DVec3,
-    pub(super) dir: DVec3,
-    pub(super) tmin: f64,
-    pub(super) tmax: f64,
-    pub(super) time: f64,
-    pub(super) hit: bool,
-}
-
-/// What a traversal of the swept boxes collects.
-pub(super) enum BoxQuery {
-    Candidates(CandidateQuery),
-    Occlusion(OcclusionQuery),
 }
 
 /// The state of one candidate query: the ray prepared for slab tests, and the
@@ -80,45 +59,104 @@ pub(super) struct CandidateQuery {
 }
 
 impl UserPrimitives for SweptBoxes {
-    type Query = BoxQuery;
+    type Query = CandidateQuery;
 
     fn count(&self) -> u32 {
         self.boxes.len() as u32
     }
 
-    fn bounds(&self, prim: u32) -> (Vec3, Vec3) {
+    fn bounds(&self, prim: u32, _step: u32) -> (Vec3, Vec3) {
         match self.boxes.get(prim as usize) {
             Some(b) => (Vec3::new(b[0], b[1], b[2]), Vec3::new(b[3], b[4], b[5])),
             None => (Vec3::ONE, Vec3::ZERO), // unreachable (count = boxes.len()); empty
         }
     }
 
-    fn visit(&self, prim: u32, query: &mut BoxQuery) -> bool {
-        let Some(b) = self.boxes.get(prim as usize) else { return false };
-        match query {
-            BoxQuery::Candidates(q) => {
-                if q.ray.meets(b) {
-                    q.out.push(Candidate { object: self.object, triangle: prim / self.segments, segment: prim % self.segments });
-                }
-                false
-            }
-            BoxQuery::Occlusion(q) => {
-                if !self.casts_shadows || prim % self.segments != segment_of_time(self.mesh.segments(), q.time) {
-                    return false;
-                }
-                if !q.ray.meets_before(b, q.tmax) {
-                    return false;
-                }
-                let tri = prim / self.segments;
-                if let Some(s) = exact_hit_at(&self.mesh, tri, q.origin, q.dir, q.time) {
-                    if s > q.tmin && s < q.tmax {
-                        q.hit = true;
-                        return true;
-                    }
-                }
-                false
+    fn visit(&self, prim: u32, q: &mut CandidateQuery) -> bool {
+        if let Some(b) = self.boxes.get(prim as usize) {
+            if q.ray.meets(b) {
+                q.out.push(Candidate { object: self.object, triangle: prim / self.segments, segment: prim % self.segments });
             }
         }
+        false
+    }
+}
+
+/// The triangles of one shadow caster, a box per motion key; primitive = triangle.
+pub(super) struct TimeBoxes {
+    /// Keys and triangles (only) for the exact test.
+    mesh: MotionMesh,
+}
+
+impl TimeBoxes {
+    pub(super) fn new(mesh: &MotionMesh) -> TimeBoxes {
+        TimeBoxes { mesh: MotionMesh { keys: mesh.keys.clone(), triangles: mesh.triangles.clone(), ..MotionMesh::default() } }
+    }
+
+    /// Bytes held by the copied keys and triangles.
+    pub(super) fn memory_bytes(&self) -> u64 {
+        let keys: usize = self.mesh.keys.iter().map(|k| k.capacity() * std::mem::size_of::<Vec3>()).sum();
+        (keys + self.mesh.triangles.capacity() * 12 + std::mem::size_of::<Self>()) as u64
+    }
+}
+
+/// An exact occlusion query at one time: the backend-independent shadow test
+/// (`brute::exact_hit_at` on every shadow caster whose box at `time` the ray may
+/// meet), so every accelerator answers it identically.
+pub(super) struct OcclusionQuery {
+    pub(super) origin: DVec3,
+    pub(super) dir: DVec3,
+    pub(super) tmin: f64,
+    pub(super) tmax: f64,
+    pub(super) time: f64,
+    pub(super) hit: bool,
+}
+
+impl UserPrimitives for TimeBoxes {
+    type Query = OcclusionQuery;
+
+    fn count(&self) -> u32 {
+        self.mesh.triangles.len() as u32
+    }
+
+    fn time_steps(&self) -> u32 {
+        self.mesh.keys.len().max(1) as u32
+    }
+
+    /// The triangle's box at key `step`, padded by 16 ulps of its largest
+    /// coordinate over *all* keys: Embree interpolates the boxes of neighbouring
+    /// keys in `f32`, and that rounding (a few ulps of the larger key's
+    /// magnitude) must stay inside the padding at every time, while the triangle
+    /// at time `t` lies in the exact interpolation of its key boxes (its vertices
+    /// move linearly within a segment).
+    fn bounds(&self, prim: u32, step: u32) -> (Vec3, Vec3) {
+        let (Some(tri), Some(key)) = (self.mesh.triangles.get(prim as usize), self.mesh.keys.get(step as usize)) else {
+            return (Vec3::ONE, Vec3::ZERO); // unreachable (count and steps match); empty
+        };
+        let at = |k: &[Vec3], v: u32| k.get(v as usize).copied().unwrap_or(Vec3::ZERO);
+        let [a, b, c] = tri.map(|v| at(key, v));
+        let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+        let mag = self
+            .mesh
+            .keys
+            .iter()
+            .flat_map(|k| tri.map(|v| at(k, v).abs().max_element()))
+            .fold(0.0f32, f32::max);
+        let pad = pad_for(mag);
+        (lo - Vec3::splat(pad), hi + Vec3::splat(pad))
+    }
+
+    fn visit(&self, prim: u32, q: &mut OcclusionQuery) -> bool {
+        if (prim as usize) >= self.mesh.triangles.len() {
+            return false;
+        }
+        if let Some(s) = exact_hit_at(&self.mesh, prim, q.origin, q.dir, q.time) {
+            if s > q.tmin && s < q.tmax {
+                q.hit = true;
+                return true;
+            }
+        }
+        false
     }
 }
 
@@ -239,6 +277,39 @@ mod tests {
     }
 
     #[test]
+    fn time_boxes_hold_each_key_and_interpolate_conservatively() {
+        let mesh = MotionMesh {
+            keys: vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![Vec3::splat(1000.0), Vec3::new(1001.0, 1000.0, 1000.0), Vec3::new(1000.0, 1001.0, 1000.0)]],
+            normals: None,
+            rest: vec![Vec3::ZERO; 3],
+            uvs: None,
+            triangles: vec![[0, 1, 2]],
+        };
+        let boxes = TimeBoxes::new(&mesh);
+        assert_eq!((boxes.count(), boxes.time_steps()), (1, 2));
+        let (l0, h0) = boxes.bounds(0, 0);
+        let (l1, h1) = boxes.bounds(0, 1);
+        // Padded by the magnitude over both keys (~1001), at both keys.
+        assert!(l0.x < -1e-3 && l0.x > -1e-2 && h0.x > 1.0 && h0.x < 1.01, "{l0} {h0}");
+        assert!(l1.x < 1000.0 && h1.x > 1001.0);
+        // The triangle at any time lies in the f32 interpolation of the two boxes.
+        for i in 0..=64 {
+            let u = i as f32 / 64.0;
+            let lo = l0 * (1.0 - u) + l1 * u;
+            let hi = h0 * (1.0 - u) + h1 * u;
+            let tri = crate::accel::brute::triangle_at_f64(&mesh, 0, u as f64);
+            for p in tri {
+                assert!(p.cmpge(lo.as_dvec3()).all() && p.cmple(hi.as_dvec3()).all(), "u {u}: {p} outside {lo} {hi}");
+            }
+        }
+        // The exact test at one time.
+        let mut q = OcclusionQuery { origin: DVec3::new(0.2, 0.2, 5.0), dir: -DVec3::Z, tmin: 0.0, tmax: f64::INFINITY, time: 0.0, hit: false };
+        assert!(boxes.visit(0, &mut q) && q.hit);
+        let mut q = OcclusionQuery { time: 1.0, hit: false, ..q };
+        assert!(!boxes.visit(0, &mut q) && !q.hit, "the triangle has moved away by t = 1");
+    }
+
+    #[test]
     fn swept_box_encloses_all_six_vertices_and_indexes_segments() {
         let mesh = MotionMesh {
             keys: vec![
@@ -251,20 +322,18 @@ mod tests {
             uvs: None,
             triangles: vec![[0, 1, 2]],
         };
-        let boxes = SweptBoxes::new(3, &mesh, true);
+        let boxes = SweptBoxes::new(3, &mesh);
         assert_eq!(boxes.count(), 2);
-        let (lo, hi) = boxes.bounds(0);
+        let (lo, hi) = boxes.bounds(0, 0);
         assert!(lo.cmple(Vec3::ZERO).all() && hi.cmpge(Vec3::new(6.0, 6.0, 5.0)).all());
         assert!(hi.z < 5.0 + 1e-4, "{hi}");
         // 16 ulps of the largest magnitude (6): 6 · 16 · 2⁻²³ ≈ 1.1e-5.
         assert!(lo.x < 0.0 && lo.x > -2e-5, "padded by a few ulps, not more: {lo}");
-        let (lo, hi) = boxes.bounds(1);
+        let (lo, hi) = boxes.bounds(1, 0);
         assert!(lo.cmple(Vec3::splat(-5.0)).all() && hi.cmpge(Vec3::new(6.0, 6.0, 5.0)).all());
-        let mut q =
-            BoxQuery::Candidates(CandidateQuery { ray: SlabRay::new(Vec3::new(0.1, 0.1, 10.0), -Vec3::Z).unwrap(), out: vec![] });
+        let mut q = CandidateQuery { ray: SlabRay::new(Vec3::new(0.1, 0.1, 10.0), -Vec3::Z).unwrap(), out: vec![] };
         boxes.visit(1, &mut q);
         boxes.visit(7, &mut q); // out of range: ignored
-        let BoxQuery::Candidates(q) = q else { unreachable!() };
         assert_eq!(q.out, vec![Candidate { object: 3, triangle: 0, segment: 1 }]);
     }
 }

@@ -40,7 +40,7 @@ pub use scene::BuildQuality;
 use super::{Accel, BuildStats, Candidate, Hit, Ray};
 use crate::scene::{Scene, MAX_TIME_STEPS};
 use crate::{Error, Result};
-use candidates::{BoxQuery, CandidateQuery, OcclusionQuery, SlabRay, SweptBoxes};
+use candidates::{CandidateQuery, OcclusionQuery, SlabRay, SweptBoxes, TimeBoxes};
 use device::Device;
 use glam::Vec3;
 use scene::{CommittedScene, Geometry, SceneBuilder, SceneConfig, UserScene};
@@ -102,6 +102,9 @@ pub struct EmbreeAccel {
     rays: CommittedScene,
     shadows: Shadows,
     candidates: UserScene<SweptBoxes>,
+    /// The shadow casters' triangles with a box per motion key, for the exact
+    /// occlusion test at one time.
+    occluders: UserScene<TimeBoxes>,
     stats: BuildStats,
     options: EmbreeOptions,
     /// Last: every scene above holds a clone anyway; kept for its memory counter.
@@ -133,6 +136,7 @@ impl EmbreeAccel {
             None
         };
         let mut boxes = Vec::with_capacity(scene.objects.len());
+        let mut occluders = Vec::with_capacity(casters);
         for (index, object) in scene.objects.iter().enumerate() {
             let mesh = &object.mesh;
             if mesh.triangles.is_empty() || mesh.keys.is_empty() {
@@ -144,7 +148,10 @@ impl EmbreeAccel {
             if let (Some(shadows), true) = (shadows.as_mut(), object.casts_shadows) {
                 shadows.attach(&geometry, id)?;
             }
-            boxes.push((id, SweptBoxes::new(id, mesh, object.casts_shadows)));
+            boxes.push((id, SweptBoxes::new(id, mesh)));
+            if object.casts_shadows {
+                occluders.push((id, TimeBoxes::new(mesh)));
+            }
         }
         let rays = rays.commit()?;
         let shadows = match shadows {
@@ -154,12 +161,14 @@ impl EmbreeAccel {
         };
         let candidate_config = SceneConfig { robust: options.robust, quality: options.candidate_quality };
         let candidates = UserScene::build(&device, candidate_config, boxes)?;
-        let own_bytes: u64 = candidates.primitives().map(SweptBoxes::memory_bytes).sum();
+        let occluders = UserScene::build(&device, candidate_config, occluders)?;
+        let own_bytes: u64 = candidates.primitives().map(SweptBoxes::memory_bytes).sum::<u64>()
+            + occluders.primitives().map(TimeBoxes::memory_bytes).sum::<u64>();
         let stats = BuildStats {
             build_seconds: start.elapsed().as_secs_f64(),
             memory_bytes: device.memory_bytes() + own_bytes,
         };
-        Ok(EmbreeAccel { rays, shadows, candidates, stats, options, device })
+        Ok(EmbreeAccel { rays, shadows, candidates, occluders, stats, options, device })
     }
 
     /// The options this accelerator was built with.
@@ -205,33 +214,26 @@ fn validate(scene: &Scene) -> Result<()> {
 impl Accel for EmbreeAccel {
     fn candidates(&self, origin: Vec3, dir: Vec3, out: &mut Vec<Candidate>) {
         let Some(ray) = SlabRay::new(origin, dir) else { return };
-        let query = BoxQuery::Candidates(CandidateQuery { ray, out: std::mem::take(out) });
-        if let BoxQuery::Candidates(q) = self.candidates.query(origin, dir, f32::INFINITY, query) {
-            *out = q.out;
-        }
+        let query = CandidateQuery { ray, out: std::mem::take(out) };
+        *out = self.candidates.query(origin, dir, f32::INFINITY, 0.0, query).out;
     }
 
     fn occluded_exact(&self, ray: &Ray) -> bool {
-        let Some(slab) = SlabRay::new(ray.origin, ray.dir) else { return false };
-        if !(ray.tmax > ray.tmin) || !ray.time.is_finite() {
+        if !(ray.tmax > ray.tmin) || !ray.time.is_finite() || SlabRay::new(ray.origin, ray.dir).is_none() {
             return false;
         }
-        let query = BoxQuery::Occlusion(OcclusionQuery {
-            ray: slab,
+        let query = OcclusionQuery {
             origin: ray.origin.as_dvec3(),
             dir: ray.dir.as_dvec3(),
             tmin: ray.tmin as f64,
             tmax: ray.tmax as f64,
             time: ray.time as f64,
             hit: false,
-        });
-        // Embree culls by f32 boxes; the padded boxes and the callback's own
-        // conservative slab test make that safe. `tmax` may be infinite.
+        };
+        // Embree culls by the f32 boxes interpolated to the ray's time; their
+        // padding (see `TimeBoxes::bounds`) makes that safe. `tmax` may be infinite.
         let tmax = if ray.tmax.is_finite() { ray.tmax.next_up() } else { f32::INFINITY };
-        match self.candidates.query(ray.origin, ray.dir, tmax, query) {
-            BoxQuery::Occlusion(q) => q.hit,
-            BoxQuery::Candidates(_) => false,
-        }
+        self.occluders.query(ray.origin, ray.dir, tmax, ray.time, query).hit
     }
 
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
@@ -421,7 +423,7 @@ mod tests {
             fn count(&self) -> u32 {
                 1
             }
-            fn bounds(&self, _prim: u32) -> (Vec3, Vec3) {
+            fn bounds(&self, _prim: u32, _step: u32) -> (Vec3, Vec3) {
                 (Vec3::splat(-1.0), Vec3::splat(1.0))
             }
             fn visit(&self, _prim: u32, query: &mut u32) -> bool {
@@ -431,7 +433,7 @@ mod tests {
         }
         let device = Device::new().unwrap();
         let scene = UserScene::build(&device, SceneConfig::default(), vec![(0, Panicky)]).unwrap();
-        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| scene.query(Vec3::Z * 5.0, -Vec3::Z, f32::INFINITY, 0)));
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| scene.query(Vec3::Z * 5.0, -Vec3::Z, f32::INFINITY, 0.0, 0)));
         let payload = result.expect_err("the panic must come back");
         assert_eq!(payload.downcast_ref::<&str>(), Some(&"boom"));
     }

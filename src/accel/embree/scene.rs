@@ -295,8 +295,14 @@ pub(super) trait UserPrimitives: Send + Sync + 'static {
     /// Per-query state handed to [`visit`](UserPrimitives::visit) (one ray).
     type Query;
     fn count(&self) -> u32;
-    /// The box `[lower, upper]` of primitive `prim` (single time step).
-    fn bounds(&self, prim: u32) -> (Vec3, Vec3);
+    /// Time steps of the primitives' boxes, spread evenly over the shutter (1: one
+    /// box for the whole shutter; more: Embree interpolates the boxes linearly in
+    /// time and a query at time `t` meets only the box at `t`). At most 129.
+    fn time_steps(&self) -> u32 {
+        1
+    }
+    /// The box `[lower, upper]` of primitive `prim` at time step `step`.
+    fn bounds(&self, prim: u32, step: u32) -> (Vec3, Vec3);
     /// Called for every primitive whose box Embree's traversal could not exclude.
     /// Never reports a hit; returns `true` to stop the traversal (the query's
     /// answer is known), `false` to continue.
@@ -350,6 +356,9 @@ impl<P: UserPrimitives> UserScene<P> {
             // so the pointer casts inside them match.
             unsafe {
                 sys::rtcSetGeometryUserPrimitiveCount(geometry.raw, count);
+                if boxed.prims.time_steps() > 1 {
+                    sys::rtcSetGeometryTimeStepCount(geometry.raw, boxed.prims.time_steps());
+                }
                 sys::rtcSetGeometryUserData(geometry.raw, user);
                 sys::rtcSetGeometryBoundsFunction(geometry.raw, Some(bounds_trampoline::<P>), user);
                 sys::rtcSetGeometryIntersectFunction(geometry.raw, Some(intersect_trampoline::<P>));
@@ -373,12 +382,13 @@ impl<P: UserPrimitives> UserScene<P> {
         self.data.iter().map(|d| &d.prims)
     }
 
-    /// Traces the ray `origin + s dir`, `s ∈ [0, tmax)`, calling `P::visit` with
-    /// `query` for every primitive Embree reaches until a visit asks to stop. A
-    /// panic in `visit` resumes here.
-    pub(super) fn query(&self, origin: Vec3, dir: Vec3, tmax: f32, query: P::Query) -> P::Query {
+    /// Traces the ray `origin + s dir`, `s ∈ [0, tmax)`, at shutter time `time`
+    /// (it matters only for primitives with several time steps), calling
+    /// `P::visit` with `query` for every primitive Embree reaches until a visit
+    /// asks to stop. A panic in `visit` resumes here.
+    pub(super) fn query(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32, query: P::Query) -> P::Query {
         let mut context = QueryContext { base: sys::RTCIntersectContext::initialised(), query, panic: None };
-        let Some(ray) = embree_ray(&Ray { origin, dir, tmin: 0.0, tmax, time: 0.0 }) else {
+        let Some(ray) = embree_ray(&Ray { origin, dir, tmin: 0.0, tmax, time }) else {
             return context.query;
         };
         let mut rayhit = sys::RTCRayHit {
@@ -418,7 +428,7 @@ unsafe extern "C" fn bounds_trampoline<P: UserPrimitives>(args: *const sys::RTCB
     unsafe {
         let args = &*args;
         let data = &*args.geometryUserPtr.cast::<UserData<P>>();
-        let (lo, hi) = match catch_unwind(AssertUnwindSafe(|| data.prims.bounds(args.primID))) {
+        let (lo, hi) = match catch_unwind(AssertUnwindSafe(|| data.prims.bounds(args.primID, args.timeStep))) {
             Ok(b) => b,
             Err(_) => {
                 data.bounds_panicked.store(true, Ordering::Relaxed);
