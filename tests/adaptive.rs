@@ -125,6 +125,107 @@ fn object_edges_trigger_visibility_refinement_and_interiors_do_not() {
 }
 
 #[test]
+fn a_crease_inside_one_object_triggers_visibility_refinement() {
+    // A big box turned 45° about Y shows two of its faces, meeting at a vertical
+    // crease in the middle of the frame, and covers the whole frame: the object's
+    // τ is 1 everywhere (no per-object contrast), both faces are lit alike (no
+    // shading contrast), but the visible face changes at the crease.
+    let s = text(
+        r#"
+[render]
+width = 32
+height = 32
+method = "analytic"
+visibility_samples = 1
+visibility_adaptive = 8
+shading_samples = 1
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.grey]
+albedo = 0.5
+[[objects]]
+name = "box"
+shape = { box = { min = [-8, -8, -8], max = [8, 8, 8] } }
+material = "grey"
+[[objects.keys]]
+time = 0
+translate = [0, 0, -10]
+rotate = { axis = [0, 1, 0], angle = 45 }
+[[lights]]
+type = "sun"
+direction = [0, 0, 1]
+irradiance = 3.141592653589793
+"#,
+        &[],
+    );
+    let f = with_samples(&s);
+    let (vis, a) = (
+        f.channel("samples.visibility").unwrap(),
+        f.channel("A").unwrap(),
+    );
+    assert!(a.iter().all(|&v| v == 1.0), "the box must cover the frame");
+    let n = 32usize;
+    for py in 0..n {
+        for px in 0..n {
+            let v = vis[py * n + px];
+            if px == 15 || px == 16 {
+                assert_eq!(v, 9.0, "crease pixel ({px},{py}) not refined");
+            }
+            if px < 13 || px > 18 {
+                assert_eq!(v, 1.0, "face pixel ({px},{py}) refined");
+            }
+        }
+    }
+}
+
+#[test]
+fn temporal_shading_change_triggers_temporal_refinement_only_where_it_happens() {
+    // checker_fall: texture edges cross every pixel of the falling plane in time.
+    // With temporal refinement only (no extra positions), those pixels take
+    // `shading_samples_adaptive` samples per unit of visible time; the black
+    // background takes none. 6 → 24: every temporal stratum split 4 ways.
+    let o = [
+        ("render.width", "32"),
+        ("render.height", "32"),
+        ("render.visibility_adaptive", "0"),
+        ("render.shading_samples", "6"),
+        ("render.shading_samples_adaptive", "24"),
+    ];
+    let refined = with_samples(&paper("checker_fall.toml", &o));
+    let plain = with_samples(&paper("checker_fall.toml", &o[..4]));
+    let (r, p, a) = (
+        refined.channel("samples.shading").unwrap(),
+        plain.channel("samples.shading").unwrap(),
+        plain.channel("A").unwrap(),
+    );
+    let mut n = 0;
+    for i in 0..r.len() {
+        if a[i] == 0.0 {
+            assert_eq!(r[i], 0.0, "background shaded");
+        } else if a[i] > 0.4 && r[i] > p[i] {
+            assert_eq!(r[i], 4.0 * p[i], "one position: every stratum split 4 ways");
+            n += 1;
+        }
+    }
+    assert!(n > 200, "only {n} covered pixels refined in time");
+    // A flat static plane: shading constant in time, nothing to refine.
+    let flat = text(
+        &quad_scene(true),
+        &[
+            ("objects.0.scale", "0"),
+            ("render.shading_samples_adaptive", "16"),
+        ],
+    );
+    let f = with_samples(&flat);
+    assert!(f
+        .channel("samples.shading")
+        .unwrap()
+        .iter()
+        .all(|&v| v == 1.0));
+}
+
+#[test]
 fn moving_texture_edges_trigger_shading_refinement() {
     // spot_sweep: the checker slides under a still spot; the spot's rim is a
     // shading discontinuity, the centre is not.
@@ -189,10 +290,32 @@ fn adaptivity_is_never_worse_on_the_paper_scenes() {
             ("render.shading_samples", "6"),
             ("render.shading_adaptive", "16"),
         ]);
-        let (e0, e1, e2) = (rmse(&plain, &reference), rmse(&vis, &reference), rmse(&both, &reference));
-        eprintln!("{name}: no adaptivity {e0:.3e}, adaptive visibility {e1:.3e}, + adaptive shading {e2:.3e}");
-        assert!(e1 <= e0 * 1.001, "{name}: adaptive visibility worse: {e1} vs {e0}");
-        assert!(e2 <= e1 * 1.001, "{name}: adaptive shading worse: {e2} vs {e1}");
+        let time = with(&[
+            ("render.visibility_samples", "1"),
+            ("render.visibility_adaptive", "8"),
+            ("render.shading_samples", "6"),
+            ("render.shading_adaptive", "16"),
+            ("render.shading_samples_adaptive", "24"),
+        ]);
+        let (e0, e1, e2, e3) = (
+            rmse(&plain, &reference),
+            rmse(&vis, &reference),
+            rmse(&both, &reference),
+            rmse(&time, &reference),
+        );
+        eprintln!("{name}: no adaptivity {e0:.3e}, adaptive visibility {e1:.3e}, + adaptive shading {e2:.3e}, + in time {e3:.3e}");
+        assert!(
+            e1 <= e0 * 1.001,
+            "{name}: adaptive visibility worse: {e1} vs {e0}"
+        );
+        assert!(
+            e2 <= e1 * 1.001,
+            "{name}: adaptive shading worse: {e2} vs {e1}"
+        );
+        assert!(
+            e3 <= e2 * 1.001,
+            "{name}: temporal refinement worse: {e3} vs {e2}"
+        );
     }
 }
 
@@ -204,6 +327,7 @@ fn adaptive_images_do_not_depend_on_tiles_or_threads() {
         ("render.visibility_adaptive", "4"),
         ("render.shading_adaptive", "4"),
         ("render.shading_samples", "3"),
+        ("render.shading_samples_adaptive", "9"),
         ("render.pixel_filter", "{ type = \"mitchell\", width = 4 }"),
     ];
     let all = Aovs { depth: true, motion: true, id: true, coverage: true, samples: true };

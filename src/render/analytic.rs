@@ -4,10 +4,14 @@
 //! **Visibility.** Each pixel takes `visibility_samples` stratified spatial
 //! positions (an Owen-scrambled Sobol stream keyed by the pixel); each position gets
 //! an exact visible list ([`super::visibility`]). With adaptivity on, the
-//! per-object *visibility contrast* `(max τ_l − min τ_l)/(max τ_l + min τ_l)` over
-//! the initial positions of the pixel and its 8 neighbours (an absent object counts
-//! as `τ_l = 0`) decides, once, whether the pixel takes `visibility_adaptive` more
-//! positions (the continuation of the same stratified stream).
+//! *visibility contrast* `(max τ − min τ)/(max τ + min τ)` over the initial
+//! positions of the pixel and its 8 neighbours (an absent surface counts as
+//! `τ = 0`) decides, once, whether the pixel takes `visibility_adaptive` more
+//! positions (the continuation of the same stratified stream). It is taken per
+//! object *and smooth patch* ([`super::patches`]): the paper's per-object test,
+//! which it implies, misses a box turning a new face to the camera (the object
+//! covers the pixel all the time, the visible face changes), and borrowing such a
+//! list for extra shading positions would shade the wrong face at the wrong time.
 //!
 //! **Shading.** For each visible object `l` of a position,
 //! `N_l = max(1, round(shading_samples · τ_l))` times are stratified over the
@@ -17,15 +21,27 @@
 //! ray — and shadows are rays at that time. The position's value is
 //! `Σ_l (τ_l / N_l) Σ_k L_l(t_k) + (1 − Σ τ_l) · background` (eq. 18).
 //!
-//! **Adaptive shading** (§5.3). Per pixel and object, Mitchell's contrast of the
-//! shaded contributions `(τ_l / N_l) Σ_k L_l` over the positions of the pixel and its
-//! neighbours, per channel against `shading_contrast`, triggers (once) up to
-//! `shading_adaptive` extra spatial shading positions. Each borrows the visible
-//! list of the nearest visibility position of its pixel: its own ray meets the
-//! borrowed triangle's plane at the shading time, and the point is pulled to the
-//! closest point of the triangle when it falls outside. Where the visible polygons
-//! are much smaller than the pixel (mean projected area under a quarter pixel)
-//! the extra positions are clamped to the visibility count (the paper's caveat). Coverage stays from the visibility positions.
+//! **Adaptive shading** (§5.3), decided once per pixel and object from the
+//! initial shading of the pixel and its neighbours, per channel against
+//! `shading_contrast` (Mitchell's contrast):
+//!
+//! * *in space* — the contrast of the positions' contributions `(τ_l / N_l) Σ_k L_l`
+//!   (the paper's measure) triggers up to `shading_adaptive` extra spatial
+//!   positions. Each borrows the visible list of the nearest visibility position
+//!   of its pixel: its own ray meets the borrowed triangle's plane at the shading
+//!   time, and the point is pulled to the closest point of the triangle when it
+//!   falls outside. Where the visible polygons are much smaller than the pixel
+//!   (mean projected area under a quarter pixel) the extra positions are clamped
+//!   to the visibility count (the paper's caveat). Coverage stays from the
+//!   visibility positions.
+//! * *in time* — otherwise, the contrast of the individual coverage-weighted
+//!   samples `τ_l L_l(t_k)` (which sees a texture edge or a shadow crossing a
+//!   position during the shutter, averaged away in the contributions) raises the
+//!   object's temporal samples at the pixel's own positions to
+//!   `shading_samples_adaptive` per unit of visible time: each temporal stratum is
+//!   split `r` ways and the sub-strata the initial sample left empty get one each,
+//!   so the result is one stratified set. No visibility is borrowed. Off
+//!   (`shading_samples_adaptive = 0`) by default, like `shading_adaptive`.
 //!
 //! A contrast threshold of 0 refines every pixel, 1 none.
 //!
@@ -58,6 +74,11 @@ const DOMAIN_VIS: u64 = 0x4156_4953; // "AVIS"
 const DOMAIN_SHADE: u64 = 0x4153_4844; // "ASHD"
 const DOMAIN_SHADE_POS: u64 = 0x4153_5053; // "ASPS"
 const DOMAIN_SHADE_EXTRA: u64 = 0x4153_5845; // "ASXE"
+const DOMAIN_SHADE_TIME: u64 = 0x4153_5449; // "ASTI"
+
+/// Visible time (fraction of the shutter measure) below which a patch counts as
+/// absent in the visibility contrast.
+const SLIVER: f64 = 1e-9;
 
 pub struct Analytic<'a> {
     scene: &'a Scene,
@@ -70,6 +91,8 @@ pub struct Analytic<'a> {
     constant_shading: Vec<bool>,
     /// Per object: only its front faces can be visible (closed, seen from outside).
     front_only: Vec<bool>,
+    /// Per object, per triangle: its smooth patch (only with adaptive visibility).
+    patches: Vec<Vec<u32>>,
     full: Rect,
 }
 
@@ -94,18 +117,45 @@ enum ShadeAt {
     Borrowed { dir: DVec3 },
 }
 
+/// One object's shading at one position: its contribution `(τ_l/N_l) Σ_k L_l(t_k)`
+/// from `n = N_l` samples, and the range of its coverage-weighted samples
+/// `τ_l L_l(t_k)`, per channel.
+#[derive(Debug, Clone, Copy)]
+struct Contribution {
+    object: u32,
+    value: Rgb,
+    n: u32,
+    lo: Rgb,
+    hi: Rgb,
+}
+
+/// What the shading contrast of a pixel asks for.
+#[derive(Debug, Default, PartialEq)]
+enum ShadingRefine {
+    #[default]
+    None,
+    /// The objects whose shading varies in time only: more temporal samples at
+    /// the pixel's own visibility positions, for these objects.
+    Temporal(Vec<u32>),
+    /// Shading varies in space: extra spatial positions borrowing visibility.
+    Spatial,
+}
+
 /// One visibility position of a pixel.
 struct VisPos {
     x: f64,
     y: f64,
     list: VisibleList,
+    /// `τ` per (object, smooth patch), keyed `object << 32 | patch`, in key order
+    /// (only with adaptive visibility).
+    patch_tau: Vec<(u64, f32)>,
 }
 
 #[derive(Default)]
 struct PixelWork {
     vis: Vec<VisPos>,
-    /// Shaded value and per-object contributions of each visibility position.
-    shaded: Vec<(Shaded, Vec<(u32, Rgb)>)>,
+    /// Shaded value and per-object sample ranges of each visibility position.
+    shaded: Vec<(Shaded, Vec<Contribution>)>,
     extra_vis: u32,
 }
 
@@ -131,8 +181,25 @@ impl<'a> Analytic<'a> {
             temporal: Temporal::new(&s.temporal_filter),
             aovs,
             shortcuts,
-            constant_shading: scene.objects.iter().map(|o| shortcuts && lights_static && o.mesh.is_static()).collect(),
-            front_only: if shortcuts { super::visibility::front_faces_only(scene) } else { Vec::new() },
+            constant_shading: scene
+                .objects
+                .iter()
+                .map(|o| shortcuts && lights_static && o.mesh.is_static())
+                .collect(),
+            front_only: if shortcuts {
+                super::visibility::front_faces_only(scene)
+            } else {
+                Vec::new()
+            },
+            patches: if s.visibility_adaptive > 0 {
+                scene
+                    .objects
+                    .iter()
+                    .map(|o| super::patches::smooth_patches(&o.mesh))
+                    .collect()
+            } else {
+                Vec::new()
+            },
             full: Rect::new(0, 0, s.width, s.height),
         }
     }
@@ -142,8 +209,11 @@ impl<'a> Analytic<'a> {
     /// sub-stratum `i` of `m` inside every temporal stratum, so that the `m`
     /// positions of a pixel together stratify time `m` times finer (the assignment
     /// `i` is a random permutation per pixel, so each position alone is still
-    /// uniformly jittered in its strata). Per-object contributions `(τ_l/N_l) Σ L`
-    /// go to `contrib` (cleared first).
+    /// uniformly jittered in its strata). Each object's contribution
+    /// `(τ_l/N_l) Σ L`, its sample count and the range (least and greatest, per
+    /// channel) of its individual samples weighted by its coverage, `τ_l L_l(t_k)`,
+    /// go to `contrib` (cleared first): the inputs of the spatial and the temporal
+    /// shading contrast.
     fn shade_list(
         &self,
         list: &VisibleList,
@@ -151,15 +221,13 @@ impl<'a> Analytic<'a> {
         stream: &PixelStream,
         index: u32,
         sub: (u32, u32),
-        contrib: &mut Vec<(u32, Rgb)>,
+        contrib: &mut Vec<Contribution>,
     ) -> Shaded {
-        let (sub_i, sub_m) = (sub.0 as f64, sub.1.max(1) as f64);
-        let s = &self.scene.settings;
-        let dir = match at {
+        let wo = -match at {
             ShadeAt::Own => list.dir,
             ShadeAt::Borrowed { dir } => dir,
-        };
-        let wo = -dir.as_vec3();
+        }
+        .as_vec3();
         let mut rgb = Rgb::ZERO;
         let mut evaluations = 0u32;
         contrib.clear();
@@ -167,27 +235,121 @@ impl<'a> Analytic<'a> {
             if !(tau > 0.0) {
                 continue;
             }
-            let n = if self.constant_shading[object as usize] {
-                1
-            } else {
-                ((s.shading_samples as f64 * tau).round() as u32).max(1)
-            };
-            let mut sum = Rgb::ZERO;
-            for k in 0..n {
-                let xi = (sub_i + stream.uniform(index, object, k)) / sub_m;
-                let p = (k as f64 + xi) / n as f64 * tau;
-                let (span, t) = self.time_at_measure(list, object, p);
-                sum += self.shade_at(list, &span, t, at, wo);
-                evaluations += 1;
-            }
-            let c = sum * (tau / n as f64) as f32;
-            contrib.push((object, c));
-            rgb += c;
+            let n = self.temporal_count(object, tau);
+            let times = (0..n).map(|k| {
+                (k as f64 + initial_jitter(stream, index, sub, object, k)) / n as f64 * tau
+            });
+            let c = self.shade_object(list, object, tau, at, wo, times);
+            evaluations += c.n;
+            rgb += c.value;
+            contrib.push(c);
         }
         let alpha = list.coverage().clamp(0.0, 1.0);
         rgb += self.scene.background * (1.0 - alpha) as f32;
         let (depth, id, motion, aov_seconds) = self.front_aovs(list);
         Shaded { rgb, alpha: alpha as f32, depth, id, motion, evaluations, aov_seconds }
+    }
+
+    /// `N_l`: the temporal samples of an object visible for `τ_l` (one when its
+    /// shading is constant over the shutter).
+    fn temporal_count(&self, object: u32, tau: f64) -> u32 {
+        if self.constant_shading[object as usize] {
+            1
+        } else {
+            ((self.scene.settings.shading_samples as f64 * tau).round() as u32).max(1)
+        }
+    }
+
+    /// Shades `object` of `list` at the times where its visible measure reaches
+    /// each `p` of `measures`; the contribution is `τ/count · Σ L`.
+    fn shade_object(
+        &self,
+        list: &VisibleList,
+        object: u32,
+        tau: f64,
+        at: ShadeAt,
+        wo: Vec3,
+        measures: impl Iterator<Item = f64>,
+    ) -> Contribution {
+        let mut sum = Rgb::ZERO;
+        let (mut lo, mut hi) = (Rgb::splat(f32::INFINITY), Rgb::splat(f32::NEG_INFINITY));
+        let mut n = 0u32;
+        for p in measures {
+            let (span, t) = self.time_at_measure(list, object, p);
+            let l = self.shade_at(list, &span, t, at, wo);
+            lo = lo.min(l);
+            hi = hi.max(l);
+            sum += l;
+            n += 1;
+        }
+        let value = sum * (tau / n.max(1) as f64) as f32;
+        Contribution {
+            object,
+            value,
+            n,
+            lo: lo * tau as f32,
+            hi: hi * tau as f32,
+        }
+    }
+
+    /// Temporal refinement of a position shaded by [`Analytic::shade_list`] with
+    /// the same `stream`, `index` and `sub`: every temporal stratum of each of
+    /// `objects` is split into `r` sub-strata; the initial sample already lies in
+    /// one of them (uniformly), the other `r − 1` take a new jittered sample each
+    /// (from `extra`). Together that is a stratified set of `r · N_l` samples; the
+    /// new ones go to `contrib` for [`Analytic::merge`].
+    #[allow(clippy::too_many_arguments)]
+    fn complete_in_time(
+        &self,
+        list: &VisibleList,
+        stream: &PixelStream,
+        index: u32,
+        sub: (u32, u32),
+        r: u32,
+        objects: &[u32],
+        extra: &PixelStream,
+        contrib: &mut Vec<Contribution>,
+    ) -> u32 {
+        contrib.clear();
+        let wo = -list.dir.as_vec3();
+        let mut evaluations = 0;
+        for &(object, tau) in &list.objects {
+            if !(tau > 0.0) || self.constant_shading[object as usize] || !objects.contains(&object)
+            {
+                continue;
+            }
+            let n = self.temporal_count(object, tau);
+            let measures = completion_measures(
+                n,
+                r,
+                tau,
+                |k| initial_jitter(stream, index, sub, object, k),
+                |k, j| extra.uniform(index, object, k * r + j),
+            );
+            let c = self.shade_object(list, object, tau, ShadeAt::Own, wo, measures.into_iter());
+            evaluations += c.n;
+            contrib.push(c);
+        }
+        evaluations
+    }
+
+    /// A position's value after more temporal samples: each object of `new`
+    /// takes the sample-count-weighted mean of its two estimates (both unbiased;
+    /// with the completed strata of [`Analytic::complete_in_time`] this is the
+    /// plain mean of one stratified set), the others keep theirs; plus the
+    /// background's share. Updates `contrib` in place.
+    fn merge(&self, contrib: &mut [Contribution], new: &[Contribution], alpha: f32) -> Rgb {
+        let mut rgb = Rgb::ZERO;
+        for c in contrib.iter_mut() {
+            if let Some(o) = new.iter().find(|o| o.object == c.object) {
+                c.value = (c.value * c.n as f32 + o.value * o.n as f32) / (c.n + o.n) as f32;
+                c.n += o.n;
+                c.lo = c.lo.min(o.lo);
+                c.hi = c.hi.max(o.hi);
+            }
+            rgb += c.value;
+        }
+        rgb + self.scene.background * (1.0 - alpha)
     }
 
     /// The span of `object` and the time at which the cumulative measure of its
@@ -287,15 +449,87 @@ impl<'a> Analytic<'a> {
         area / (tris.len() as f64) < 0.25
     }
 
+    /// The visible time of each (object, smooth patch) of a list, under the
+    /// temporal filter; empty without adaptive visibility. A patch visible for
+    /// less than [`SLIVER`] of the shutter counts as absent: rounding leaves
+    /// spans of ~1e-16 where faces meet, and the contrast must not see them.
+    fn patch_tau(&self, list: &VisibleList) -> Vec<(u64, f32)> {
+        if self.patches.is_empty() {
+            return Vec::new();
+        }
+        let mut v: Vec<(u64, f64)> = list
+            .spans
+            .iter()
+            .map(|sp| {
+                let patch = self.patches[sp.object as usize]
+                    .get(sp.triangle as usize)
+                    .copied()
+                    .unwrap_or(0);
+                (
+                    ((sp.object as u64) << 32) | patch as u64,
+                    self.temporal.measure(sp.t0, sp.t1),
+                )
+            })
+            .collect();
+        v.sort_unstable_by_key(|e| e.0);
+        v.dedup_by(|later, kept| {
+            if later.0 == kept.0 {
+                kept.1 += later.1;
+                true
+            } else {
+                false
+            }
+        });
+        v.into_iter()
+            .filter(|e| e.1 >= SLIVER)
+            .map(|e| (e.0, e.1 as f32))
+            .collect()
+    }
+
     /// Solves visibility positions `first..first+count` of pixel `(px, py)`.
     fn visibility(&self, vis: &mut Visibility, stats: &mut VisStats, px: u32, py: u32, first: u32, count: u32, out: &mut Vec<VisPos>) {
         for j in first..first + count {
             let (x, y) = visibility_position(self.scene.settings.seed, px, py, j);
             let mut list = VisibleList::default();
             vis.solve(self.proj.dir(x, y), &mut list, stats);
-            out.push(VisPos { x, y, list });
+            let patch_tau = self.patch_tau(&list);
+            out.push(VisPos {
+                x,
+                y,
+                list,
+                patch_tau,
+            });
         }
     }
+}
+
+/// The jitter in `[0, 1)` of temporal stratum `k` of `object` at position `index`
+/// taking sub-stratum `sub = (i, m)` (see [`Analytic::shade_list`]).
+fn initial_jitter(stream: &PixelStream, index: u32, sub: (u32, u32), object: u32, k: u32) -> f64 {
+    (sub.0 as f64 + stream.uniform(index, object, k)) / sub.1.max(1) as f64
+}
+
+/// The new samples of a temporal refinement, as visible measures in `[0, τ)`:
+/// each of the `n` strata `[k, k + 1)·τ/n` is split into `r` sub-strata; its
+/// initial sample, at jitter `first(k)` in `[0, 1)`, already lies in sub-stratum
+/// `⌊first(k)·r⌋`, and every other sub-stratum `j` takes one sample at jitter
+/// `u(k, j)` inside it. With the initial samples that is one sample in each of
+/// the `n·r` sub-strata: a stratified set, each sample uniform in its cell.
+pub fn completion_measures(
+    n: u32,
+    r: u32,
+    tau: f64,
+    first: impl Fn(u32) -> f64,
+    u: impl Fn(u32, u32) -> f64,
+) -> Vec<f64> {
+    let mut out = Vec::with_capacity((n * r.saturating_sub(1)) as usize);
+    for k in 0..n {
+        let taken = ((first(k) * r as f64) as u32).min(r.saturating_sub(1));
+        for j in (0..r).filter(|&j| j != taken) {
+            out.push((k as f64 + (j as f64 + u(k, j)) / r as f64) / n as f64 * tau);
+        }
+    }
+    out
 }
 
 /// Film position of visibility position `j` of pixel `(px, py)` under `seed`: the
@@ -313,6 +547,12 @@ fn permutation(stream: &PixelStream, n: u32) -> Vec<u32> {
     keys.into_iter().map(|k| k.1).collect()
 }
 
+/// The split `r ≥ 2` of every temporal stratum in a temporal refinement: the
+/// nearest to `adaptive / samples`.
+pub fn temporal_split(samples: u32, adaptive: u32) -> u32 {
+    ((adaptive as f64 / samples.max(1) as f64).round() as u32).max(2)
+}
+
 /// Mitchell's contrast `(max − min)/(max + min)`; 0 when both are 0.
 fn contrast(min: f32, max: f32) -> f32 {
     if max + min > 0.0 {
@@ -326,19 +566,29 @@ fn exceeds(c: f32, threshold: f32) -> bool {
     threshold <= 0.0 || c > threshold
 }
 
-/// Visibility contrast over the positions of a pixel neighbourhood: whether any
-/// object's `τ` varies beyond `threshold`.
-fn visibility_refine(lists: &[&VisibleList], threshold: f32) -> bool {
+/// Visibility contrast over the positions of a pixel neighbourhood: whether the
+/// visible time `τ` of any object varies beyond `threshold` — taken per object
+/// and smooth patch (`patch_tau` of each position), which also sees a visible
+/// face of the object giving way to another of its faces. (The per-object
+/// contrast cannot exceed the largest per-patch one: `τ_l` is the sum of its
+/// patches' and Mitchell's contrast of a sum is at most the largest of its
+/// terms', so this refines wherever the paper's per-object test does.)
+fn visibility_refine(positions: &[&[(u64, f32)]], threshold: f32) -> bool {
     if threshold <= 0.0 {
         return true;
     }
-    let mut objects: Vec<u32> = lists.iter().flat_map(|l| l.objects.iter().map(|o| o.0)).collect();
-    objects.sort_unstable();
-    objects.dedup();
-    objects.iter().any(|&obj| {
+    let mut keys: Vec<u64> = positions
+        .iter()
+        .flat_map(|p| p.iter().map(|o| o.0))
+        .collect();
+    keys.sort_unstable();
+    keys.dedup();
+    keys.iter().any(|&key| {
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for l in lists {
-            let tau = l.tau(obj) as f32;
+        for p in positions {
+            let tau = p
+                .binary_search_by_key(&key, |e| e.0)
+                .map_or(0.0, |i| p[i].1);
             lo = lo.min(tau);
             hi = hi.max(tau);
         }
@@ -346,24 +596,68 @@ fn visibility_refine(lists: &[&VisibleList], threshold: f32) -> bool {
     })
 }
 
-/// Shading contrast over a neighbourhood's per-object contributions, per channel.
-fn shading_refine(contribs: &[&Vec<(u32, Rgb)>], thresholds: [f32; 3]) -> bool {
-    if thresholds.iter().all(|&t| t <= 0.0) {
-        return true;
+/// Shading contrast over a neighbourhood (the positions of a pixel and its 8
+/// neighbours), per object and channel, Mitchell's `(max − min)/(max + min)`; a
+/// position that does not see the object counts as 0.
+///
+/// * **Spatial**: over the positions' contributions `(τ_l/N_l) Σ_k L_l(t_k)` (the
+///   paper's §5.3 measure). Exceeded for any object: extra spatial positions.
+/// * **Temporal**: over the positions' individual coverage-weighted samples
+///   `τ_l L_l(t_k)`, which also sees shading that changes in time at a position
+///   (a texture edge or a shadow crossing it during the shutter) and that the
+///   averaged contributions hide. Exceeded (spatial not, or spatial refinement
+///   off: `spatial = false`): more temporal samples for those objects at the
+///   pixel's own visibility positions. (A position's contribution is the mean of
+///   its samples, so the temporal contrast is never below the spatial one.)
+fn shading_refine(
+    contribs: &[&Vec<Contribution>],
+    thresholds: [f32; 3],
+    spatial: bool,
+) -> ShadingRefine {
+    if spatial && thresholds.iter().all(|&t| t <= 0.0) {
+        return ShadingRefine::Spatial;
     }
-    let mut objects: Vec<u32> = contribs.iter().flat_map(|c| c.iter().map(|o| o.0)).collect();
+    let mut objects: Vec<u32> = contribs
+        .iter()
+        .flat_map(|c| c.iter().map(|o| o.object))
+        .collect();
     objects.sort_unstable();
     objects.dedup();
-    objects.iter().any(|&obj| {
-        let mut lo = Rgb::splat(f32::INFINITY);
-        let mut hi = Rgb::splat(f32::NEG_INFINITY);
+    let mut temporal = Vec::new();
+    for &obj in &objects {
+        let inf = Rgb::splat(f32::INFINITY);
+        let (mut lo, mut hi, mut vlo, mut vhi) = (inf, -inf, inf, -inf);
         for c in contribs {
-            let v = c.iter().find(|o| o.0 == obj).map(|o| o.1).unwrap_or(Rgb::ZERO);
-            lo = lo.min(v);
-            hi = hi.max(v);
+            match c.iter().find(|o| o.object == obj) {
+                Some(o) => {
+                    lo = lo.min(o.lo);
+                    hi = hi.max(o.hi);
+                    vlo = vlo.min(o.value);
+                    vhi = vhi.max(o.value);
+                }
+                None => {
+                    lo = lo.min(Rgb::ZERO);
+                    vlo = vlo.min(Rgb::ZERO);
+                }
+            }
         }
-        (0..3).any(|ch| exceeds(contrast(lo[ch], hi[ch]), thresholds[ch]))
-    })
+        if spatial && exceeds_rgb(vlo, vhi, thresholds) {
+            return ShadingRefine::Spatial;
+        }
+        if exceeds_rgb(lo, hi, thresholds) {
+            temporal.push(obj);
+        }
+    }
+    if temporal.is_empty() {
+        ShadingRefine::None
+    } else {
+        ShadingRefine::Temporal(temporal)
+    }
+}
+
+/// Whether Mitchell's contrast of `[lo, hi]` exceeds `thresholds` in any channel.
+fn exceeds_rgb(lo: Rgb, hi: Rgb, thresholds: [f32; 3]) -> bool {
+    (0..3).any(|ch| exceeds(contrast(lo[ch], hi[ch]), thresholds[ch]))
 }
 
 /// Intersects the ray `s · dir` with the plane of `tri` and, when the hit falls
@@ -471,7 +765,8 @@ impl RegionSampler for Analytic<'_> {
         // Rings: shading decisions need shaded neighbours (r1 = region + 1 when
         // shading is adaptive); visibility decisions need initial neighbours
         // (r2 = r1 + 1 when visibility is adaptive).
-        let r1 = region.expand((s.shading_adaptive > 0) as u32, self.full);
+        let shading_adaptive = s.shading_adaptive > 0 || s.shading_samples_adaptive > 0;
+        let r1 = region.expand(shading_adaptive as u32, self.full);
         let r2 = r1.expand((s.visibility_adaptive > 0) as u32, self.full);
         let mut vis = Visibility::new(self.scene, self.accel, &self.temporal, self.shortcuts, &self.front_only);
         let mut vstats = VisStats::default();
@@ -490,15 +785,15 @@ impl RegionSampler for Analytic<'_> {
         if s.visibility_adaptive > 0 {
             let mut refine = vec![false; r1.area()];
             for (k, (px, py)) in r1.pixels().enumerate() {
-                let mut lists: Vec<&VisibleList> = Vec::new();
+                let mut positions: Vec<&[(u64, f32)]> = Vec::new();
                 for qy in py.saturating_sub(1)..=py + 1 {
                     for qx in px.saturating_sub(1)..=px + 1 {
                         if let Some(i) = at(qx, qy) {
-                            lists.extend(work[i].vis.iter().map(|v| &v.list));
+                            positions.extend(work[i].vis.iter().map(|v| v.patch_tau.as_slice()));
                         }
                     }
                 }
-                refine[k] = visibility_refine(&lists, s.visibility_contrast);
+                refine[k] = visibility_refine(&positions, s.visibility_contrast);
             }
             for (k, (px, py)) in r1.pixels().enumerate() {
                 if refine[k] {
@@ -532,14 +827,18 @@ impl RegionSampler for Analytic<'_> {
         }
         // Adaptive shading decisions (on `region`) and the samples.
         let mut extra_positions_total = 0u64;
+        let mut temporal_positions = 0u64;
         let mut aov_seconds = 0.0f64;
         let mut stats = (0u64, 0u64, 0u64); // non-bg pixels, their visibility and shading samples
         for (px, py) in region.pixels() {
             let Some(i) = at(px, py) else { continue };
             let mut extra_samples = Vec::new();
             let mut extra_evals = 0u32;
-            if s.shading_adaptive > 0 {
-                let mut contribs: Vec<&Vec<(u32, Rgb)>> = Vec::new();
+            // The pixel's own positions, refined in time below (into this copy: the
+            // neighbours' decisions read the initial shading only).
+            let mut own: Vec<Shaded> = work[i].shaded.iter().map(|sh| sh.0).collect();
+            if shading_adaptive {
+                let mut contribs: Vec<&Vec<Contribution>> = Vec::new();
                 for qy in py.saturating_sub(1)..=py + 1 {
                     for qx in px.saturating_sub(1)..=px + 1 {
                         if let Some(q) = at(qx, qy) {
@@ -549,7 +848,40 @@ impl RegionSampler for Analytic<'_> {
                 }
                 let w = &work[i];
                 let covered = w.vis.iter().any(|v| !v.list.spans.is_empty());
-                if covered && shading_refine(&contribs, s.shading_contrast) {
+                let decision =
+                    match shading_refine(&contribs, s.shading_contrast, s.shading_adaptive > 0) {
+                        _ if !covered => ShadingRefine::None,
+                        ShadingRefine::Temporal(_) if s.shading_samples_adaptive == 0 => {
+                            ShadingRefine::None
+                        }
+                        d => d,
+                    };
+                if let ShadingRefine::Temporal(objects) = &decision {
+                    // Every temporal stratum of the pixel's own positions split `r`
+                    // ways: `r · shading_samples` ≈ `shading_samples_adaptive`.
+                    let m = w.vis.len() as u32;
+                    let r = temporal_split(s.shading_samples, s.shading_samples_adaptive);
+                    let initial = PixelStream::new(s.seed, px, py, DOMAIN_SHADE);
+                    let perm = permutation(&initial, m);
+                    let extra = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_TIME);
+                    let mut new = Vec::new();
+                    for (j, v) in w.vis.iter().enumerate() {
+                        extra_evals += self.complete_in_time(
+                            &v.list,
+                            &initial,
+                            j as u32,
+                            (perm[j], m),
+                            r,
+                            objects,
+                            &extra,
+                            &mut new,
+                        );
+                        let mut contrib = w.shaded[j].1.clone();
+                        own[j].rgb = self.merge(&mut contrib, &new, own[j].alpha);
+                    }
+                    temporal_positions += m as u64;
+                }
+                if decision == ShadingRefine::Spatial {
                     let mut count = s.shading_adaptive;
                     // Polygons much smaller than the pixel: borrowing would be a poor
                     // guess, so take no more extra positions than visibility positions.
@@ -588,12 +920,20 @@ impl RegionSampler for Analytic<'_> {
             let mut samples: Vec<Sample> = w
                 .vis
                 .iter()
-                .zip(&w.shaded)
-                .map(|(v, (sh, _))| Sample { x: v.x as f32, y: v.y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion })
+                .zip(&own)
+                .map(|(v, sh)| Sample {
+                    x: v.x as f32,
+                    y: v.y as f32,
+                    rgb: sh.rgb,
+                    alpha: sh.alpha,
+                    depth: sh.depth,
+                    id: sh.id,
+                    motion: sh.motion,
+                })
                 .collect();
             let n_vis = samples.len() as u32;
-            aov_seconds += w.shaded.iter().map(|sh| sh.0.aov_seconds).sum::<f64>();
-            let evals: u32 = w.shaded.iter().map(|sh| sh.0.evaluations).sum::<u32>() + extra_evals;
+            aov_seconds += own.iter().map(|sh| sh.aov_seconds).sum::<f64>();
+            let evals: u32 = own.iter().map(|sh| sh.evaluations).sum::<u32>() + extra_evals;
             samples.extend(extra_samples);
             if core.contains(px, py) && w.vis.iter().any(|v| !v.list.spans.is_empty()) {
                 stats.0 += 1;
@@ -618,6 +958,7 @@ impl RegionSampler for Analytic<'_> {
         counters.add("visible_spans", vstats.spans as f64);
         counters.add("depth_solves", vstats.depth_solves as f64);
         counters.add("shading_positions_adaptive", extra_positions_total as f64);
+        counters.add("shading_positions_temporal", temporal_positions as f64);
         counters.add("nonbg_pixels", stats.0 as f64);
         counters.add("nonbg_visibility_samples", stats.1 as f64);
         counters.add("nonbg_shading_samples", stats.2 as f64);
@@ -630,6 +971,42 @@ impl RegionSampler for Analytic<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_temporal_refinement_fills_every_other_sub_stratum() {
+        // Pseudo-random jitters; every (n, r) and every place of the initial sample.
+        let hash = |a: u32, b: u32| {
+            ((a.wrapping_mul(2654435761) ^ b.wrapping_mul(40503)) % 1000) as f64 / 1000.0
+        };
+        for n in 1..6u32 {
+            for r in 2..7u32 {
+                let tau = 0.625;
+                let first = |k: u32| hash(k, n * 7 + r);
+                let new = completion_measures(n, r, tau, first, |k, j| hash(k * 31 + j, r));
+                assert_eq!(new.len(), (n * (r - 1)) as usize);
+                let mut all: Vec<f64> = (0..n)
+                    .map(|k| (k as f64 + first(k)) / n as f64 * tau)
+                    .collect();
+                all.extend(&new);
+                // One sample in each of the n·r cells.
+                let mut cells: Vec<u32> = all
+                    .iter()
+                    .map(|&m| (m / tau * (n * r) as f64).floor() as u32)
+                    .collect();
+                cells.sort_unstable();
+                assert_eq!(cells, (0..n * r).collect::<Vec<_>>(), "n {n}, r {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn temporal_split_rounds_to_a_multiple_of_at_least_two() {
+        assert_eq!(temporal_split(8, 32), 4);
+        assert_eq!(temporal_split(6, 24), 4);
+        assert_eq!(temporal_split(6, 20), 3);
+        assert_eq!(temporal_split(8, 1), 2);
+        assert_eq!(temporal_split(0, 5), 5);
+    }
 
     #[test]
     fn closest_point_is_on_the_triangle() {

@@ -17,6 +17,7 @@
 pub mod analytic;
 pub mod camera;
 pub mod film;
+pub mod patches;
 pub mod shade;
 pub mod stochastic;
 pub mod visibility;

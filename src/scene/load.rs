@@ -344,6 +344,8 @@ impl Loader {
         let visibility_adaptive =
             count(r.visibility_adaptive, d.visibility_adaptive, 0, MAX_SAMPLES, "visibility_adaptive")?;
         let shading_adaptive = count(r.shading_adaptive, d.shading_adaptive, 0, MAX_SAMPLES, "shading_adaptive")?;
+        let shading_samples_adaptive =
+            count(r.shading_samples_adaptive, d.shading_samples_adaptive, 0, MAX_SAMPLES, "shading_samples_adaptive")?;
         let tile_size = count(r.tile_size, d.tile_size, 1, MAX_RESOLUTION, "tile_size")?;
         let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
             match v {
@@ -399,6 +401,7 @@ impl Loader {
             visibility_adaptive,
             visibility_contrast: contrast(r.visibility_contrast, d.visibility_contrast, "visibility_contrast")?,
             shading_adaptive,
+            shading_samples_adaptive,
             shading_contrast,
             seed: r.seed.unwrap_or(d.seed),
             pixel_filter,

@@ -380,6 +380,10 @@ pub struct RenderSettings {
     pub visibility_contrast: f32,
     /// Extra spatial shading positions a pixel may take.
     pub shading_adaptive: u32,
+    /// Temporal shading samples per unit of visible time, at the pixel's own
+    /// positions, where shading varies in time but not in space (0: no temporal
+    /// refinement; else at least twice `shading_samples`, rounded to a multiple of it).
+    pub shading_samples_adaptive: u32,
     /// Per-channel (R, G, B) shading contrast thresholds.
     pub shading_contrast: [f32; 3],
     pub seed: u64,
@@ -404,6 +408,7 @@ impl Default for RenderSettings {
             visibility_adaptive: 8,
             visibility_contrast: 0.1,
             shading_adaptive: 0,
+            shading_samples_adaptive: 0,
             shading_contrast: [0.4, 0.3, 0.6],
             seed: 0,
             pixel_filter: PixelFilter { kind: PixelFilterKind::Box, width: 1.0 },

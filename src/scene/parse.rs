@@ -179,6 +179,7 @@ pub struct RenderSpec {
     pub visibility_adaptive: Option<u32>,
     pub visibility_contrast: Option<Num>,
     pub shading_adaptive: Option<u32>,
+    pub shading_samples_adaptive: Option<u32>,
     pub shading_contrast: Option<Splat3>,
     pub seed: Option<u64>,
     pub pixel_filter: Option<PixelFilterSpec>,
