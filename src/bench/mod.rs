@@ -302,54 +302,56 @@ fn res_overrides(w: u32, h: u32) -> Vec<(String, String)> {
     vec![("render.width".into(), w.to_string()), ("render.height".into(), h.to_string())]
 }
 
-/// The error-vs-time sweep of one scene.
+/// An analytic configuration: initial visibility positions `v`, temporal
+/// shading samples `s`, extra visibility positions `va`, extra spatial shading
+/// positions `sa`, temporal samples `st` where shading varies in time (0: off).
+fn analytic(label: &str, v: u32, s: u32, va: u32, sa: u32, st: u32) -> Config {
+    cfg(
+        label,
+        &[
+            ("render.method", "\"analytic\""),
+            ("render.visibility_samples", &v.to_string()),
+            ("render.shading_samples", &s.to_string()),
+            ("render.visibility_adaptive", &va.to_string()),
+            ("render.shading_adaptive", &sa.to_string()),
+            ("render.shading_samples_adaptive", &st.to_string()),
+        ],
+    )
+}
+
+/// The error-vs-time sweep of one scene: the stochastic spp ladder, non-adaptive
+/// analytic settings dense enough for a fair Pareto front, and adaptive ones
+/// (visibility and shading adaptivity, the latter in space and in time) from
+/// the cheapest to beyond the largest non-adaptive budget but the last.
 fn error_configs(quick: bool) -> Vec<Config> {
     let stoch = |spp: u32| cfg(&format!("stochastic {spp} spp"), &[("render.method", "\"stochastic\""), ("render.spp", &spp.to_string())]);
-    let anal = |label: &str, v: u32, s: u32, va: u32, sa: u32| {
-        cfg(
-            label,
-            &[
-                ("render.method", "\"analytic\""),
-                ("render.visibility_samples", &v.to_string()),
-                ("render.shading_samples", &s.to_string()),
-                ("render.visibility_adaptive", &va.to_string()),
-                ("render.shading_adaptive", &sa.to_string()),
-            ],
-        )
-    };
     let mut v = Vec::new();
     let spps: &[u32] = if quick { &[4, 16] } else { &[4, 16, 64, 256, 1024] };
     for &spp in spps {
         v.push(stoch(spp));
     }
-    v.push(anal("analytic 1v 1s", 1, 1, 0, 0));
-    v.push(anal("analytic 1v+8 6s", 1, 6, 8, 0));
+    v.push(analytic("analytic 1v 1s", 1, 1, 0, 0, 0));
+    v.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));
     if !quick {
-        v.push(anal("analytic 1v+8 6s +16sh", 1, 6, 8, 16));
-        v.push(anal("analytic 4v 8s", 4, 8, 0, 0));
-        v.push(anal("analytic 4v+8 8s", 4, 8, 8, 0));
-        v.push(anal("analytic 4v+8 8s +16sh", 4, 8, 8, 16));
-        v.push(anal("analytic 16v 8s", 16, 8, 0, 0));
-        v.push(anal("analytic 16v+16 16s +16sh", 16, 16, 16, 16));
-        v.push(anal("analytic 64v 8s", 64, 8, 0, 0));
+        v.push(analytic("analytic 1v 6s", 1, 6, 0, 0, 0));
+        v.push(analytic("analytic 2v 8s", 2, 8, 0, 0, 0));
+        v.push(analytic("analytic 4v 8s", 4, 8, 0, 0, 0));
+        v.push(analytic("analytic 8v 8s", 8, 8, 0, 0, 0));
+        v.push(analytic("analytic 16v 8s", 16, 8, 0, 0, 0));
+        v.push(analytic("analytic 64v 8s", 64, 8, 0, 0, 0));
+        v.push(analytic("analytic 1v+8 8s +8sh 32t", 1, 8, 8, 8, 32));
+        v.push(analytic("analytic 2v+8 8s 64t", 2, 8, 8, 0, 64));
+        v.push(analytic("analytic 2v+8 8s +4sh 64t", 2, 8, 8, 4, 64));
+        v.push(analytic("analytic 2v+16 8s +16sh 64t", 2, 8, 16, 16, 64));
+        v.push(analytic("analytic 4v+16 8s +16sh 64t", 4, 8, 16, 16, 64));
+        v.push(analytic("analytic 8v+16 8s +16sh 64t", 8, 8, 16, 16, 64));
     }
     v
 }
 
 /// The paper's Fig. 5 ladder (a)–(f).
 fn ladder_configs() -> Vec<Config> {
-    let anal = |label: &str, v: u32, s: u32, va: u32, sa: u32| {
-        cfg(
-            label,
-            &[
-                ("render.method", "\"analytic\""),
-                ("render.visibility_samples", &v.to_string()),
-                ("render.shading_samples", &s.to_string()),
-                ("render.visibility_adaptive", &va.to_string()),
-                ("render.shading_adaptive", &sa.to_string()),
-            ],
-        )
-    };
+    let anal = |label: &str, v: u32, s: u32, va: u32, sa: u32| analytic(label, v, s, va, sa, 0);
     vec![
         cfg("(a) instantaneous", &[("render.method", "\"instantaneous\""), ("render.spp", "1")]),
         anal("(b) 1 vis, 1 temporal shading, no adaptivity", 1, 1, 0, 0),

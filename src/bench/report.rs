@@ -99,8 +99,43 @@ fn csv(rows: &[Row]) -> String {
     s
 }
 
+/// Whether an analytic row has any adaptivity on (the settings string holds
+/// `key=value` pairs separated by spaces).
 fn is_adaptive(r: &Row) -> bool {
-    r.settings.contains("visibility_adaptive=") && !(r.settings.contains("visibility_adaptive=0") && r.settings.contains("shading_adaptive=0"))
+    adaptive_settings(&r.settings)
+}
+
+fn adaptive_settings(settings: &str) -> bool {
+    let on = |key: &str| {
+        settings.split_whitespace().any(|kv| {
+            kv.strip_prefix(key)
+                .and_then(|v| v.strip_prefix('='))
+                .is_some_and(|v| v != "0")
+        })
+    };
+    on("visibility_adaptive") || on("shading_adaptive") || on("shading_samples_adaptive")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::adaptive_settings;
+
+    #[test]
+    fn any_adaptivity_counts_and_zeros_do_not() {
+        let plain = "method=analytic visibility_samples=4 shading_samples=8 visibility_adaptive=0 shading_adaptive=0 shading_samples_adaptive=0";
+        assert!(!adaptive_settings(plain));
+        assert!(adaptive_settings(&plain.replace(
+            "shading_samples_adaptive=0",
+            "shading_samples_adaptive=64"
+        )));
+        assert!(adaptive_settings(
+            &plain.replace("shading_adaptive=0 ", "shading_adaptive=4 ")
+        ));
+        assert!(adaptive_settings(
+            &plain.replace("visibility_adaptive=0", "visibility_adaptive=8")
+        ));
+        assert!(!adaptive_settings("method=stochastic spp=16"));
+    }
 }
 
 /// Error at time `t` on a front, interpolated log-log between the two points
@@ -204,13 +239,23 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
             let adaptive: Vec<(f64, f64)> = sr.iter().filter(|r| r.method == "analytic" && is_adaptive(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect();
             let plain = pareto(&sr.iter().filter(|r| r.method == "analytic" && !is_adaptive(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect::<Vec<_>>());
             let mut cmp = Vec::new();
+            let mut ahead = 0;
             for (t, err) in pareto(&adaptive) {
                 if let Some(pe) = error_at(&plain, t) {
-                    cmp.push(format!("at {t:.3} s adaptive {err:.2e} vs non-adaptive {pe:.2e} ({:.2}×)", pe / err));
+                    cmp.push(format!(
+                        "at {t:.3} s adaptive {err:.2e} vs non-adaptive {pe:.2e} ({:.2}×)",
+                        pe / err
+                    ));
+                    ahead += (pe > err) as usize;
                 }
             }
             if !cmp.is_empty() {
-                let _ = writeln!(details, "\nAdaptive against non-adaptive analytic settings at equal time (the non-adaptive error interpolated log-log on its Pareto front, never extrapolated): {}.\n", cmp.join("; "));
+                let _ = writeln!(
+                    details,
+                    "\nAdaptive against non-adaptive analytic settings at equal time: each point of the adaptive Pareto front against the non-adaptive front's error at the same time (interpolated log-log, never extrapolated; ratio > 1: adaptive ahead). Ahead at {ahead} of {}: {}.\n",
+                    cmp.len(),
+                    cmp.join("; ")
+                );
             } else {
                 let _ = writeln!(details);
             }
