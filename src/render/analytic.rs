@@ -295,9 +295,13 @@ impl<'a> Analytic<'a> {
     /// Temporal refinement of a position shaded by [`Analytic::shade_list`] with
     /// the same `stream`, `index` and `sub`: every temporal stratum of each of
     /// `objects` is split into `r` sub-strata; the initial sample already lies in
-    /// one of them (uniformly), the other `r − 1` take a new jittered sample each
-    /// (from `extra`). Together that is a stratified set of `r · N_l` samples; the
-    /// new ones go to `contrib` for [`Analytic::merge`].
+    /// one of them, the other `r − 1` take a new jittered sample each (from
+    /// `extra`). Together that is a stratified set of `r · N_l` samples; the new
+    /// ones go to `contrib` for [`Analytic::merge`]. The initial sample is uniform
+    /// in its sub-stratum only when the position's own part `i` of `sub = (i, m)`
+    /// is a union of whole sub-strata (`m` divides `r`); otherwise it is not kept
+    /// (the second value returned, `replace`, is `true`) and all `r` sub-strata
+    /// take new samples.
     #[allow(clippy::too_many_arguments)]
     fn complete_in_time(
         &self,
@@ -309,41 +313,43 @@ impl<'a> Analytic<'a> {
         objects: &[u32],
         extra: &PixelStream,
         contrib: &mut Vec<Contribution>,
-    ) -> u32 {
+    ) -> (u32, bool) {
         contrib.clear();
         let wo = -list.dir.as_vec3();
         let mut evaluations = 0;
+        let keep = sub.1 <= 1 || r % sub.1 == 0;
         for &(object, tau) in &list.objects {
-            if !(tau > 0.0) || self.constant_shading[object as usize] || !objects.contains(&object)
-            {
+            if !(tau > 0.0) || self.constant_shading[object as usize] || !objects.contains(&object) {
                 continue;
             }
             let n = self.temporal_count(object, tau);
-            let measures = completion_measures(
-                n,
-                r,
-                tau,
-                |k| initial_jitter(stream, index, sub, object, k),
-                |k, j| extra.uniform(index, object, k * r + j),
-            );
+            let first = |k: u32| initial_jitter(stream, index, sub, object, k);
+            let first: Option<&dyn Fn(u32) -> f64> = if keep { Some(&first) } else { None };
+            let measures = completion_measures(n, r, tau, first, |k, j| extra.uniform(index, object, k * r + j));
             let c = self.shade_object(list, object, tau, ShadeAt::Own, wo, measures.into_iter());
             evaluations += c.n;
             contrib.push(c);
         }
-        evaluations
+        (evaluations, !keep)
     }
 
     /// A position's value after more temporal samples: each object of `new`
     /// takes the sample-count-weighted mean of its two estimates (both unbiased;
     /// with the completed strata of [`Analytic::complete_in_time`] this is the
     /// plain mean of one stratified set), the others keep theirs; plus the
-    /// background's share. Updates `contrib` in place.
-    fn merge(&self, contrib: &mut [Contribution], new: &[Contribution], alpha: f32) -> Rgb {
+    /// background's share. Updates `contrib` in place. `replace`: the new
+    /// estimates stand alone (the initial samples were not kept).
+    fn merge(&self, contrib: &mut [Contribution], new: &[Contribution], alpha: f32, replace: bool) -> Rgb {
         let mut rgb = Rgb::ZERO;
         for c in contrib.iter_mut() {
             if let Some(o) = new.iter().find(|o| o.object == c.object) {
-                c.value = (c.value * c.n as f32 + o.value * o.n as f32) / (c.n + o.n) as f32;
-                c.n += o.n;
+                if replace {
+                    c.value = o.value;
+                    c.n = o.n;
+                } else {
+                    c.value = (c.value * c.n as f32 + o.value * o.n as f32) / (c.n + o.n) as f32;
+                    c.n += o.n;
+                }
                 c.lo = c.lo.min(o.lo);
                 c.hi = c.hi.max(o.hi);
             }
@@ -514,18 +520,14 @@ fn initial_jitter(stream: &PixelStream, index: u32, sub: (u32, u32), object: u32
 /// initial sample, at jitter `first(k)` in `[0, 1)`, already lies in sub-stratum
 /// `⌊first(k)·r⌋`, and every other sub-stratum `j` takes one sample at jitter
 /// `u(k, j)` inside it. With the initial samples that is one sample in each of
-/// the `n·r` sub-strata: a stratified set, each sample uniform in its cell.
-pub fn completion_measures(
-    n: u32,
-    r: u32,
-    tau: f64,
-    first: impl Fn(u32) -> f64,
-    u: impl Fn(u32, u32) -> f64,
-) -> Vec<f64> {
-    let mut out = Vec::with_capacity((n * r.saturating_sub(1)) as usize);
+/// the `n·r` sub-strata: a stratified set, each sample uniform in its cell
+/// (given that the initial jitter is uniform over whole sub-strata). `first =
+/// None`: no initial sample to keep, every sub-stratum takes a new one.
+pub fn completion_measures(n: u32, r: u32, tau: f64, first: Option<&dyn Fn(u32) -> f64>, u: impl Fn(u32, u32) -> f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity((n * r) as usize);
     for k in 0..n {
-        let taken = ((first(k) * r as f64) as u32).min(r.saturating_sub(1));
-        for j in (0..r).filter(|&j| j != taken) {
+        let taken = first.map(|f| ((f(k) * r as f64) as u32).min(r.saturating_sub(1)));
+        for j in (0..r).filter(|&j| Some(j) != taken) {
             out.push((k as f64 + (j as f64 + u(k, j)) / r as f64) / n as f64 * tau);
         }
     }
@@ -866,18 +868,11 @@ impl RegionSampler for Analytic<'_> {
                     let extra = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_TIME);
                     let mut new = Vec::new();
                     for (j, v) in w.vis.iter().enumerate() {
-                        extra_evals += self.complete_in_time(
-                            &v.list,
-                            &initial,
-                            j as u32,
-                            (perm[j], m),
-                            r,
-                            objects,
-                            &extra,
-                            &mut new,
-                        );
+                        let (evals, replace) =
+                            self.complete_in_time(&v.list, &initial, j as u32, (perm[j], m), r, objects, &extra, &mut new);
+                        extra_evals += evals;
                         let mut contrib = w.shaded[j].1.clone();
-                        own[j].rgb = self.merge(&mut contrib, &new, own[j].alpha);
+                        own[j].rgb = self.merge(&mut contrib, &new, own[j].alpha, replace);
                     }
                     temporal_positions += m as u64;
                 }
@@ -982,7 +977,7 @@ mod tests {
             for r in 2..7u32 {
                 let tau = 0.625;
                 let first = |k: u32| hash(k, n * 7 + r);
-                let new = completion_measures(n, r, tau, first, |k, j| hash(k * 31 + j, r));
+                let new = completion_measures(n, r, tau, Some(&first), |k, j| hash(k * 31 + j, r));
                 assert_eq!(new.len(), (n * (r - 1)) as usize);
                 let mut all: Vec<f64> = (0..n)
                     .map(|k| (k as f64 + first(k)) / n as f64 * tau)
@@ -995,6 +990,11 @@ mod tests {
                     .collect();
                 cells.sort_unstable();
                 assert_eq!(cells, (0..n * r).collect::<Vec<_>>(), "n {n}, r {r}");
+                // Nothing kept: every cell takes a new sample.
+                let fresh = completion_measures(n, r, tau, None, |k, j| hash(k * 31 + j, r));
+                let mut cells: Vec<u32> = fresh.iter().map(|&m| (m / tau * (n * r) as f64).floor() as u32).collect();
+                cells.sort_unstable();
+                assert_eq!(cells, (0..n * r).collect::<Vec<_>>(), "n {n}, r {r}, fresh");
             }
         }
     }
