@@ -322,7 +322,8 @@ fn analytic(label: &str, v: u32, s: u32, va: u32, sa: u32, st: u32) -> Config {
 /// The error-vs-time sweep of one scene: the stochastic spp ladder, non-adaptive
 /// analytic settings dense enough for a fair Pareto front, and adaptive ones
 /// (visibility and shading adaptivity, the latter in space and in time) from
-/// the cheapest to beyond the largest non-adaptive budget but the last.
+/// the cheapest to beyond the largest non-adaptive budget but the last. One set
+/// for every scene: which adaptive settings suit a scene shows in its front.
 fn error_configs(quick: bool) -> Vec<Config> {
     let stoch = |spp: u32| cfg(&format!("stochastic {spp} spp"), &[("render.method", "\"stochastic\""), ("render.spp", &spp.to_string())]);
     let mut v = Vec::new();
@@ -340,11 +341,12 @@ fn error_configs(quick: bool) -> Vec<Config> {
         v.push(analytic("analytic 16v 8s", 16, 8, 0, 0, 0));
         v.push(analytic("analytic 64v 8s", 64, 8, 0, 0, 0));
         v.push(analytic("analytic 1v+8 8s +8sh 32t", 1, 8, 8, 8, 32));
-        v.push(analytic("analytic 2v+8 8s 64t", 2, 8, 8, 0, 64));
-        v.push(analytic("analytic 2v+8 8s +4sh 64t", 2, 8, 8, 4, 64));
+        v.push(analytic("analytic 2v+4 8s 32t", 2, 8, 4, 0, 32));
+        v.push(analytic("analytic 2v+8 8s +32sh 32t", 2, 8, 8, 32, 32));
         v.push(analytic("analytic 2v+16 8s +16sh 64t", 2, 8, 16, 16, 64));
         v.push(analytic("analytic 4v+16 8s +16sh 64t", 4, 8, 16, 16, 64));
-        v.push(analytic("analytic 8v+16 8s +16sh 64t", 8, 8, 16, 16, 64));
+        v.push(analytic("analytic 8v+8 8s +32sh", 8, 8, 8, 32, 0));
+        v.push(analytic("analytic 16v+8 8s +32sh", 16, 8, 8, 32, 0));
     }
     v
 }
