@@ -86,17 +86,25 @@ impl UserPrimitives for SweptBoxes {
 pub(super) struct TimeBoxes {
     /// Keys and triangles (only) for the exact test.
     mesh: MotionMesh,
+    /// Per triangle, the padding of its boxes at every key (see `bounds`).
+    pads: Vec<f32>,
 }
 
 impl TimeBoxes {
     pub(super) fn new(mesh: &MotionMesh) -> TimeBoxes {
-        TimeBoxes { mesh: MotionMesh { keys: mesh.keys.clone(), triangles: mesh.triangles.clone(), ..MotionMesh::default() } }
+        let at = |k: &[Vec3], v: u32| k.get(v as usize).copied().unwrap_or(Vec3::ZERO);
+        let pads = mesh
+            .triangles
+            .iter()
+            .map(|tri| pad_for(mesh.keys.iter().flat_map(|k| tri.map(|v| at(k, v).abs().max_element())).fold(0.0f32, f32::max)))
+            .collect();
+        TimeBoxes { mesh: MotionMesh { keys: mesh.keys.clone(), triangles: mesh.triangles.clone(), ..MotionMesh::default() }, pads }
     }
 
-    /// Bytes held by the copied keys and triangles.
+    /// Bytes held by the copied keys and triangles and the paddings.
     pub(super) fn memory_bytes(&self) -> u64 {
         let keys: usize = self.mesh.keys.iter().map(|k| k.capacity() * std::mem::size_of::<Vec3>()).sum();
-        (keys + self.mesh.triangles.capacity() * 12 + std::mem::size_of::<Self>()) as u64
+        (keys + self.mesh.triangles.capacity() * 12 + self.pads.capacity() * 4 + std::mem::size_of::<Self>()) as u64
     }
 }
 
@@ -129,20 +137,16 @@ impl UserPrimitives for TimeBoxes {
     /// magnitude) must stay inside the padding at every time, while the triangle
     /// at time `t` lies in the exact interpolation of its key boxes (its vertices
     /// move linearly within a segment).
+    /// (The padding is computed once per triangle, in `new`: Embree asks for every
+    /// key's box, and the largest magnitude over all keys is the same each time.)
     fn bounds(&self, prim: u32, step: u32) -> (Vec3, Vec3) {
-        let (Some(tri), Some(key)) = (self.mesh.triangles.get(prim as usize), self.mesh.keys.get(step as usize)) else {
+        let (Some(tri), Some(key), Some(&pad)) =
+            (self.mesh.triangles.get(prim as usize), self.mesh.keys.get(step as usize), self.pads.get(prim as usize))
+        else {
             return (Vec3::ONE, Vec3::ZERO); // unreachable (count and steps match); empty
         };
-        let at = |k: &[Vec3], v: u32| k.get(v as usize).copied().unwrap_or(Vec3::ZERO);
-        let [a, b, c] = tri.map(|v| at(key, v));
+        let [a, b, c] = tri.map(|v| key.get(v as usize).copied().unwrap_or(Vec3::ZERO));
         let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
-        let mag = self
-            .mesh
-            .keys
-            .iter()
-            .flat_map(|k| tri.map(|v| at(k, v).abs().max_element()))
-            .fold(0.0f32, f32::max);
-        let pad = pad_for(mag);
         (lo - Vec3::splat(pad), hi + Vec3::splat(pad))
     }
 
