@@ -130,9 +130,8 @@ struct Contribution {
 }
 
 /// What the shading contrast of a pixel asks for.
-#[derive(Debug, Default, PartialEq)]
+#[derive(Debug, PartialEq)]
 enum ShadingRefine {
-    #[default]
     None,
     /// The objects whose shading varies in time only: more temporal samples at
     /// the pixel's own visibility positions, for these objects.
@@ -337,23 +336,16 @@ impl<'a> Analytic<'a> {
     /// takes the sample-count-weighted mean of its two estimates (both unbiased;
     /// with the completed strata of [`Analytic::complete_in_time`] this is the
     /// plain mean of one stratified set), the others keep theirs; plus the
-    /// background's share. Updates `contrib` in place. `replace`: the new
-    /// estimates stand alone (the initial samples were not kept).
-    fn merge(&self, contrib: &mut [Contribution], new: &[Contribution], alpha: f32, replace: bool) -> Rgb {
+    /// background's share. `replace`: the new estimates stand alone (the initial
+    /// samples were not kept).
+    fn merge(&self, initial: &[Contribution], new: &[Contribution], alpha: f32, replace: bool) -> Rgb {
         let mut rgb = Rgb::ZERO;
-        for c in contrib.iter_mut() {
-            if let Some(o) = new.iter().find(|o| o.object == c.object) {
-                if replace {
-                    c.value = o.value;
-                    c.n = o.n;
-                } else {
-                    c.value = (c.value * c.n as f32 + o.value * o.n as f32) / (c.n + o.n) as f32;
-                    c.n += o.n;
-                }
-                c.lo = c.lo.min(o.lo);
-                c.hi = c.hi.max(o.hi);
-            }
-            rgb += c.value;
+        for c in initial {
+            rgb += match new.iter().find(|o| o.object == c.object) {
+                Some(o) if replace => o.value,
+                Some(o) => (c.value * c.n as f32 + o.value * o.n as f32) / (c.n + o.n) as f32,
+                None => c.value,
+            };
         }
         rgb + self.scene.background * (1.0 - alpha)
     }
@@ -871,8 +863,7 @@ impl RegionSampler for Analytic<'_> {
                         let (evals, replace) =
                             self.complete_in_time(&v.list, &initial, j as u32, (perm[j], m), r, objects, &extra, &mut new);
                         extra_evals += evals;
-                        let mut contrib = w.shaded[j].1.clone();
-                        own[j].rgb = self.merge(&mut contrib, &new, own[j].alpha, replace);
+                        own[j].rgb = self.merge(&w.shaded[j].1, &new, own[j].alpha, replace);
                     }
                     temporal_positions += m as u64;
                 }
