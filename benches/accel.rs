@@ -23,7 +23,8 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::Vec3;
 use staa::accel::{Accel, Candidate, Ray};
-use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
+use staa::geometry::{MotionMesh, Shutter};
+use staa::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings, Scene};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -73,7 +74,7 @@ fn scene_of(objects: Vec<Object>) -> Scene {
 fn object(name: &str, mesh: MotionMesh) -> Object {
     Object {
         name: name.into(),
-        mesh,
+        mesh: mesh.into(),
         material: Material { albedo: Albedo::Constant(Vec3::splat(0.5)), specular: None },
         casts_shadows: true,
     }
@@ -111,7 +112,7 @@ fn moving_sphere(rings: u32, segs: u32, segments: u32) -> Scene {
         let c = centre(k as f32 / segments as f32);
         local.iter().map(|&p| c + p).collect()
     });
-    let mesh = MotionMesh { keys: keys.collect(), normals: None, rest: local.clone(), uvs: None, triangles };
+    let mesh = MotionMesh::new(keys.collect(), triangles).and_then(|m| m.with_rest(local.clone())).unwrap();
     scene_of(vec![object("sphere", mesh)])
 }
 
@@ -131,9 +132,10 @@ fn many_spheres(n: u32, rings: u32, segs: u32) -> Scene {
         );
         let motion = rng.unit() * rng.range(0.1, 0.6);
         let keys = (0..2)
-            .map(|k| base.rest.iter().map(|&p| c + p * 0.3 + motion * (k as f32 - 0.5)).collect())
+            .map(|k| base.rest().iter().map(|&p| c + p * 0.3 + motion * (k as f32 - 0.5)).collect())
             .collect();
-        let mesh = MotionMesh { keys, normals: None, rest: base.rest.clone(), uvs: None, triangles: base.triangles.clone() };
+        let mesh =
+            MotionMesh::new(keys, base.triangles().to_vec()).and_then(|m| m.with_rest(base.rest().to_vec())).unwrap();
         objects.push(object(&format!("sphere{i}"), mesh));
     }
     scene_of(objects)
@@ -155,7 +157,7 @@ fn random_soup(count: u32) -> Scene {
         }
     }
     let triangles = (0..count).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
-    let mesh = MotionMesh { rest: k0.clone(), keys: vec![k0, k1], normals: None, uvs: None, triangles };
+    let mesh = MotionMesh::new(vec![k0, k1], triangles).unwrap();
     scene_of(vec![object("soup", mesh)])
 }
 

@@ -23,7 +23,8 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use glam::{Quat, Vec3};
 use staa::accel::bvh::{Bvh, BvhInfo, BvhOptions};
 use staa::accel::{Accel, Candidate, Ray};
-use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
+use staa::geometry::{MotionMesh, Shutter};
+use staa::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings, Scene};
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -57,10 +58,9 @@ fn scene(objects: Vec<Object>) -> Scene {
 }
 
 fn object(name: &str, keys: Vec<Vec<Vec3>>, triangles: Vec<[u32; 3]>) -> Object {
-    let rest = keys[0].clone();
     Object {
         name: name.into(),
-        mesh: MotionMesh { keys, normals: None, rest, uvs: None, triangles },
+        mesh: MotionMesh::new(keys, triangles).expect("a consistent mesh").into(),
         material: Material { albedo: Albedo::Constant(Vec3::ONE), specular: None },
         casts_shadows: true,
     }
@@ -316,7 +316,7 @@ fn benches(c: &mut Criterion) {
             let built = build(scene);
             let stats = built.accel.build_stats();
             let prims: usize =
-                scene.objects.iter().map(|o| o.mesh.triangles.len() * o.mesh.segments().max(1) as usize).sum();
+                scene.objects.iter().map(|o| o.mesh.triangles().len() * o.mesh.segments().max(1) as usize).sum();
             eprint!(
                 "{name}/{backend}: {} triangles, {prims} primitives, built in {:.1} ms, {:.1} MB held",
                 scene.triangle_count(),

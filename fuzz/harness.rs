@@ -24,7 +24,8 @@
 use staa::error::Location;
 use staa::scene::load::{MAX_PIXELS, MAX_RESOLUTION};
 use staa::scene::parse::{read_document, AlbedoSpec, MaterialRef, MaterialSpec, SceneFile, ShapeSpec};
-use staa::scene::{load_scene, LightKind, Scene, MAX_TIME_STEPS};
+use staa::geometry::MAX_TIME_STEPS;
+use staa::scene::{load_scene, LightKind, Scene};
 use staa::Error;
 use std::path::Path;
 
@@ -227,18 +228,18 @@ pub fn check_scene(s: &Scene) {
     assert!(s.background.is_finite() && s.background.min_element() >= 0.0);
     for o in &s.objects {
         let m = &o.mesh;
-        let nv = m.rest.len();
-        assert!(!m.keys.is_empty() && m.keys.len() <= MAX_TIME_STEPS, "{}: {} keys", o.name, m.keys.len());
-        assert!(m.keys.iter().all(|k| k.len() == nv));
-        assert!(m.keys.iter().flatten().all(|p| p.is_finite()), "{}: non-finite position", o.name);
-        assert!(m.rest.iter().all(|p| p.is_finite()));
-        assert!(m.triangles.iter().flatten().all(|&i| (i as usize) < nv), "{}: index out of range", o.name);
-        if let Some(ns) = &m.normals {
-            assert_eq!(ns.len(), m.keys.len());
+        let nv = m.rest().len();
+        assert!(!m.keys().is_empty() && m.keys().len() <= MAX_TIME_STEPS, "{}: {} keys", o.name, m.keys().len());
+        assert!(m.keys().iter().all(|k| k.len() == nv));
+        assert!(m.keys().iter().flatten().all(|p| p.is_finite()), "{}: non-finite position", o.name);
+        assert!(m.rest().iter().all(|p| p.is_finite()));
+        assert!(m.triangles().iter().flatten().all(|&i| (i as usize) < nv), "{}: index out of range", o.name);
+        if let Some(ns) = &m.normals() {
+            assert_eq!(ns.len(), m.keys().len());
             assert!(ns.iter().all(|k| k.len() == nv));
             assert!(ns.iter().flatten().all(|n| n.is_finite()), "{}: non-finite normal", o.name);
         }
-        if let Some(uv) = &m.uvs {
+        if let Some(uv) = &m.uvs() {
             assert_eq!(uv.len(), nv);
         }
     }

@@ -31,6 +31,7 @@ pub mod bench;
 pub mod cli;
 pub mod coverage;
 pub mod error;
+pub mod geometry;
 pub mod math;
 pub mod output;
 pub mod render;

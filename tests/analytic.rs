@@ -188,11 +188,11 @@ fn depth_crossing_splits_visible_time_at_the_analytic_crossing() {
             // through it (bisection of the cubic det in f64).
             let d = dir.as_dvec3();
             let mesh_a = &scene.objects[0].mesh;
-            let pa = staa::accel::brute::triangle_at_f64(mesh_a, 0, 0.0);
+            let pa = staa::geometry::triangle_at_f64(mesh_a, 0, 0.0);
             let na = (pa[1] - pa[0]).cross(pa[2] - pa[0]);
             let p = d * (na.dot(pa[0]) / na.dot(d));
             let side = |t: f64| {
-                let b = staa::accel::brute::triangle_at_f64(&scene.objects[1].mesh, 0, t);
+                let b = staa::geometry::triangle_at_f64(&scene.objects[1].mesh, 0, t);
                 (b[0] - p).dot((b[1] - p).cross(b[2] - p))
             };
             let (mut lo, mut hi) = (0.0f64, 1.0f64);
@@ -432,17 +432,17 @@ rotate = { axis = [1, 1, 0], angle = 130 }
         let k = mesh.segments();
         for _ in 0..400 {
             // Aimed at a random point of a random triangle at a random time.
-            let tri = ((next() * mesh.triangles.len() as f64) as u32).min(mesh.triangles.len() as u32 - 1);
-            let p = staa::accel::brute::triangle_at_f64(mesh, tri, next());
+            let tri = ((next() * mesh.triangles().len() as f64) as u32).min(mesh.triangles().len() as u32 - 1);
+            let p = staa::geometry::triangle_at_f64(mesh, tri, next());
             let (u, v) = (next(), next());
             let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
             let dir = (p[0] + (p[1] - p[0]) * u + (p[2] - p[0]) * v).as_vec3().as_dvec3();
             // Coverage intervals of every triangle, in shutter time.
             let mut ends: Vec<(f64, f64)> = Vec::new();
-            for tri in 0..mesh.triangles.len() as u32 {
+            for tri in 0..mesh.triangles().len() as u32 {
                 for seg in 0..k {
                     let v = mesh.segment_vertices(tri, seg);
-                    let mt = MovingTriangle { start: v.map(|p| p[0].as_dvec3()), end: v.map(|p| p[1].as_dvec3()), ids: mesh.triangles[tri as usize] };
+                    let mt = MovingTriangle { start: v.map(|p| p[0].as_dvec3()), end: v.map(|p| p[1].as_dvec3()), ids: mesh.triangles()[tri as usize] };
                     let mut iv = Vec::new();
                     PreparedTriangle::new(&mt).covered(dir, &mut iv);
                     ends.extend(iv.into_iter().map(|(a, b)| ((seg as f64 + a) / k as f64, (seg as f64 + b) / k as f64)));

@@ -11,8 +11,8 @@ use glam::{Quat, Vec3};
 use staa::accel::brute::BruteForce;
 use staa::accel::bvh::{Bvh, BvhOptions};
 use staa::accel::{self, Accel, Candidate, Ray};
+use staa::geometry::MotionMesh;
 use staa::scene::{AccelKind, Scene};
-use staa::Error;
 
 fn ray(origin: Vec3, dir: Vec3, time: f32) -> Ray {
     Ray { origin, dir, tmin: 0.0, tmax: f32::INFINITY, time }
@@ -57,7 +57,7 @@ fn only_moving_geometry_gets_linear_motion_bounds() {
 fn empty_scenes_answer_nothing() {
     let empties = [
         scene(vec![]),
-        scene(vec![object("none", vec![], vec![], true)]),
+        scene(vec![object("none", vec![vec![]], vec![], true)]),
         scene(vec![object("no-tris", vec![vec![Vec3::ZERO; 3], vec![Vec3::ONE; 3]], vec![], true)]),
     ];
     for s in &empties {
@@ -175,12 +175,8 @@ fn scaled_scene(scale: f32, seed: u64) -> Scene {
     let mut objects = Vec::new();
     for (i, (k, motion)) in [(0, Motion::Jitter), (3, Motion::Jitter), (8, Motion::Spin)].into_iter().enumerate() {
         let mut o = random_object(&mut rng, &format!("o{i}"), k, 40, motion, true);
-        for key in &mut o.mesh.keys {
-            for p in key.iter_mut() {
-                *p *= scale;
-            }
-        }
-        o.mesh.rest = o.mesh.keys[0].clone();
+        let keys = o.mesh.keys().iter().map(|key| key.iter().map(|p| *p * scale).collect()).collect();
+        o.mesh = MotionMesh::new(keys, o.mesh.triangles().to_vec()).unwrap().into();
         objects.push(o);
     }
     scene(objects)
@@ -261,7 +257,7 @@ fn rays_starting_inside_boxes_see_their_own_primitive() {
     let bvh = Bvh::new(&s).unwrap();
     let mut rng = Rng(16);
     for (oi, o) in s.objects.iter().enumerate() {
-        for ti in 0..o.mesh.triangles.len() as u32 {
+        for ti in 0..o.mesh.triangles().len() as u32 {
             for seg in 0..o.mesh.segments().max(1) {
                 let (lo, hi) = exact_box(&o.mesh, ti, seg);
                 let inside = lo + (hi - lo) * Vec3::new(rng.f32(), rng.f32(), rng.f32());
@@ -400,20 +396,14 @@ fn ill_conditioned_distances_stay_close() {
     eprintln!("{hits} hits, {inexact} not bit-identical");
 }
 
+/// Meshes the BVH could not index safely cannot be built at all (the checked
+/// constructor of `MotionMesh`), so no backend has to re-validate them.
 #[test]
-fn invalid_meshes_are_reported() {
-    let bad_index = scene(vec![object("bad", vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y]], vec![[0, 1, 3]], true)]);
-    match Bvh::new(&bad_index) {
-        Err(Error::Invalid { message, .. }) => {
-            assert!(message.contains("bad") && message.contains("vertex"), "{message}")
-        }
-        other => panic!("{other:?}"),
-    }
-    let bad_keys =
-        scene(vec![object("keys", vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![Vec3::ZERO]], vec![[0, 1, 2]], true)]);
-    assert!(matches!(Bvh::new(&bad_keys), Err(Error::Invalid { .. })));
-    let no_keys = scene(vec![object("nokeys", vec![], vec![[0, 1, 2]], true)]);
-    assert!(matches!(Bvh::new(&no_keys), Err(Error::Invalid { .. })));
+fn invalid_meshes_cannot_be_built() {
+    let e = MotionMesh::new(vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y]], vec![[0, 1, 3]]).unwrap_err();
+    assert!(e.to_string().contains("vertex"), "{e}");
+    assert!(MotionMesh::new(vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![Vec3::ZERO]], vec![[0, 1, 2]]).is_err());
+    assert!(MotionMesh::new(vec![], vec![[0, 1, 2]]).is_err());
 }
 
 #[test]

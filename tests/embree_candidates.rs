@@ -13,7 +13,7 @@ mod embree_support;
 use embree_support::{cases, object, random_scene, ray_meets_box, scene_of, swept_box, Rng};
 use glam::{DVec3, Vec3};
 use proptest::prelude::*;
-use staa::accel::brute::{ray_triangle_f64, triangle_at_f64};
+use staa::geometry::{ray_triangle_f64, triangle_at_f64};
 use staa::accel::embree::EmbreeAccel;
 use staa::accel::{Accel, Candidate};
 use staa::scene::Scene;
@@ -39,10 +39,10 @@ struct Tally {
 /// triangle vertices at key times (grazing).
 fn eye_rays(rng: &mut Rng, scene: &Scene, count: usize) -> Vec<Vec3> {
     let mut dirs = Vec::with_capacity(count);
-    let objects: Vec<_> = scene.objects.iter().filter(|o| !o.mesh.triangles.is_empty()).collect();
+    let objects: Vec<_> = scene.objects.iter().filter(|o| !o.mesh.triangles().is_empty()).collect();
     while dirs.len() < count {
         let mesh = &objects[rng.below(objects.len())].mesh;
-        let tri = rng.below(mesh.triangles.len()) as u32;
+        let tri = rng.below(mesh.triangles().len()) as u32;
         let segments = mesh.segments().max(1);
         let seg = rng.below(segments as usize) as u32;
         let dir = match rng.below(10) {
@@ -68,7 +68,7 @@ fn eye_rays(rng: &mut Rng, scene: &Scene, count: usize) -> Vec<Vec3> {
             }
             _ => {
                 let key = if mesh.is_static() { 0 } else { seg as usize + rng.below(2) };
-                mesh.keys[key][mesh.triangles[tri as usize][rng.below(3)] as usize]
+                mesh.keys()[key][mesh.triangles()[tri as usize][rng.below(3)] as usize]
             }
         };
         if dir != Vec3::ZERO && dir.is_finite() {
@@ -79,7 +79,7 @@ fn eye_rays(rng: &mut Rng, scene: &Scene, count: usize) -> Vec<Vec3> {
 }
 
 /// Whether the brute force finds triangle `tri` hit at some sampled time of `seg`.
-fn brute_hits(mesh: &staa::scene::MotionMesh, tri: u32, seg: u32, dir: DVec3) -> bool {
+fn brute_hits(mesh: &staa::geometry::MotionMesh, tri: u32, seg: u32, dir: DVec3) -> bool {
     if mesh.is_static() {
         return ray_triangle_f64(DVec3::ZERO, dir, triangle_at_f64(mesh, tri, 0.0)).is_some();
     }
@@ -101,7 +101,7 @@ fn check_rays(scene: &Scene, accel: &dyn Accel, dirs: &[Vec3], tally: &mut Tally
         let mut hit_any = false;
         for (oi, o) in scene.objects.iter().enumerate() {
             let mesh = &o.mesh;
-            for tri in 0..mesh.triangles.len() as u32 {
+            for tri in 0..mesh.triangles().len() as u32 {
                 for seg in 0..mesh.segments().max(1) {
                     let c = Candidate { object: oi as u32, triangle: tri, segment: seg };
                     let (lo, hi) = swept_box(mesh, tri, seg);

@@ -13,7 +13,8 @@ mod embree_support;
 
 use embree_support::{random_scene, Rng};
 use glam::{DVec3, Vec3};
-use staa::accel::brute::{triangle_at_f64, BruteForce};
+use staa::accel::brute::BruteForce;
+use staa::geometry::triangle_at_f64;
 use staa::accel::embree::{library_version, EmbreeAccel, EmbreeOptions, BINDINGS_VERSION};
 use staa::accel::{Accel, Hit, Ray};
 use staa::scene::Scene;
@@ -90,8 +91,8 @@ fn random_ray(rng: &mut Rng, scene: &Scene) -> Ray {
     let time = if rng.chance(0.1) { [0.0, 1.0, 0.5][rng.below(3)] } else { rng.f32() };
     let origin = if rng.chance(0.7) { Vec3::ZERO } else { rng.in_box(Vec3::splat(-6.0), Vec3::new(6.0, 6.0, 2.0)) };
     let object = &scene.objects[rng.below(scene.objects.len())];
-    let dir = if rng.chance(0.75) && !object.mesh.triangles.is_empty() {
-        let tri = rng.below(object.mesh.triangles.len()) as u32;
+    let dir = if rng.chance(0.75) && !object.mesh.triangles().is_empty() {
+        let tri = rng.below(object.mesh.triangles().len()) as u32;
         let [a, b, c] = triangle_at_f64(&object.mesh, tri, time as f64);
         let (u, v) = (rng.f64(), rng.f64());
         let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
@@ -205,7 +206,7 @@ fn grazing_rays_disagree_only_as_grazes() {
         for _ in 0..500 {
             let object = &scene.objects[rng.below(scene.objects.len())];
             let time = rng.f32();
-            let tri = rng.below(object.mesh.triangles.len()) as u32;
+            let tri = rng.below(object.mesh.triangles().len()) as u32;
             let v = triangle_at_f64(&object.mesh, tri, time as f64);
             let (i, j) = (rng.below(3), rng.below(3));
             let target: DVec3 = v[i].lerp(v[j], if i == j { 0.0 } else { rng.f64() });

@@ -22,7 +22,7 @@ fn deforming_obj_keys() {
     let s = load_scene(&fixture("deform.toml"), &[]).unwrap();
     let m = &s.objects[0].mesh;
     assert_eq!(m.segments(), 4);
-    assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    assert_eq!(m.triangles(), vec![[0, 1, 2], [0, 2, 3]]);
     let offset = Vec3::new(0.0, 0.0, -3.0);
     let lerp = |a: [f32; 3], b: [f32; 3], u: f32| Vec3::from(a) + (Vec3::from(b) - Vec3::from(a)) * u;
     for v in 0..4 {
@@ -35,14 +35,14 @@ fn deforming_obj_keys() {
             lerp(POSE2[v], POSE2[v], 0.0),
         ];
         for (k, w) in want.iter().enumerate() {
-            assert!(close(m.keys[k][v], *w + offset), "key {k} vertex {v}: {} vs {}", m.keys[k][v], *w + offset);
+            assert!(close(m.keys()[k][v], *w + offset), "key {k} vertex {v}: {} vs {}", m.keys()[k][v], *w + offset);
         }
         // Rest pose = key 0's local positions; uvs from key 0.
-        assert_eq!(m.rest[v], Vec3::from(POSE0[v]));
+        assert_eq!(m.rest()[v], Vec3::from(POSE0[v]));
     }
-    assert_eq!(m.uvs.as_ref().unwrap()[2], Vec2::new(1.0, 1.0));
+    assert_eq!(m.uvs().unwrap()[2], Vec2::new(1.0, 1.0));
     // Smooth normals per key, unit length; vertex 3's normal turns from +Z to (0, -1, 1)/√2.
-    let n = m.normals.as_ref().unwrap();
+    let n = m.normals().unwrap();
     assert_eq!(n.len(), 5);
     assert!(close(n[0][3], Vec3::Z));
     assert!(close(n[2][3], Vec3::new(0.0, -1.0, 1.0).normalize()));
@@ -66,9 +66,9 @@ fn deformation_with_a_transform_and_shutter() {
     for v in 0..4 {
         let p1 = Vec3::from(POSE1[v]);
         let p2 = Vec3::from(POSE2[v]);
-        assert!(close(m.keys[0][v], p1 + Vec3::new(0.0, 0.0, -3.0)));
-        assert!(close(m.keys[1][v], (p1 + p2) / 2.0 + Vec3::new(0.0, 1.0, -3.0)));
-        assert!(close(m.keys[2][v], p2 + Vec3::new(0.0, 2.0, -3.0)));
+        assert!(close(m.keys()[0][v], p1 + Vec3::new(0.0, 0.0, -3.0)));
+        assert!(close(m.keys()[1][v], (p1 + p2) / 2.0 + Vec3::new(0.0, 1.0, -3.0)));
+        assert!(close(m.keys()[2][v], p2 + Vec3::new(0.0, 2.0, -3.0)));
     }
 }
 
@@ -103,7 +103,7 @@ fn textures_load_and_need_uvs() {
         }
         other => panic!("{other:?}"),
     }
-    assert!(s.objects[1].mesh.uvs.is_some());
+    assert!(s.objects[1].mesh.uvs().is_some());
     // Without face uvs a box has no texture coordinates: an error at the object's material.
     let e = load_scene(&scene, &[("objects.1.shape.box.face_uvs".into(), "false".into())]).unwrap_err();
     match e {

@@ -266,8 +266,8 @@ mod odd_values {
             match load_scene(&path, &sets) {
                 Ok(s) => {
                     for o in &s.objects {
-                        prop_assert!(o.mesh.keys.iter().flatten().all(|p| p.is_finite()));
-                        prop_assert!(o.mesh.keys.len() <= 129);
+                        prop_assert!(o.mesh.keys().iter().flatten().all(|p| p.is_finite()));
+                        prop_assert!(o.mesh.keys().len() <= 129);
                     }
                 }
                 Err(Error::Invalid { at, message }) => {

@@ -155,18 +155,18 @@ proptest! {
         for key in 0..=k {
             let t = key as f64 / k as f64;
             let cam = piecewise(if cam_moves { c.cam_segments } else { 1 }, t, |t| camera_at(&c, t), |a, b, u| a + (b - a) * u);
-            for (v, rest) in mesh.rest.iter().enumerate() {
+            for (v, rest) in mesh.rest().iter().enumerate() {
                 let p = rest.as_dvec3();
                 let world = piecewise(c.obj_segments, t, |t| world_at(&c, t).transform_point3(p), lerp);
                 let want = cam.transform_point3(world);
-                let got = mesh.keys[key as usize][v].as_dvec3();
+                let got = mesh.keys()[key as usize][v].as_dvec3();
                 prop_assert!((got - want).length() < 2e-5 * scale_len, "key {} vertex {}: {} vs {}", key, v, got, want);
             }
         }
         // Front faces stay counter-clockwise seen from outside, mirrored or not.
-        let m0: Vec<DVec3> = mesh.keys[0].iter().map(|p| p.as_dvec3()).collect();
+        let m0: Vec<DVec3> = mesh.keys()[0].iter().map(|p| p.as_dvec3()).collect();
         let centre = m0.iter().copied().sum::<DVec3>() / m0.len() as f64;
-        for tri in &mesh.triangles {
+        for tri in mesh.triangles() {
             let [a, b, cc] = tri.map(|i| m0[i as usize]);
             let n = (b - a).cross(cc - a);
             prop_assert!(n.dot((a + b + cc) / 3.0 - centre) > 0.0, "inward face {:?}", tri);

@@ -2,7 +2,8 @@
 //! PAPER_SCENES.md: checked numerically on the loaded geometry and lights.
 
 use glam::{DVec3, Vec3};
-use staa::scene::{load_scene, Albedo, LightKind, Method, MotionMesh, PixelFilterKind, Scene, TemporalFilter};
+use staa::geometry::MotionMesh;
+use staa::scene::{load_scene, Albedo, LightKind, Method, PixelFilterKind, Scene, TemporalFilter};
 use std::path::PathBuf;
 
 fn scene(name: &str) -> Scene {
@@ -15,7 +16,7 @@ fn close(a: Vec3, b: DVec3, eps: f64) -> bool {
 }
 
 fn centre(m: &MotionMesh, key: usize) -> Vec3 {
-    let k = &m.keys[key];
+    let k = &m.keys()[key];
     k.iter().copied().sum::<Vec3>() / k.len() as f32
 }
 
@@ -34,7 +35,7 @@ fn sun_radiance(s: &Scene, albedo: f64, n: DVec3) -> f64 {
 
 /// The geometric unit normal of triangle `t` at key `key`.
 fn face_normal(m: &MotionMesh, t: usize, key: usize) -> DVec3 {
-    let [a, b, c] = m.triangles[t].map(|i| m.keys[key][i as usize].as_dvec3());
+    let [a, b, c] = m.triangles()[t].map(|i| m.keys()[key][i as usize].as_dvec3());
     (b - a).cross(c - a).normalize()
 }
 
@@ -63,12 +64,12 @@ fn checker_fall() {
     common_checks(&s);
     assert_eq!(s.objects.len(), 1);
     let m = &s.objects[0].mesh;
-    assert_eq!(m.keys.len(), 2);
+    assert_eq!(m.keys().len(), 2);
     assert!(close(centre(m, 0), DVec3::new(0.0, 0.8, -4.0), 1e-6));
     assert!(close(centre(m, 1), DVec3::new(0.0, -0.8, -4.0), 1e-6));
     // Local x, y ∈ [-1, 1], normal +Z (towards the eye).
-    let lo = m.rest.iter().fold(Vec3::MAX, |a, p| a.min(*p));
-    let hi = m.rest.iter().fold(Vec3::MIN, |a, p| a.max(*p));
+    let lo = m.rest().iter().fold(Vec3::MAX, |a, p| a.min(*p));
+    let hi = m.rest().iter().fold(Vec3::MIN, |a, p| a.max(*p));
     assert_eq!((lo, hi), (Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0)));
     assert!((face_normal(m, 0, 0) - DVec3::Z).length() < 1e-7);
     match &s.objects[0].material.albedo {
@@ -111,13 +112,13 @@ fn spot_sweep() {
     let s = scene("spot_sweep.toml");
     common_checks(&s);
     let m = &s.objects[0].mesh;
-    assert_eq!(m.keys.len(), 2);
+    assert_eq!(m.keys().len(), 2);
     assert!(close(centre(m, 0), DVec3::new(-1.0, 0.0, -4.0), 1e-6));
     assert!(close(centre(m, 1), DVec3::new(1.0, 0.0, -4.0), 1e-6));
     // x, y ∈ [-4, 4]: the plane fills the view (±2) at every t.
     for key in 0..2 {
-        let lo = m.keys[key].iter().fold(Vec3::MAX, |a, p| a.min(*p));
-        let hi = m.keys[key].iter().fold(Vec3::MIN, |a, p| a.max(*p));
+        let lo = m.keys()[key].iter().fold(Vec3::MAX, |a, p| a.min(*p));
+        let hi = m.keys()[key].iter().fold(Vec3::MIN, |a, p| a.max(*p));
         assert!(lo.x <= -2.0 && hi.x >= 2.0 && lo.y <= -2.0 && hi.y >= 2.0);
     }
     match &s.objects[0].material.albedo {
@@ -161,7 +162,7 @@ fn door_swing() {
     common_checks(&s);
     let backdrop = &s.objects.iter().find(|o| o.name == "backdrop").unwrap().mesh;
     assert!(backdrop.is_static());
-    assert!(backdrop.keys[0].iter().all(|p| p.z == -6.0));
+    assert!(backdrop.keys()[0].iter().all(|p| p.z == -6.0));
     assert!((sun_radiance(&s, 0.5, DVec3::Z) - 0.3260).abs() < 5e-5);
 
     let door = &s.objects.iter().find(|o| o.name == "door").unwrap().mesh;
@@ -169,25 +170,25 @@ fn door_swing() {
     // Every key reproduces PAPER_SCENES' formula at φ = 90° · k / 32, shifted by the camera.
     for k in 0..=32 {
         let phi = std::f64::consts::FRAC_PI_2 * k as f64 / 32.0;
-        for (v, p) in door.rest.iter().enumerate() {
+        for (v, p) in door.rest().iter().enumerate() {
             let (x, y, z) = (p.x as f64, p.y as f64, p.z as f64);
             let want = DVec3::new(-0.75 + x * phi.cos() + z * phi.sin(), y, -x * phi.sin() + z * phi.cos() - 4.0);
-            assert!(close(door.keys[k][v], want, 1e-6), "key {k} vertex {v}: {} vs {want}", door.keys[k][v]);
+            assert!(close(door.keys()[k][v], want, 1e-6), "key {k} vertex {v}: {} vs {want}", door.keys()[k][v]);
         }
     }
     // The free edge at φ = 90° is at world z = -1.5, render z = -5.5.
-    let free: Vec<usize> = (0..door.rest.len()).filter(|&v| door.rest[v].x == 1.5).collect();
+    let free: Vec<usize> = (0..door.rest().len()).filter(|&v| door.rest()[v].x == 1.5).collect();
     assert_eq!(free.len(), 4);
     for &v in &free {
         // Render z = world z - 4 (camera at z = 4); x = -0.75 + z_local at φ = 90°.
-        let z_local = door.rest[v].z;
-        assert!((door.keys[32][v].z + 5.5).abs() < 1e-6, "{}", door.keys[32][v]);
-        assert!((door.keys[32][v].x - (-0.75 + z_local)).abs() < 1e-6);
-        assert!((door.keys[0][v].x - 0.75).abs() < 1e-6 && (door.keys[0][v].z - (z_local - 4.0)).abs() < 1e-6);
+        let z_local = door.rest()[v].z;
+        assert!((door.keys()[32][v].z + 5.5).abs() < 1e-6, "{}", door.keys()[32][v]);
+        assert!((door.keys()[32][v].x - (-0.75 + z_local)).abs() < 1e-6);
+        assert!((door.keys()[0][v].x - 0.75).abs() < 1e-6 && (door.keys()[0][v].z - (z_local - 4.0)).abs() < 1e-6);
     }
     // Front face radiance: 0.5217 at φ = 0 and 2.3881 at φ = 90°.
-    let front: Vec<usize> = (0..door.triangles.len())
-        .filter(|&t| door.triangles[t].iter().all(|&i| door.rest[i as usize].z == 0.05))
+    let front: Vec<usize> = (0..door.triangles().len())
+        .filter(|&t| door.triangles()[t].iter().all(|&i| door.rest()[i as usize].z == 0.05))
         .collect();
     assert_eq!(front.len(), 2);
     for &t in &front {
@@ -215,7 +216,7 @@ fn door_segments_can_be_overridden() {
         let door = &s.objects[1].mesh;
         assert_eq!(door.segments(), k);
         // The last key is φ = 90° whatever K.
-        let v = door.rest.iter().position(|p| p.x == 1.5).unwrap();
-        assert!((door.keys[k as usize][v].z + 5.5).abs() < 1e-6);
+        let v = door.rest().iter().position(|p| p.x == 1.5).unwrap();
+        assert!((door.keys()[k as usize][v].z + 5.5).abs() < 1e-6);
     }
 }

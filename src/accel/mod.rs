@@ -12,15 +12,21 @@
 //!
 //! Backends: [`embree`] (Intel Embree 3 through FFI — the only module with
 //! `unsafe`), [`bvh`] (a pure-Rust BVH over space and time) and [`brute`] (every
-//! triangle is tested; the reference the others are validated against). Kernels are plain `&self` code; threads come from the tile
-//! scheduler.
+//! triangle is tested; the reference the others are validated against). Kernels are
+//! plain `&self` code; threads come from the tile scheduler.
+//!
+//! What they touch: the render-space meshes of a [`Scene`], which every backend
+//! shares by `Arc` (none copies keys or triangles; Embree copies them into its own
+//! vertex buffers, which it needs for its triangle geometry), and the exact
+//! predicate of [`crate::geometry::exact`].
 
 pub mod brute;
 pub mod bvh;
 #[cfg(feature = "embree")]
 pub mod embree;
 
-use crate::scene::{AccelKind, Scene, SegmentIndex};
+use crate::geometry::SegmentIndex;
+use crate::scene::{AccelKind, Scene};
 use crate::Result;
 use glam::Vec3;
 
@@ -79,7 +85,7 @@ pub trait Accel: Send + Sync {
     fn occluded(&self, ray: &Ray) -> bool;
 
     /// [`occluded`](Accel::occluded) decided by the exact `f64` predicate
-    /// [`brute::exact_hit_at`] for every shadow caster the backend cannot cull
+    /// [`crate::geometry::exact_hit_at`] for every shadow caster the backend cannot cull
     /// conservatively: the same answer on every backend, bit for bit. The analytic
     /// method uses it so that its images do not depend on the accelerator.
     fn occluded_exact(&self, ray: &Ray) -> bool;

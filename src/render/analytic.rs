@@ -383,7 +383,7 @@ impl<'a> Analytic<'a> {
             }
             ShadeAt::Borrowed { dir } => {
                 let mesh = &self.scene.objects[span.object as usize].mesh;
-                let tri = crate::accel::brute::triangle_at_f64(mesh, span.triangle, t);
+                let tri = crate::geometry::triangle_at_f64(mesh, span.triangle, t);
                 let (p, bary) = pull_to_triangle(dir, tri);
                 (bary.map(|x| x as f32), p.as_vec3())
             }
@@ -437,7 +437,7 @@ impl<'a> Analytic<'a> {
         let mut area = 0.0;
         for &(object, tri, _, t) in &tris {
             let mesh = &self.scene.objects[object as usize].mesh;
-            let p = crate::accel::brute::triangle_at_f64(mesh, tri, f64::from_bits(t));
+            let p = crate::geometry::triangle_at_f64(mesh, tri, f64::from_bits(t));
             match (self.proj.project(p[0]), self.proj.project(p[1]), self.proj.project(p[2])) {
                 (Some(a), Some(b), Some(c)) => area += 0.5 * ((b.0 - a.0) * (c.1 - a.1) - (c.0 - a.0) * (b.1 - a.1)).abs(),
                 // Partly behind the eye: certainly not small.

@@ -5,7 +5,7 @@
 //! as a visibility change: borrowing such a list for an extra shading position
 //! would shade the wrong face at the wrong time.
 
-use crate::scene::MotionMesh;
+use crate::geometry::MotionMesh;
 use glam::Vec3;
 
 /// Two faces sharing an edge belong to one patch when their normals are within
@@ -18,10 +18,8 @@ const SMOOTH_COS: f32 = 0.866_025_4;
 /// Edges shared by more than two triangles join them all when smooth. A pure
 /// function of the mesh.
 pub fn smooth_patches(mesh: &MotionMesh) -> Vec<u32> {
-    let n = mesh.triangles.len();
-    let Some(key0) = mesh.keys.first() else {
-        return vec![0; n];
-    };
+    let n = mesh.triangle_count();
+    let key0 = &mesh.keys()[0];
     // Canonical vertex id: the first index with the same position bits.
     let mut by_pos: Vec<([u32; 3], u32)> = key0
         .iter()
@@ -39,7 +37,7 @@ pub fn smooth_patches(mesh: &MotionMesh) -> Vec<u32> {
     }
     let vertex = |v: u32| key0.get(v as usize).copied().unwrap_or(Vec3::ZERO);
     let normal: Vec<Vec3> = mesh
-        .triangles
+        .triangles()
         .iter()
         .map(|t| {
             let [a, b, c] = t.map(vertex);
@@ -47,7 +45,7 @@ pub fn smooth_patches(mesh: &MotionMesh) -> Vec<u32> {
         })
         .collect();
     let mut edges: Vec<(u32, u32, u32)> = Vec::with_capacity(3 * n);
-    for (i, t) in mesh.triangles.iter().enumerate() {
+    for (i, t) in mesh.triangles().iter().enumerate() {
         let c = t.map(|v| canon.get(v as usize).copied().unwrap_or(v));
         for (a, b) in [(c[0], c[1]), (c[1], c[2]), (c[2], c[0])] {
             if a != b {
@@ -122,13 +120,7 @@ mod tests {
 
     fn motion(l: shapes::LocalMesh) -> MotionMesh {
         let p: Vec<Vec3> = l.positions.iter().map(|p| p.as_vec3()).collect();
-        MotionMesh {
-            keys: vec![p.clone()],
-            normals: None,
-            rest: p,
-            uvs: None,
-            triangles: l.triangles,
-        }
+        MotionMesh::new(vec![p], l.triangles).unwrap()
     }
 
     #[test]
@@ -158,18 +150,11 @@ mod tests {
     fn a_fold_sharper_than_thirty_degrees_splits() {
         let mesh = |angle: f32| {
             let (s, c) = angle.sin_cos();
-            MotionMesh {
-                keys: vec![vec![
-                    Vec3::new(0.0, 0.0, 0.0),
-                    Vec3::new(0.0, 1.0, 0.0),
-                    Vec3::new(1.0, 0.0, 0.0),
-                    Vec3::new(-c, 0.0, s),
-                ]],
-                normals: None,
-                rest: vec![Vec3::ZERO; 4],
-                uvs: None,
-                triangles: vec![[0, 2, 1], [0, 1, 3]],
-            }
+            MotionMesh::new(
+                vec![vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(-c, 0.0, s)]],
+                vec![[0, 2, 1], [0, 1, 3]],
+            )
+            .unwrap()
         };
         // Unfolded (the second face continues the first): one patch.
         assert_eq!(count(&smooth_patches(&mesh(0.0))), 1);

@@ -7,7 +7,7 @@
 
 use super::camera::Projection;
 use crate::accel::{Accel, Ray};
-use crate::scene::{Albedo, LightKind, Material, MotionMesh, Object, Rgb, Scene};
+use crate::scene::{Albedo, LightKind, Material, Object, Rgb, Scene};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -34,12 +34,6 @@ fn interp3(values: [Vec3; 3], b: Bary) -> Vec3 {
     values[0] * b[0] + values[1] * b[1] + values[2] * b[2]
 }
 
-/// Vertex positions of `tri` at time `t` (`f32`, the way Embree interpolates).
-pub fn triangle_at(mesh: &MotionMesh, tri: u32, t: f32) -> [Vec3; 3] {
-    let idx = mesh.triangles[tri as usize];
-    idx.map(|v| mesh.position_at(v, t))
-}
-
 /// Builds the surface point of `object`'s triangle `tri` at time `t` with
 /// barycentrics `b`. `position` overrides the interpolated position when the caller
 /// has a more precise one (the analytic solver's `s(t) d` in `f64`). `wo` points
@@ -47,27 +41,15 @@ pub fn triangle_at(mesh: &MotionMesh, tri: u32, t: f32) -> [Vec3; 3] {
 pub fn surface_point(scene: &Scene, object: u32, tri: u32, t: f32, b: Bary, position: Option<Vec3>, wo: Vec3) -> SurfacePoint {
     let obj = &scene.objects[object as usize];
     let mesh = &obj.mesh;
-    let p = triangle_at(mesh, tri, t);
+    let p = mesh.triangle_at(tri, t);
     let position = position.unwrap_or_else(|| interp3(p, b));
     let mut ng = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
     if ng == Vec3::ZERO {
         ng = wo.normalize_or_zero();
     }
-    let idx = mesh.triangles[tri as usize];
-    let mut n = match &mesh.normals {
-        Some(normals) => {
-            let nv = if normals.len() <= 1 {
-                idx.map(|v| normals[0][v as usize])
-            } else {
-                let (k, u) = mesh.segment_at(t);
-                idx.map(|v| {
-                    let a = normals[k as usize][v as usize];
-                    let c = normals[k as usize + 1][v as usize];
-                    a + (c - a) * u
-                })
-            };
-            interp3(nv, b).normalize_or_zero()
-        }
+    let idx = mesh.triangles()[tri as usize];
+    let mut n = match mesh.triangle_normals_at(tri, t) {
+        Some(nv) => interp3(nv, b).normalize_or_zero(),
         None => ng,
     };
     if n == Vec3::ZERO {
@@ -79,8 +61,8 @@ pub fn surface_point(scene: &Scene, object: u32, tri: u32, t: f32, b: Bary, posi
     if n.dot(ng) < 0.0 {
         n = -n;
     }
-    let rest = interp3(idx.map(|v| mesh.rest[v as usize]), b);
-    let uv = match &mesh.uvs {
+    let rest = interp3(idx.map(|v| mesh.rest()[v as usize]), b);
+    let uv = match mesh.uvs() {
         Some(uvs) => {
             let [a, c, d] = idx.map(|v| uvs[v as usize]);
             a * b[0] + c * b[1] + d * b[2]
@@ -100,8 +82,8 @@ pub fn motion_vector(scene: &Scene, proj: &Projection, object: u32, tri: u32, b:
     if mesh.is_static() {
         return Vec2::ZERO;
     }
-    let p0 = interp3(triangle_at(mesh, tri, 0.0), b).as_dvec3();
-    let p1 = interp3(triangle_at(mesh, tri, 1.0), b).as_dvec3();
+    let p0 = interp3(mesh.triangle_at(tri, 0.0), b).as_dvec3();
+    let p1 = interp3(mesh.triangle_at(tri, 1.0), b).as_dvec3();
     match (proj.project(p0), proj.project(p1)) {
         (Some(a), Some(c)) => Vec2::new((c.0 - a.0) as f32, -(c.1 - a.1) as f32),
         _ => Vec2::ZERO,
@@ -215,28 +197,30 @@ pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoi
 mod tests {
     use super::*;
     use crate::accel::brute::BruteForce;
-    use crate::scene::{Camera, Light, LightKey, Outputs, RenderSettings, Shutter};
+    use crate::geometry::{MotionMesh, Shutter};
+    use crate::scene::{Camera, Light, LightKey, Outputs, RenderSettings};
 
     fn plane_scene(albedo: Albedo, lights: Vec<Light>) -> Scene {
-        let quad = MotionMesh {
-            keys: vec![vec![
+        let quad = MotionMesh::new(
+            vec![vec![
                 Vec3::new(-1.0, -1.0, -4.0),
                 Vec3::new(1.0, -1.0, -4.0),
                 Vec3::new(1.0, 1.0, -4.0),
                 Vec3::new(-1.0, 1.0, -4.0),
             ]],
-            normals: None,
-            rest: vec![Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)],
-            uvs: None,
-            triangles: vec![[0, 1, 2], [0, 2, 3]],
-        };
+            vec![[0, 1, 2], [0, 2, 3]],
+        )
+        .and_then(|m| {
+            m.with_rest(vec![Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)])
+        })
+        .unwrap();
         Scene {
             source: "test".into(),
             camera: Camera { fov_y: 1.0 },
             shutter: Shutter { open: 0.0, close: 1.0 },
             objects: vec![Object {
                 name: "plane".into(),
-                mesh: quad,
+                mesh: quad.into(),
                 material: Material { albedo, specular: None },
                 casts_shadows: true,
             }],

@@ -22,7 +22,8 @@ use crate::accel::{Accel, Candidate};
 use crate::coverage::{self, MovingTriangle, PreparedTriangle, TrianglePolys};
 use crate::math::filter::Temporal;
 use crate::math::poly::Poly;
-use crate::scene::{Scene, SegmentIndex};
+use crate::geometry::SegmentIndex;
+use crate::scene::Scene;
 use glam::DVec3;
 use std::time::Instant;
 
@@ -275,7 +276,7 @@ impl<'a> Visibility<'a> {
             let slot = ci as usize;
             let c = self.cands[slot];
             let mesh = &self.scene.objects[c.object as usize].mesh;
-            let idx = mesh.triangles[c.triangle as usize];
+            let idx = mesh.triangles()[c.triangle as usize];
             let front_only = self.shortcuts && self.front_only.get(c.object as usize).copied().unwrap_or(false);
             if mesh.is_static() && self.shortcuts {
                 let verts = mesh.segment_vertices(c.triangle, c.segment);
@@ -543,7 +544,7 @@ impl<'a> Visibility<'a> {
 }
 
 /// Which objects can show only their front faces: closed, consistently oriented
-/// meshes ([`crate::scene::MotionMesh::is_closed`]) whose bounds over the shutter do
+/// meshes ([`crate::geometry::MotionMesh::is_closed`]) whose bounds over the shutter do
 /// not contain the eye. From outside a closed surface, the front-most hit along any
 /// ray is a front face, so skipping back faces leaves the visible lists unchanged
 /// (the solver is watertight: a front surface never leaks).

@@ -19,10 +19,6 @@
 //! naming the `--set` override that supplied it); a scene file that cannot be read is
 //! an [`Error::Io`]. This module reads files; it writes nothing.
 
-use super::motion::{
-    self, lcm, lerp3, normal_matrix, sample_refined, AxisAngle, CameraKey, CameraTrack, LightState, LightTrack,
-    TransformKey, TransformTrack,
-};
 use super::obj::parse_obj;
 use super::parse::{
     read_document, AccelSpec, AlbedoSpec, AovSpec, CameraSpec, LightKindSpec, LightSpec, MaterialRef, MaterialSpec,
@@ -33,9 +29,12 @@ use super::shapes::{self, LocalMesh};
 use super::source::{KeyPath, Source};
 use super::texture::load_png;
 use super::{
-    AccelKind, Albedo, Aovs, Camera, Light, LightKey, LightKind, Material, Method, MotionMesh, Object, Outputs,
-    PixelFilter, PixelFilterKind, RenderSettings, Rgb, Scene, Shutter, Specular, TemporalFilter, Texture,
-    MAX_TIME_STEPS,
+    AccelKind, Albedo, Aovs, Camera, Light, LightKey, LightKind, Material, Method, Object, Outputs, PixelFilter,
+    PixelFilterKind, RenderSettings, Rgb, Scene, Specular, TemporalFilter, Texture,
+};
+use crate::geometry::{
+    collapse_static, lerp3, locate, normal_matrix, AxisAngle, Bake, CameraKey, CameraKeys, Keyframe, MotionMesh,
+    Shutter, TooManyKeys, Track, TransformKey, MAX_TIME_STEPS,
 };
 use crate::{Error, Result};
 use glam::{DAffine3, DVec3, Vec2, Vec3};
@@ -140,21 +139,34 @@ struct Loader {
     objs: HashMap<PathBuf, Arc<LocalMesh>>,
 }
 
-/// The camera sampled at its own keys.
-struct CameraSamples {
-    /// `camera_from_world` at `t_j = j / K_cam`; one entry when the camera is static.
-    samples: Vec<DAffine3>,
+/// A light at one key, in world space (unused fields are zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LightState {
+    position: DVec3,
+    /// Sun: towards the light; spot: the cone axis. Not necessarily unit length
+    /// between keys; normalised when sampled.
+    direction: DVec3,
+    intensity: DVec3,
 }
 
-impl CameraSamples {
-    fn moving(&self) -> bool {
-        self.samples.len() > 1
+impl LightState {
+    fn lerp(a: &LightState, b: &LightState, u: f64) -> LightState {
+        LightState {
+            position: lerp3(a.position, b.position, u),
+            direction: lerp3(a.direction, b.direction, u),
+            intensity: lerp3(a.intensity, b.intensity, u),
+        }
     }
-    fn segments(&self) -> u32 {
-        self.samples.len() as u32 - 1
+}
+
+/// A light track evaluates to the light's state, every component linear between keys.
+impl Keyframe for LightState {
+    type Value = LightState;
+    fn value(&self) -> LightState {
+        *self
     }
-    fn at(&self, k: u32, fine: u32) -> DAffine3 {
-        sample_refined(&self.samples, k, fine, motion::lerp_affine)
+    fn lerp(a: &Self, b: &Self, u: f64) -> LightState {
+        LightState::lerp(a, b, u)
     }
 }
 
@@ -531,7 +543,7 @@ impl Loader {
     // -----------------------------------------------------------------------
     // Camera
 
-    fn camera(&self, c: &CameraSpec, shutter: &Shutter) -> Result<(Camera, CameraSamples)> {
+    fn camera(&self, c: &CameraSpec, shutter: &Shutter) -> Result<(Camera, CameraKeys)> {
         let path = KeyPath::root().key("camera");
         let fov = c.fov.map_or(DEFAULT_FOV_DEGREES, |n| n.0);
         // Checked as the renderer will use it: in f32 radians, tan(fov/2) > 0 and finite
@@ -561,15 +573,10 @@ impl Loader {
             keys.push(key);
             prev = key;
         }
-        let track = if keys.is_empty() {
-            CameraTrack { times: vec![0.0], keys: vec![base] }
-        } else {
-            CameraTrack { times: times.clone(), keys }
-        };
+        let track = Track::new(times.clone(), keys).unwrap_or_else(|| Track::constant(base));
         let segments = self.segments(c.motion_segments, &path.key("motion_segments"))?;
         let mut samples = Vec::with_capacity(segments as usize + 1);
-        for j in 0..=segments {
-            let s = shutter.scene_time(j as f64 / segments as f64);
+        for s in shutter.key_times(segments) {
             let m = track.at(s).camera_from_world().map_err(|reason| {
                 let at = if c.keys.is_empty() {
                     if c.look_at.is_some() {
@@ -578,16 +585,14 @@ impl Loader {
                         path.clone()
                     }
                 } else {
-                    keys_path.index(motion::locate(&times, s).0)
+                    keys_path.index(locate(&times, s).0)
                 };
                 self.err(&at, format!("at scene time {s}: {reason}"))
             })?;
             samples.push(m);
         }
-        if samples.iter().all(|m| *m == samples[0]) {
-            samples.truncate(1);
-        }
-        Ok((Camera { fov_y }, CameraSamples { samples }))
+        let keys = CameraKeys::new(samples).ok_or_else(|| Error::Internal("a camera without keys".into()))?;
+        Ok((Camera { fov_y }, keys))
     }
 
     // -----------------------------------------------------------------------
@@ -782,7 +787,7 @@ impl Loader {
         Ok(AxisAngle { axis, angle: r.angle.0.to_radians() })
     }
 
-    fn transform_track(&self, spec: &ObjectSpec, path: &KeyPath) -> Result<TransformTrack> {
+    fn transform_track(&self, spec: &ObjectSpec, path: &KeyPath) -> Result<Track<TransformKey>> {
         let base = TransformKey {
             translate: spec.translate.as_ref().map_or(DVec3::ZERO, v3),
             rotate: match &spec.rotate {
@@ -792,7 +797,7 @@ impl Loader {
             scale: spec.scale.as_ref().map_or(DVec3::ONE, s3),
         };
         if spec.keys.is_empty() {
-            return Ok(TransformTrack::constant(base));
+            return Ok(Track::constant(base));
         }
         let kp = path.key("keys");
         let times =
@@ -811,7 +816,7 @@ impl Loader {
             keys.push(key);
             prev = key;
         }
-        Ok(TransformTrack { times, keys })
+        Track::new(times, keys).ok_or_else(|| Error::Internal("a transform track without keys".into()))
     }
 
     fn object(
@@ -820,7 +825,7 @@ impl Loader {
         i: usize,
         spec: &ObjectSpec,
         shutter: &Shutter,
-        cam: &CameraSamples,
+        cam: &CameraKeys,
     ) -> Result<Object> {
         let path = KeyPath::root().key("objects").index(i);
         let name = spec.name.clone().unwrap_or_else(|| format!("object{i}"));
@@ -856,7 +861,7 @@ impl Loader {
         };
 
         // The object sampled at its own keys: world_from_object and the local pose.
-        let local_at = |s: f64| -> (usize, f64) { motion::locate(&deform_times, s) };
+        let local_at = |s: f64| -> (usize, f64) { locate(&deform_times, s) };
         let world_at = |j: u32| -> (DAffine3, (usize, f64)) {
             let s = shutter.scene_time(j as f64 / segments as f64);
             (track.at(s), local_at(s))
@@ -892,20 +897,18 @@ impl Loader {
                     }))
         });
 
-        let k_obj = if obj_moving { segments } else { 1 };
-        let k_cam = if cam.moving() { cam.segments() } else { 1 };
-        let k = if obj_moving || cam.moving() { lcm(k_obj, k_cam).unwrap_or(u32::MAX) } else { 0 };
-        if k as u64 + 1 > MAX_TIME_STEPS as u64 {
-            return Err(self.err(
+        let bake = Bake::new(segments, obj_moving, cam).map_err(|TooManyKeys { own, camera, segments: k }| {
+            self.err(
                 &path.key("motion_segments"),
                 format!(
-                    "object `{name}`: {k_obj} object segments seen by a camera with {k_cam} segments need \
+                    "object `{name}`: {own} object segments seen by a camera with {camera} segments need \
                      lcm = {k} render-space segments, {} keys; Embree takes at most {MAX_TIME_STEPS} \
                      (make one count divide the other)",
                     k as u64 + 1
                 ),
-            ));
-        }
+            )
+        })?;
+        let k = bake.segments();
 
         // What the render-space mesh will take, checked before it is built.
         let per_vertex = (k as u64 + 1) * if first.normals.is_some() { 24 } else { 12 }
@@ -936,9 +939,9 @@ impl Loader {
         // Render-space keys.
         let mut keys: Vec<Vec<Vec3>> = Vec::with_capacity(k as usize + 1);
         let mut normals: Option<Vec<Vec<Vec3>>> = first.normals.as_ref().map(|_| Vec::with_capacity(k as usize + 1));
-        for key in 0..=k {
-            let (j, u) = if obj_moving { motion::refine(key, k, segments) } else { (0, 0.0) };
-            let c = if k == 0 { cam.samples[0] } else { cam.at(key, k) };
+        for key in bake.keys() {
+            let (j, u) = bake.own(key);
+            let c = bake.camera_from_world(cam, key);
             let cn = normal_matrix(&c.matrix3);
             let pos: Vec<Vec3> = (0..nv)
                 .map(|v| {
@@ -983,15 +986,17 @@ impl Loader {
             first.triangles.clone()
         };
 
+        let mut mesh =
+            MotionMesh::new(keys, triangles)?.with_rest(first.positions.iter().map(|p| p.as_vec3()).collect())?;
+        if let Some(normals) = normals {
+            mesh = mesh.with_normals(normals)?;
+        }
+        if let Some(uvs) = &first.uvs {
+            mesh = mesh.with_uvs(uvs.clone())?;
+        }
         Ok(Object {
             name,
-            mesh: MotionMesh {
-                keys,
-                normals,
-                rest: first.positions.iter().map(|p| p.as_vec3()).collect(),
-                uvs: first.uvs.clone(),
-                triangles,
-            },
+            mesh: Arc::new(mesh),
             material,
             casts_shadows: spec.casts_shadows.unwrap_or(true),
         })
@@ -1000,7 +1005,7 @@ impl Loader {
     // -----------------------------------------------------------------------
     // Lights
 
-    fn light(&self, i: usize, spec: &LightSpec, shutter: &Shutter, cam: &CameraSamples) -> Result<Light> {
+    fn light(&self, i: usize, spec: &LightSpec, shutter: &Shutter, cam: &CameraKeys) -> Result<Light> {
         let path = KeyPath::root().key("lights").index(i);
         let name = spec.name.clone().unwrap_or_else(|| format!("light{i}"));
         let kind_name = match spec.kind {
@@ -1113,12 +1118,12 @@ impl Loader {
             power = power_of(&key.intensity, &key.irradiance).or(power);
             states.push(check_state(position, direction, power, &kp.index(k))?);
         }
-        let track = LightTrack { times: if spec.keys.is_empty() { vec![0.0] } else { times }, keys: states };
+        let track = Track::new(if spec.keys.is_empty() { vec![0.0] } else { times }, states)
+            .ok_or_else(|| Error::Internal("a light track without keys".into()))?;
 
         let segments = self.segments(spec.motion_segments, &path.key("motion_segments"))?;
         let mut samples = Vec::with_capacity(segments as usize + 1);
-        for j in 0..=segments {
-            let s = shutter.scene_time(j as f64 / segments as f64);
+        for s in shutter.key_times(segments) {
             let mut st = track.at(s);
             if uses_direction || uses_axis {
                 let l = st.direction.length();
@@ -1133,23 +1138,21 @@ impl Loader {
         if !light_moving {
             samples.truncate(1);
         }
-        let k_light = if light_moving { segments } else { 1 };
-        let k_cam = if cam.moving() { cam.segments() } else { 1 };
-        let k = if light_moving || cam.moving() { lcm(k_light, k_cam).unwrap_or(u32::MAX) } else { 0 };
-        if k as u64 + 1 > MAX_TIME_STEPS as u64 {
-            return Err(self.err(
+        let bake = Bake::new(segments, light_moving, cam).map_err(|TooManyKeys { own, camera, segments: k }| {
+            self.err(
                 &path.key("motion_segments"),
                 format!(
-                    "light `{name}`: {k_light} light segments seen by a camera with {k_cam} segments need \
+                    "light `{name}`: {own} light segments seen by a camera with {camera} segments need \
                      lcm = {k} segments, {} keys; at most {MAX_TIME_STEPS}",
                     k as u64 + 1
                 ),
-            ));
-        }
-        let mut keys: Vec<LightKey> = (0..=k)
+            )
+        })?;
+        let mut keys: Vec<LightKey> = bake
+            .keys()
             .map(|key| {
-                let st = if k == 0 { samples[0] } else { sample_refined(&samples, key, k, LightState::lerp) };
-                let c = if k == 0 { cam.samples[0] } else { cam.at(key, k) };
+                let st = bake.own_value(&samples, key, LightState::lerp);
+                let c = bake.camera_from_world(cam, key);
                 LightKey {
                     position: c.transform_point3(st.position).as_vec3(),
                     direction: c.transform_vector3(st.direction).normalize_or_zero().as_vec3(),
@@ -1160,9 +1163,7 @@ impl Loader {
         if keys.iter().any(|k| !(k.position.is_finite() && k.direction.is_finite() && k.intensity.is_finite())) {
             return Err(self.err(&path, format!("light `{name}`: values are not finite (too large for f32)")));
         }
-        if keys.iter().all(|kk| *kk == keys[0]) {
-            keys.truncate(1);
-        }
+        collapse_static(&mut keys);
         Ok(Light { name, kind, keys, casts_shadows: spec.casts_shadows.unwrap_or(true) })
     }
 }
@@ -1234,9 +1235,9 @@ mod tests {
         .unwrap();
         let m = &s.objects[0].mesh;
         assert!(m.is_static());
-        assert_eq!(m.keys[0][0], Vec3::new(-1.0, -1.0, -6.0));
-        assert_eq!(m.rest[0], Vec3::new(-1.0, -1.0, 0.0));
-        assert!(m.normals.is_none());
+        assert_eq!(m.keys()[0][0], Vec3::new(-1.0, -1.0, -6.0));
+        assert_eq!(m.rest()[0], Vec3::new(-1.0, -1.0, 0.0));
+        assert!(m.normals().is_none());
     }
 
     #[test]
@@ -1252,7 +1253,7 @@ mod tests {
         // Render-space centre at key k: world (0, 3t, -5) minus camera (t, 0, 0).
         for k in 0..=6 {
             let t = k as f32 / 6.0;
-            let c = (a.keys[k][0] + a.keys[k][2]) / 2.0;
+            let c = (a.keys()[k][0] + a.keys()[k][2]) / 2.0;
             assert!(close(c, Vec3::new(-t, 3.0 * t, -5.0), 1e-6), "key {k}: {c}");
         }
         // The static object follows only the camera: its own 5 segments do not count.
@@ -1269,7 +1270,7 @@ mod tests {
                     [[objects.keys]]\ntime = 20\ntranslate = [10, 0, -5]\n";
         let p = Path::new("/x/s.toml");
         let at = |frame: &str| load_scene_str(p, text, &[("render.frame".into(), frame.into())]).unwrap();
-        let centre = |s: &Scene, k: usize| (s.objects[0].mesh.keys[k][0] + s.objects[0].mesh.keys[k][2]) / 2.0;
+        let centre = |s: &Scene, k: usize| (s.objects[0].mesh.keys()[k][0] + s.objects[0].mesh.keys()[k][2]) / 2.0;
 
         let s = at("13");
         assert_eq!(s.shutter, Shutter { open: 13.0, close: 13.5 });
@@ -1287,7 +1288,7 @@ mod tests {
             &[("shutter.open".into(), "12.25".into()), ("shutter.close".into(), "12.75".into())],
         )
         .unwrap();
-        assert_eq!(direct.objects[0].mesh.keys, s.objects[0].mesh.keys);
+        assert_eq!(direct.objects[0].mesh.keys(), s.objects[0].mesh.keys());
         // No frame (or frame 0) is the file's shutter exactly.
         assert_eq!(load_scene_str(p, text, &[]).unwrap().shutter, Shutter { open: 0.0, close: 0.5 });
         assert_eq!(at("0").shutter, Shutter { open: 0.0, close: 0.5 });
@@ -1321,7 +1322,7 @@ mod tests {
         let s = load(text).unwrap();
         let m = &s.objects[0].mesh;
         assert_eq!(m.segments(), 4);
-        let v = m.keys[2][1]; // local (1, -1, 0)
+        let v = m.keys()[2][1]; // local (1, -1, 0)
         let a = 135f32.to_radians();
         let want = Vec3::new(a.cos() + a.sin(), a.sin() - a.cos(), -3.0);
         assert!(close(v, want, 1e-6), "{v} vs {want}");
@@ -1332,7 +1333,7 @@ mod tests {
         let s = load("[[objects]]\nshape = { quad = { size = [2, 2] } }\nscale = [-1, 1, 1]\ntranslate = [0, 0, -3]\n")
             .unwrap();
         let m = &s.objects[0].mesh;
-        let [a, b, c] = m.triangles[0].map(|i| m.keys[0][i as usize]);
+        let [a, b, c] = m.triangles()[0].map(|i| m.keys()[0][i as usize]);
         // Still front-facing (+Z, towards the eye).
         assert!((b - a).cross(c - a).z > 0.0);
     }
@@ -1345,11 +1346,11 @@ mod tests {
         )
         .unwrap();
         let m = &s.objects[0].mesh;
-        let n = m.normals.as_ref().unwrap();
+        let n = m.normals().unwrap();
         for (v, nv) in n[0].iter().enumerate() {
             // The normal is perpendicular to the surface's tangents: check against the
             // gradient of the implicit ellipsoid in render space.
-            let p = m.keys[0][v] - Vec3::new(0.0, 0.0, -5.0);
+            let p = m.keys()[0][v] - Vec3::new(0.0, 0.0, -5.0);
             // Rotated 90° about Y: world x = local z, world z = -local x (scaled by 2).
             let grad = Vec3::new(p.x, p.y, p.z / 4.0).normalize();
             assert!(close(*nv, grad, 1e-5), "vertex {v}: {nv} vs {grad}");
@@ -1426,7 +1427,7 @@ mod tests {
         let s = load_scene_str(p, with_filter, &[]).unwrap();
         assert_eq!(s.settings.pixel_filter, PixelFilter { kind: PixelFilterKind::Mitchell, width: 4.0 });
         let s = load_scene_str(p, text, &set("objects.0.shape.quad.size", "[4, 2]")).unwrap();
-        assert_eq!(s.objects[0].mesh.rest[2], Vec3::new(2.0, 1.0, 0.0));
+        assert_eq!(s.objects[0].mesh.rest()[2], Vec3::new(2.0, 1.0, 0.0));
         let s = load_scene_str(p, text, &set("render.method", "stochastic")).unwrap();
         assert_eq!(s.settings.method, Method::Stochastic);
         let s = load_scene_str(p, text, &set("objects.0.name", "floor")).unwrap();
@@ -1447,7 +1448,7 @@ mod tests {
         let s = load_scene_str(p, rich, &many).unwrap();
         assert!(matches!(s.objects[0].material.albedo, Albedo::Constant(c) if c == Vec3::splat(0.3)));
         let m = &s.objects[0].mesh;
-        assert!(close(m.keys[1][0], -m.keys[0][0], 1e-6), "180° about Z at t = 1");
+        assert!(close(m.keys()[1][0], -m.keys()[0][0], 1e-6), "180° about Z at t = 1");
         assert_eq!(s.lights[0].keys[0].intensity, Vec3::new(1.0, 0.5, 0.5));
         assert_eq!(s.settings.spp, 9, "later overrides win");
         let e = load_scene_str(p, text, &set("render.spp", "0")).unwrap_err().to_string();
@@ -1486,7 +1487,7 @@ mod tests {
              [[objects.keys]]\ntime = 1e308\ntranslate = [1, 0, 0]\n",
         )
         .unwrap();
-        assert!(s.objects[0].mesh.keys.iter().flatten().all(|p| p.is_finite()));
+        assert!(s.objects[0].mesh.keys().iter().flatten().all(|p| p.is_finite()));
     }
 
     #[test]

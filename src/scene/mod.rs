@@ -1,21 +1,8 @@
 //! Scenes: the file format ([`parse`]) and the loaded, render-space scene that the
 //! renderer and the accelerators consume (this module's types, built by [`load`]).
-//!
-//! # The motion model (DESIGN.md §1)
-//!
-//! Time `t` is normalised shutter time in `[0, 1]`; [`Shutter`] maps it to scene
-//! time. **Render space is camera space**: at every motion key `t_k = k / K` each
-//! vertex is transformed into the camera frame of that key's time, and between keys
-//! it moves linearly in render space. That is exactly what Embree's linear
-//! motion-blur triangles interpolate, so the analytic solver, Embree, the BVH and the
-//! stochastic reference all see the same geometry at every `t`. The eye is the
-//! render-space origin at all times, looking down `-Z`, `+Y` up, `+X` right.
-//!
-//! Render-space positions are stored as `f32` (what Embree consumes); the exact
-//! solvers widen them to `f64`, so every backend starts from the same numbers.
+//! The motion model and the render-space mesh are [`crate::geometry`]'s.
 
 pub mod load;
-pub mod motion;
 pub mod obj;
 pub mod parse;
 pub mod shapes;
@@ -24,149 +11,13 @@ pub mod texture;
 
 pub use load::{load_scene, load_scene_str};
 
+use crate::geometry::{value_at, MotionMesh, Shutter};
 use glam::{Vec2, Vec3};
 use std::path::PathBuf;
 use std::sync::Arc;
 
 /// Linear RGB radiance or reflectance.
 pub type Rgb = Vec3;
-
-/// Largest number of motion keys Embree accepts per geometry (`RTC_MAX_TIME_STEP_COUNT`).
-pub const MAX_TIME_STEPS: usize = 129;
-
-/// Index of a motion segment of a mesh, `0..segments`.
-pub type SegmentIndex = u32;
-
-/// A triangle mesh in render space with `keys.len()` uniform motion keys.
-///
-/// * `keys.len() == 1`: static in render space (no motion at all).
-/// * `keys.len() == K + 1 >= 2`: key `k` holds the render-space positions at
-///   `t = k / K`; on segment `k` (`t ∈ [k/K, (k+1)/K]`) vertex `v` moves linearly
-///   from `keys[k][v]` to `keys[k+1][v]`.
-#[derive(Debug, Clone, Default)]
-pub struct MotionMesh {
-    /// Render-space vertex positions per key; every key has the same length.
-    pub keys: Vec<Vec<Vec3>>,
-    /// Render-space shading normals per key (same shape as `keys`), when the mesh
-    /// has smooth normals. Interpolated like positions, then normalised.
-    pub normals: Option<Vec<Vec<Vec3>>>,
-    /// Object-space ("reference pose") position of each vertex: what object-space
-    /// textures such as the checker are evaluated on. Moves with the object.
-    pub rest: Vec<Vec3>,
-    /// Texture coordinates per vertex, when the mesh has them.
-    pub uvs: Option<Vec<Vec2>>,
-    /// Vertex indices, counter-clockwise seen from the front.
-    pub triangles: Vec<[u32; 3]>,
-}
-
-impl MotionMesh {
-    /// Number of motion segments `K` (0 for a static mesh).
-    pub fn segments(&self) -> u32 {
-        self.keys.len().saturating_sub(1) as u32
-    }
-
-    /// Whether the mesh does not move in render space during the shutter.
-    pub fn is_static(&self) -> bool {
-        self.keys.len() <= 1
-    }
-
-    pub fn vertex_count(&self) -> usize {
-        self.rest.len()
-    }
-
-    /// The segment containing time `t` and the local parameter `u ∈ [0, 1]` on it.
-    /// For a static mesh: segment 0, `u = 0`.
-    pub fn segment_at(&self, t: f32) -> (SegmentIndex, f32) {
-        segment_at(self.segments(), t)
-    }
-
-    /// Render-space position of vertex `v` at time `t`.
-    pub fn position_at(&self, v: u32, t: f32) -> Vec3 {
-        if self.is_static() {
-            return self.keys[0][v as usize];
-        }
-        let (k, u) = self.segment_at(t);
-        let a = self.keys[k as usize][v as usize];
-        let b = self.keys[k as usize + 1][v as usize];
-        a + (b - a) * u
-    }
-
-    /// The three vertices of triangle `tri` at the start and end of segment `seg`
-    /// (`[start, end]` per vertex). For a static mesh both are key 0.
-    pub fn segment_vertices(&self, tri: u32, seg: SegmentIndex) -> [[Vec3; 2]; 3] {
-        let idx = self.triangles[tri as usize];
-        let (k0, k1) = if self.is_static() { (0, 0) } else { (seg as usize, seg as usize + 1) };
-        idx.map(|v| [self.keys[k0][v as usize], self.keys[k1][v as usize]])
-    }
-}
-
-impl MotionMesh {
-    /// Whether the mesh is a closed, consistently oriented 2-manifold at every
-    /// key: after welding vertices that coincide at every key (copies made for
-    /// texture seams), every directed edge `a → b` is matched by exactly one
-    /// `b → a` and no edge is used more than twice. A mesh with a degenerate
-    /// (repeated-vertex) triangle does not count. Such a mesh, seen from outside,
-    /// shows only front faces.
-    pub fn is_closed(&self) -> bool {
-        let n = self.vertex_count();
-        if self.triangles.is_empty() || self.keys.iter().any(|k| k.len() != n) {
-            return false;
-        }
-        // Weld: vertices with bit-identical positions at every key.
-        let key_of = |v: usize| -> Vec<u32> { self.keys.iter().flat_map(|k| k[v].to_array().map(f32::to_bits)).collect() };
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by_cached_key(|&v| (key_of(v), v));
-        let mut weld = vec![0u32; n];
-        let mut i = 0;
-        while i < n {
-            let k = key_of(order[i]);
-            let mut j = i;
-            while j < n && key_of(order[j]) == k {
-                weld[order[j]] = order[i] as u32;
-                j += 1;
-            }
-            i = j;
-        }
-        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(self.triangles.len() * 3);
-        for t in &self.triangles {
-            if t.iter().any(|&v| v as usize >= n) {
-                return false;
-            }
-            let [a, b, c] = t.map(|v| weld[v as usize]);
-            if a == b || b == c || c == a {
-                return false;
-            }
-            edges.extend([(a, b), (b, c), (c, a)]);
-        }
-        let mut forward = edges.clone();
-        forward.sort_unstable();
-        if forward.windows(2).any(|w| w[0] == w[1]) {
-            return false; // a directed edge used twice: inconsistent or non-manifold
-        }
-        let mut reverse: Vec<(u32, u32)> = edges.into_iter().map(|(a, b)| (b, a)).collect();
-        reverse.sort_unstable();
-        forward == reverse
-    }
-
-    /// The render-space bounding box of every key (the mesh stays inside it
-    /// during the whole shutter, since vertices move linearly between keys).
-    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
-        let mut it = self.keys.iter().flatten();
-        let first = *it.next()?;
-        Some(it.fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))))
-    }
-}
-
-/// The segment of `segments` uniform segments containing `t`, and the local
-/// parameter on it. `t` is clamped to `[0, 1]`; `t = 1` belongs to the last segment.
-pub fn segment_at(segments: u32, t: f32) -> (SegmentIndex, f32) {
-    if segments == 0 {
-        return (0, 0.0);
-    }
-    let x = t.clamp(0.0, 1.0) * segments as f32;
-    let k = (x.floor() as u32).min(segments - 1);
-    (k, x - k as f32)
-}
 
 /// Reflectance of a Lambertian surface.
 #[derive(Debug, Clone)]
@@ -208,7 +59,8 @@ pub struct Material {
 #[derive(Debug, Clone)]
 pub struct Object {
     pub name: String,
-    pub mesh: MotionMesh,
+    /// Shared with the accelerators (never copied).
+    pub mesh: Arc<MotionMesh>,
     pub material: Material,
     /// Whether the object blocks shadow rays.
     pub casts_shadows: bool,
@@ -256,29 +108,11 @@ impl Light {
         if self.is_static() {
             return self.keys[0];
         }
-        let (k, u) = segment_at(self.keys.len() as u32 - 1, t);
-        let a = self.keys[k as usize];
-        let b = self.keys[k as usize + 1];
-        LightKey {
+        value_at(&self.keys, t, |a, b, u| LightKey {
             position: a.position + (b.position - a.position) * u,
             direction: (a.direction + (b.direction - a.direction) * u).normalize_or_zero(),
             intensity: a.intensity + (b.intensity - a.intensity) * u,
-        }
-    }
-}
-
-/// Maps normalised shutter time to scene time (in frames).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Shutter {
-    /// Scene time at `t = 0`.
-    pub open: f64,
-    /// Scene time at `t = 1`; `close >= open` (equal: no exposure).
-    pub close: f64,
-}
-
-impl Shutter {
-    pub fn scene_time(&self, t: f64) -> f64 {
-        self.open + (self.close - self.open) * t
+        })
     }
 }
 
@@ -460,43 +294,11 @@ pub struct Scene {
 
 impl Scene {
     pub fn triangle_count(&self) -> usize {
-        self.objects.iter().map(|o| o.mesh.triangles.len()).sum()
+        self.objects.iter().map(|o| o.mesh.triangle_count()).sum()
     }
 
     /// Whether anything moves in render space during the shutter.
     pub fn has_motion(&self) -> bool {
         self.objects.iter().any(|o| !o.mesh.is_static()) || self.lights.iter().any(|l| !l.is_static())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::shapes::{cuboid, quad, sphere, LocalMesh};
-    use super::*;
-    use glam::DVec3;
-
-    fn mesh_of(l: &LocalMesh, moving: bool) -> MotionMesh {
-        let k0: Vec<Vec3> = l.positions.iter().map(|p| p.as_vec3() + Vec3::new(0.0, 0.0, -5.0)).collect();
-        let keys = if moving { vec![k0.clone(), k0.iter().map(|p| *p + Vec3::X).collect()] } else { vec![k0.clone()] };
-        MotionMesh { keys, normals: None, rest: k0, uvs: None, triangles: l.triangles.clone() }
-    }
-
-    #[test]
-    fn closed_meshes_are_recognised() {
-        let bx = cuboid(DVec3::splat(-1.0), DVec3::splat(1.0), false);
-        assert!(mesh_of(&bx, false).is_closed());
-        assert!(mesh_of(&bx, true).is_closed());
-        // Per-face uvs duplicate the corners: welding still sees a closed box.
-        assert!(mesh_of(&cuboid(DVec3::splat(-1.0), DVec3::splat(1.0), true), true).is_closed());
-        // The sphere duplicates its seam and poles for uvs.
-        assert!(mesh_of(&sphere(1.0, 12, 24), true).is_closed());
-        assert!(!mesh_of(&quad(2.0, 2.0), false).is_closed(), "a quad has a boundary");
-        // A box missing a face, and one with a flipped face, are not closed.
-        let mut open = mesh_of(&bx, false);
-        open.triangles.truncate(10);
-        assert!(!open.is_closed());
-        let mut flipped = mesh_of(&bx, false);
-        flipped.triangles[0].swap(1, 2);
-        assert!(!flipped.is_closed());
     }
 }

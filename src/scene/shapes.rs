@@ -191,6 +191,34 @@ pub(crate) mod tests {
         (p[1] - p[0]).cross(p[2] - p[0])
     }
 
+    fn motion_mesh_of(l: &LocalMesh, moving: bool) -> crate::geometry::MotionMesh {
+        use glam::Vec3;
+        let k0: Vec<Vec3> = l.positions.iter().map(|p| p.as_vec3() + Vec3::new(0.0, 0.0, -5.0)).collect();
+        let keys = if moving { vec![k0.clone(), k0.iter().map(|p| *p + Vec3::X).collect()] } else { vec![k0] };
+        crate::geometry::MotionMesh::new(keys, l.triangles.clone()).unwrap()
+    }
+
+    /// `MotionMesh::is_closed` (what the back-face skip relies on) recognises the
+    /// closed shapes, also when uv seams duplicate vertices.
+    #[test]
+    fn closed_shapes_are_closed_motion_meshes() {
+        let bx = cuboid(DVec3::splat(-1.0), DVec3::splat(1.0), false);
+        assert!(motion_mesh_of(&bx, false).is_closed());
+        assert!(motion_mesh_of(&bx, true).is_closed());
+        // Per-face uvs duplicate the corners: welding still sees a closed box.
+        assert!(motion_mesh_of(&cuboid(DVec3::splat(-1.0), DVec3::splat(1.0), true), true).is_closed());
+        // The sphere duplicates its seam and poles for uvs.
+        assert!(motion_mesh_of(&sphere(1.0, 12, 24), true).is_closed());
+        assert!(!motion_mesh_of(&quad(2.0, 2.0), false).is_closed(), "a quad has a boundary");
+        // A box missing a face, and one with a flipped face, are not closed.
+        let mut open = bx.clone();
+        open.triangles.truncate(10);
+        assert!(!motion_mesh_of(&open, false).is_closed());
+        let mut flipped = bx.clone();
+        flipped.triangles[0].swap(1, 2);
+        assert!(!motion_mesh_of(&flipped, false).is_closed());
+    }
+
     #[test]
     fn quad_faces_plus_z_and_shares_the_diagonal() {
         let q = quad(2.0, 4.0);

@@ -5,10 +5,12 @@
 #![allow(dead_code)]
 
 use glam::{DVec3, Quat, Vec3};
-use staa::accel::brute::{ray_triangle_f64, triangle_at_f64, BruteForce};
+use staa::accel::brute::BruteForce;
+use staa::geometry::{ray_triangle_f64, triangle_at_f64};
 use staa::accel::bvh::Bvh;
 use staa::accel::{Accel, Candidate, Hit, Ray};
-use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
+use staa::geometry::{MotionMesh, Shutter};
+use staa::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings, Scene};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
@@ -56,10 +58,9 @@ impl Rng {
 }
 
 pub fn object(name: &str, keys: Vec<Vec<Vec3>>, triangles: Vec<[u32; 3]>, casts_shadows: bool) -> Object {
-    let rest = keys.first().cloned().unwrap_or_default();
     Object {
         name: name.into(),
-        mesh: MotionMesh { keys, normals: None, rest, uvs: None, triangles },
+        mesh: MotionMesh::new(keys, triangles).expect("a consistent test mesh").into(),
         material: Material { albedo: Albedo::Constant(Vec3::ONE), specular: None },
         casts_shadows,
     }
@@ -152,7 +153,7 @@ pub fn scene_bounds(scene: &Scene) -> (Vec3, Vec3) {
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
     for o in &scene.objects {
-        for k in &o.mesh.keys {
+        for k in o.mesh.keys() {
             for &p in k {
                 lo = lo.min(p);
                 hi = hi.max(p);
@@ -204,7 +205,7 @@ pub fn reference_box_candidates(scene: &Scene, o: Vec3, d: Vec3) -> BTreeSet<Can
     let mut out = BTreeSet::new();
     for (oi, obj) in scene.objects.iter().enumerate() {
         let m = &obj.mesh;
-        for ti in 0..m.triangles.len() as u32 {
+        for ti in 0..m.triangles().len() as u32 {
             for seg in 0..m.segments().max(1) {
                 let (lo, hi) = exact_box(m, ti, seg);
                 if ray_meets_box(o, d, lo, hi) {
@@ -223,7 +224,7 @@ pub fn reference_hit_candidates(scene: &Scene, o: Vec3, d: Vec3, samples: u32) -
     let mut out = BTreeSet::new();
     for (oi, obj) in scene.objects.iter().enumerate() {
         let m = &obj.mesh;
-        for ti in 0..m.triangles.len() as u32 {
+        for ti in 0..m.triangles().len() as u32 {
             for seg in 0..m.segments().max(1) {
                 let v = m.segment_vertices(ti, seg);
                 let n = if m.is_static() { 1 } else { samples.max(2) };
@@ -298,12 +299,12 @@ pub fn check_ray(bvh: &dyn Accel, brute: &BruteForce, ray: &Ray) -> Result<bool,
 
 /// A point of a random triangle of the scene at time `t` (for rays aimed at it).
 pub fn point_on_scene(rng: &mut Rng, scene: &Scene, t: f32) -> Option<Vec3> {
-    let objs: Vec<_> = scene.objects.iter().filter(|o| !o.mesh.triangles.is_empty()).collect();
+    let objs: Vec<_> = scene.objects.iter().filter(|o| !o.mesh.triangles().is_empty()).collect();
     if objs.is_empty() {
         return None;
     }
     let o = objs[rng.below(objs.len())];
-    let ti = rng.below(o.mesh.triangles.len()) as u32;
+    let ti = rng.below(o.mesh.triangles().len()) as u32;
     let tri = triangle_at_f64(&o.mesh, ti, t as f64);
     let (mut a, mut b) = (rng.f32() as f64, rng.f32() as f64);
     if a + b > 1.0 {
@@ -346,12 +347,12 @@ pub fn random_ray(rng: &mut Rng, scene: &Scene) -> (Vec3, Vec3) {
     let ext = (hi - lo).max(Vec3::splat(1e-3));
     let around = |rng: &mut Rng| lo - ext * 0.5 + Vec3::new(rng.f32(), rng.f32(), rng.f32()) * ext * 2.0;
     let vertex = |rng: &mut Rng| {
-        let objs: Vec<_> = scene.objects.iter().filter(|o| !o.mesh.rest.is_empty()).collect();
+        let objs: Vec<_> = scene.objects.iter().filter(|o| !o.mesh.rest().is_empty()).collect();
         if objs.is_empty() {
             return Vec3::ZERO;
         }
         let o = objs[rng.below(objs.len())];
-        let k = &o.mesh.keys[rng.below(o.mesh.keys.len())];
+        let k = &o.mesh.keys()[rng.below(o.mesh.keys().len())];
         k[rng.below(k.len())]
     };
     match rng.below(8) {

@@ -5,7 +5,8 @@
 #![allow(dead_code)]
 
 use glam::{DVec3, Vec3};
-use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
+use staa::geometry::{MotionMesh, Shutter};
+use staa::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings, Scene};
 
 /// Proptest case count: `STAA_PROPTEST_CASES`, else `default`.
 pub fn cases(default: u32) -> u32 {
@@ -68,10 +69,9 @@ pub fn scene_of(objects: Vec<Object>) -> Scene {
 }
 
 pub fn object(name: String, keys: Vec<Vec<Vec3>>, triangles: Vec<[u32; 3]>, casts_shadows: bool) -> Object {
-    let rest = keys[0].clone();
     Object {
         name,
-        mesh: MotionMesh { keys, normals: None, rest, uvs: None, triangles },
+        mesh: MotionMesh::new(keys, triangles).expect("a consistent mesh").into(),
         material: Material { albedo: Albedo::Constant(Vec3::ONE), specular: None },
         casts_shadows,
     }

@@ -5,8 +5,9 @@
 //! a second, independent backend keeps the first honest — both are checked against
 //! [`super::brute::BruteForce`] and benchmarked against each other.
 //!
-//! What it touches: it copies the render-space keys and triangles of every object
-//! out of the [`Scene`] (nothing else), so it is `Send + Sync` and owns its data.
+//! What it touches: it keeps a shared reference (`Arc`) to the render-space mesh of
+//! every object of the [`Scene`] (nothing else, and no copies), so it is
+//! `Send + Sync` and outlives the scene.
 //!
 //! # Structure
 //!
@@ -48,7 +49,7 @@
 //! * [`Accel::intersect`] and [`Accel::occluded`] test, at each leaf, only the
 //!   primitive whose segment contains `ray.time` (the segment the reference picks)
 //!   with the exact `f64` test on the interpolated triangle
-//!   ([`triangle_at_f64`], [`ray_triangle_f64`]). Equal distances resolve to the
+//!   ([`triangle_at_f64`], [`ray_triangle_f64`] of [`crate::geometry`]). Equal distances resolve to the
 //!   lowest (object, triangle), as the brute force does, and pruning by the best
 //!   distance so far is widened by the slab test's error bound, so the result
 //!   equals [`super::brute::BruteForce`]'s bit for bit.
@@ -59,14 +60,15 @@ mod node;
 
 pub use build::BvhOptions;
 
-use super::brute::{ray_triangle_f64, triangle_at_f64};
 use super::{pad_box, Accel, BuildStats, Candidate, Hit, Ray};
-use crate::scene::{MotionMesh, Scene, SegmentIndex};
+use crate::geometry::{ray_triangle_f64, segment_of_time, triangle_at_f64, MotionMesh, SegmentIndex};
+use crate::scene::Scene;
 use crate::{Error, Result};
 use bounds::{Item, Tree};
 use build::BuildPrim;
 use glam::Vec3;
 use node::{prune_limit, Link, MotionNode, Node, SlabRay, MAX_INDEX, TIME_STEPS};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Entries of the traversal stack. The builder bounds the depth by
@@ -86,8 +88,8 @@ struct PrimRef {
 /// What the BVH keeps of an object.
 #[derive(Debug)]
 struct ObjectData {
-    /// Keys and triangles only (`normals`, `rest`, `uvs` are left empty).
-    mesh: MotionMesh,
+    /// The scene's mesh, shared.
+    mesh: Arc<MotionMesh>,
     casts_shadows: bool,
 }
 
@@ -108,8 +110,6 @@ pub struct BvhInfo {
     pub node_bytes: u64,
     /// Bytes of primitive references (12 per primitive).
     pub primitive_bytes: u64,
-    /// Bytes of the copied keys and triangles.
-    pub mesh_bytes: u64,
 }
 
 impl BvhInfo {
@@ -144,26 +144,15 @@ impl Bvh {
         Bvh::with_options(scene, &BvhOptions::default())
     }
 
-    /// Builds the hierarchy for `scene`. Errors: a mesh whose keys differ in length
-    /// or whose triangles index missing vertices (`Invalid`), more than 2^28
-    /// primitives (`NotSupported`).
+    /// Builds the hierarchy for `scene`. Errors: more than 2^28 primitives
+    /// (`NotSupported`). (The meshes are consistent by construction.)
     pub fn with_options(scene: &Scene, options: &BvhOptions) -> Result<Bvh> {
         let start = Instant::now();
         let mut objects = Vec::with_capacity(scene.objects.len());
         let mut total = 0usize;
         for o in &scene.objects {
-            validate(scene, o.name.as_str(), &o.mesh)?;
-            total = total.saturating_add(o.mesh.triangles.len().saturating_mul(o.mesh.segments().max(1) as usize));
-            objects.push(ObjectData {
-                mesh: MotionMesh {
-                    keys: o.mesh.keys.clone(),
-                    normals: None,
-                    rest: Vec::new(),
-                    uvs: None,
-                    triangles: o.mesh.triangles.clone(),
-                },
-                casts_shadows: o.casts_shadows,
-            });
+            total = total.saturating_add(o.mesh.triangle_count().saturating_mul(o.mesh.segments().max(1) as usize));
+            objects.push(ObjectData { mesh: Arc::clone(&o.mesh), casts_shadows: o.casts_shadows });
         }
         if total > MAX_INDEX {
             return Err(Error::NotSupported(format!(
@@ -175,7 +164,7 @@ impl Bvh {
         let mut build_prims = Vec::with_capacity(total);
         for (oi, o) in objects.iter().enumerate() {
             let k = o.mesh.segments();
-            for ti in 0..o.mesh.triangles.len() as u32 {
+            for ti in 0..o.mesh.triangle_count() as u32 {
                 for seg in 0..k.max(1) {
                     let (lo, hi) = prim_box(&o.mesh, ti, seg);
                     let (q0, q1) = quantised_interval(seg, k);
@@ -231,14 +220,6 @@ impl Bvh {
             primitives: self.prims.len(),
             node_bytes: self.swept.bytes() + self.timed.as_ref().map_or(0, Tree::bytes),
             primitive_bytes: (self.prims.capacity() * std::mem::size_of::<PrimRef>()) as u64,
-            mesh_bytes: self
-                .objects
-                .iter()
-                .map(|o| {
-                    let keys: usize = o.mesh.keys.iter().map(|k| k.capacity() * std::mem::size_of::<Vec3>()).sum();
-                    (keys + o.mesh.triangles.capacity() * 12) as u64
-                })
-                .sum(),
             moving_nodes: self.timed.as_ref().map_or(0, |t| 2 * t.motion_pairs.len()),
             ..BvhInfo::default()
         };
@@ -318,7 +299,7 @@ impl Bvh {
                     if shadow && !o.casts_shadows {
                         continue;
                     }
-                    if !o.mesh.is_static() && segment_of(o.mesh.segments(), t) != p.segment {
+                    if !o.mesh.is_static() && segment_of_time(o.mesh.segments(), t) != p.segment {
                         continue;
                     }
                     let tri = triangle_at_f64(&o.mesh, p.triangle, t);
@@ -370,14 +351,6 @@ impl Bvh {
     }
 }
 
-/// The segment of a mesh with `segments >= 1` segments that [`triangle_at_f64`]
-/// interpolates at time `t` (same arithmetic, so the same choice at segment ends).
-#[inline]
-fn segment_of(segments: u32, t: f64) -> SegmentIndex {
-    let x = t.clamp(0.0, 1.0) * segments as f64;
-    (x.floor() as usize).min(segments as usize - 1) as SegmentIndex
-}
-
 /// `[seg/K, (seg+1)/K]` in units of `1 / TIME_STEPS`, rounded outwards (exact
 /// integer arithmetic). Static meshes (`K = 0`): the whole shutter.
 fn quantised_interval(seg: u32, segments: u32) -> (u16, u16) {
@@ -400,12 +373,9 @@ fn pad_of(lo: Vec3, hi: Vec3) -> f32 {
 /// key positions; a hot path of candidate queries).
 #[inline]
 fn prim_box(mesh: &MotionMesh, tri: u32, seg: SegmentIndex) -> ([f32; 3], [f32; 3]) {
-    let [i0, i1, i2] = mesh.triangles[tri as usize].map(|i| i as usize);
-    let (ka, kb) = if mesh.is_static() {
-        (&mesh.keys[0], &mesh.keys[0])
-    } else {
-        (&mesh.keys[seg as usize], &mesh.keys[seg as usize + 1])
-    };
+    let [i0, i1, i2] = mesh.triangles()[tri as usize].map(|i| i as usize);
+    let keys = mesh.keys();
+    let (ka, kb) = if mesh.is_static() { (&keys[0], &keys[0]) } else { (&keys[seg as usize], &keys[seg as usize + 1]) };
     let (a0, a1, a2, b0, b1, b2) = (ka[i0], ka[i1], ka[i2], kb[i0], kb[i1], kb[i2]);
     let lo = a0.min(a1).min(a2).min(b0.min(b1).min(b2));
     let hi = a0.max(a1).max(a2).max(b0.max(b1).max(b2));
@@ -436,25 +406,6 @@ fn prim_item(mesh: &MotionMesh, p: &PrimRef) -> Item {
     };
     let d = |x: Vec3| x.to_array().map(|c| c as f64);
     Item { a, b, lo_a: d(lo_a - pad), hi_a: d(hi_a + pad), lo_b: d(lo_b - pad), hi_b: d(hi_b + pad) }
-}
-
-/// Rejects meshes the queries could not index safely.
-fn validate(scene: &Scene, name: &str, mesh: &MotionMesh) -> Result<()> {
-    let invalid = |msg: String| Error::invalid_at(&scene.source, None, format!("object '{name}': {msg}"));
-    if mesh.triangles.is_empty() {
-        return Ok(());
-    }
-    let Some(first) = mesh.keys.first() else {
-        return Err(invalid("triangles but no vertex positions".into()));
-    };
-    let n = first.len();
-    if let Some(k) = mesh.keys.iter().position(|k| k.len() != n) {
-        return Err(invalid(format!("motion key {k} has {} vertices, key 0 has {n}", mesh.keys[k].len())));
-    }
-    if let Some((t, idx)) = mesh.triangles.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v as usize >= n)) {
-        return Err(invalid(format!("triangle {t} indexes vertex {idx:?}, but there are only {n} vertices")));
-    }
-    Ok(())
 }
 
 impl Accel for Bvh {
@@ -524,7 +475,8 @@ impl Accel for Bvh {
 
     fn build_stats(&self) -> BuildStats {
         let i = &self.info;
-        BuildStats { build_seconds: self.build_seconds, memory_bytes: i.node_bytes + i.primitive_bytes + i.mesh_bytes }
+        // The meshes are the scene's (shared), not counted here.
+        BuildStats { build_seconds: self.build_seconds, memory_bytes: i.node_bytes + i.primitive_bytes }
     }
 }
 
@@ -559,8 +511,8 @@ mod tests {
     }
 
     #[test]
-    fn segment_of_matches_every_f32_time_near_segment_ends() {
-        // Every f32 time whose segment is chosen by `segment_of` lies in that
+    fn segment_of_time_matches_every_f32_time_near_segment_ends() {
+        // Every f32 time whose segment is chosen by `segment_of_time` lies in that
         // segment's quantised interval (the node pruning relies on it).
         for k in [1u32, 2, 3, 7, 32, 128] {
             for seg in 0..=k {
@@ -571,7 +523,7 @@ mod tests {
                 }
                 for _ in 0..9 {
                     if (0.0..=1.0).contains(&t) {
-                        let s = segment_of(k, t as f64);
+                        let s = segment_of_time(k, t as f64);
                         let (q0, q1) = quantised_interval(s, k);
                         let tq = t * TIME_STEPS as f32;
                         assert!(tq >= q0 as f32 && tq <= q1 as f32, "k {k} t {t} seg {s}");

@@ -1,6 +1,5 @@
 //! The two user geometries of the Embree backend (safe code only: the FFI glue
-//! is in [`super::scene`]; each touches nothing but the mesh data it copies at
-//! build time):
+//! is in [`super::scene`]; each touches nothing but its mesh):
 //!
 //! * [`SweptBoxes`], candidate collection for the analytic solver: primitives are
 //!   (triangle, motion segment) pairs whose boxes are the triangle swept over the
@@ -12,13 +11,14 @@
 //!   triangles of a shadow caster, with one box per motion key (Embree's
 //!   motion-blur user geometry), so a shadow ray at time `t` meets only the boxes
 //!   interpolated to `t` — not every segment's sweep — and [`TimeBoxes::visit`]
-//!   runs the backend-independent exact predicate (`brute::exact_hit_at`) on each.
+//!   runs the backend-independent exact predicate ([`exact_hit_at`]) on each. It
+//!   holds the scene's mesh by `Arc` (no copy).
 
 use super::scene::UserPrimitives;
-use crate::accel::brute::exact_hit_at;
 use crate::accel::{pad_box, pad_for, Candidate};
-use crate::scene::MotionMesh;
+use crate::geometry::{exact_hit_at, MotionMesh};
 use glam::{DVec3, Vec3};
+use std::sync::Arc;
 
 /// The swept boxes of one object; primitive `tri * segments + seg`.
 pub(super) struct SweptBoxes {
@@ -32,8 +32,8 @@ pub(super) struct SweptBoxes {
 impl SweptBoxes {
     pub(super) fn new(object: u32, mesh: &MotionMesh) -> SweptBoxes {
         let segments = mesh.segments().max(1);
-        let mut boxes = Vec::with_capacity(mesh.triangles.len() * segments as usize);
-        for tri in 0..mesh.triangles.len() as u32 {
+        let mut boxes = Vec::with_capacity(mesh.triangle_count() * segments as usize);
+        for tri in 0..mesh.triangle_count() as u32 {
             for seg in 0..segments {
                 let [a, b, c] = mesh.segment_vertices(tri, seg);
                 let lo = a[0].min(a[1]).min(b[0].min(b[1])).min(c[0].min(c[1]));
@@ -84,27 +84,26 @@ impl UserPrimitives for SweptBoxes {
 
 /// The triangles of one shadow caster, a box per motion key; primitive = triangle.
 pub(super) struct TimeBoxes {
-    /// Keys and triangles (only) for the exact test.
-    mesh: MotionMesh,
+    /// The scene's mesh (shared), for the boxes and the exact test.
+    mesh: Arc<MotionMesh>,
     /// Per triangle, the padding of its boxes at every key (see `bounds`).
     pads: Vec<f32>,
 }
 
 impl TimeBoxes {
-    pub(super) fn new(mesh: &MotionMesh) -> TimeBoxes {
-        let at = |k: &[Vec3], v: u32| k.get(v as usize).copied().unwrap_or(Vec3::ZERO);
+    pub(super) fn new(mesh: Arc<MotionMesh>) -> TimeBoxes {
+        let keys = mesh.keys();
         let pads = mesh
-            .triangles
+            .triangles()
             .iter()
-            .map(|tri| pad_for(mesh.keys.iter().flat_map(|k| tri.map(|v| at(k, v).abs().max_element())).fold(0.0f32, f32::max)))
+            .map(|tri| pad_for(keys.iter().flat_map(|k| tri.map(|v| k[v as usize].abs().max_element())).fold(0.0f32, f32::max)))
             .collect();
-        TimeBoxes { mesh: MotionMesh { keys: mesh.keys.clone(), triangles: mesh.triangles.clone(), ..MotionMesh::default() }, pads }
+        TimeBoxes { mesh, pads }
     }
 
-    /// Bytes held by the copied keys and triangles and the paddings.
+    /// Bytes held by the paddings (the mesh is the scene's).
     pub(super) fn memory_bytes(&self) -> u64 {
-        let keys: usize = self.mesh.keys.iter().map(|k| k.capacity() * std::mem::size_of::<Vec3>()).sum();
-        (keys + self.mesh.triangles.capacity() * 12 + self.pads.capacity() * 4 + std::mem::size_of::<Self>()) as u64
+        (self.pads.capacity() * 4 + std::mem::size_of::<Self>()) as u64
     }
 }
 
@@ -124,11 +123,11 @@ impl UserPrimitives for TimeBoxes {
     type Query = OcclusionQuery;
 
     fn count(&self) -> u32 {
-        self.mesh.triangles.len() as u32
+        self.mesh.triangle_count() as u32
     }
 
     fn time_steps(&self) -> u32 {
-        self.mesh.keys.len().max(1) as u32
+        self.mesh.keys().len() as u32
     }
 
     /// The triangle's box at key `step`, padded by 16 ulps of its largest
@@ -141,7 +140,7 @@ impl UserPrimitives for TimeBoxes {
     /// key's box, and the largest magnitude over all keys is the same each time.)
     fn bounds(&self, prim: u32, step: u32) -> (Vec3, Vec3) {
         let (Some(tri), Some(key), Some(&pad)) =
-            (self.mesh.triangles.get(prim as usize), self.mesh.keys.get(step as usize), self.pads.get(prim as usize))
+            (self.mesh.triangles().get(prim as usize), self.mesh.keys().get(step as usize), self.pads.get(prim as usize))
         else {
             return (Vec3::ONE, Vec3::ZERO); // unreachable (count and steps match); empty
         };
@@ -151,7 +150,7 @@ impl UserPrimitives for TimeBoxes {
     }
 
     fn visit(&self, prim: u32, q: &mut OcclusionQuery) -> bool {
-        if (prim as usize) >= self.mesh.triangles.len() {
+        if (prim as usize) >= self.mesh.triangle_count() {
             return false;
         }
         if let Some(s) = exact_hit_at(&self.mesh, prim, q.origin, q.dir, q.time) {
@@ -282,14 +281,14 @@ mod tests {
 
     #[test]
     fn time_boxes_hold_each_key_and_interpolate_conservatively() {
-        let mesh = MotionMesh {
-            keys: vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![Vec3::splat(1000.0), Vec3::new(1001.0, 1000.0, 1000.0), Vec3::new(1000.0, 1001.0, 1000.0)]],
-            normals: None,
-            rest: vec![Vec3::ZERO; 3],
-            uvs: None,
-            triangles: vec![[0, 1, 2]],
-        };
-        let boxes = TimeBoxes::new(&mesh);
+        let mesh = Arc::new(
+            MotionMesh::new(
+                vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![Vec3::splat(1000.0), Vec3::new(1001.0, 1000.0, 1000.0), Vec3::new(1000.0, 1001.0, 1000.0)]],
+                vec![[0, 1, 2]],
+            )
+            .unwrap(),
+        );
+        let boxes = TimeBoxes::new(Arc::clone(&mesh));
         assert_eq!((boxes.count(), boxes.time_steps()), (1, 2));
         let (l0, h0) = boxes.bounds(0, 0);
         let (l1, h1) = boxes.bounds(0, 1);
@@ -301,7 +300,7 @@ mod tests {
             let u = i as f32 / 64.0;
             let lo = l0 * (1.0 - u) + l1 * u;
             let hi = h0 * (1.0 - u) + h1 * u;
-            let tri = crate::accel::brute::triangle_at_f64(&mesh, 0, u as f64);
+            let tri = crate::geometry::triangle_at_f64(&mesh, 0, u as f64);
             for p in tri {
                 assert!(p.cmpge(lo.as_dvec3()).all() && p.cmple(hi.as_dvec3()).all(), "u {u}: {p} outside {lo} {hi}");
             }
@@ -315,17 +314,15 @@ mod tests {
 
     #[test]
     fn swept_box_encloses_all_six_vertices_and_indexes_segments() {
-        let mesh = MotionMesh {
-            keys: vec![
+        let mesh = MotionMesh::new(
+            vec![
                 vec![Vec3::ZERO, Vec3::X, Vec3::Y],
                 vec![Vec3::splat(5.0), Vec3::X * 6.0, Vec3::Y * 6.0],
                 vec![Vec3::splat(-5.0), Vec3::X, Vec3::Y],
             ],
-            normals: None,
-            rest: vec![Vec3::ZERO; 3],
-            uvs: None,
-            triangles: vec![[0, 1, 2]],
-        };
+            vec![[0, 1, 2]],
+        )
+        .unwrap();
         let boxes = SweptBoxes::new(3, &mesh);
         assert_eq!(boxes.count(), 2);
         let (lo, hi) = boxes.bounds(0, 0);

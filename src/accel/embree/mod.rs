@@ -38,7 +38,8 @@ pub use device::{Version, BINDINGS_VERSION};
 pub use scene::BuildQuality;
 
 use super::{Accel, BuildStats, Candidate, Hit, Ray};
-use crate::scene::{Scene, MAX_TIME_STEPS};
+use crate::geometry::MAX_TIME_STEPS;
+use crate::scene::Scene;
 use crate::{Error, Result};
 use candidates::{CandidateQuery, OcclusionQuery, SlabRay, SweptBoxes, TimeBoxes};
 use device::Device;
@@ -117,7 +118,8 @@ impl EmbreeAccel {
         Self::with_options(scene, EmbreeOptions::default())
     }
 
-    /// Builds the accelerator for `scene`. Copies what it needs: `scene` may be
+    /// Builds the accelerator for `scene`. Copies the vertex and index buffers into
+    /// Embree and shares the meshes (`Arc`) for the exact tests: `scene` may be
     /// dropped afterwards.
     ///
     /// Errors: [`Error::Invalid`] for meshes Embree cannot take (non-finite
@@ -139,18 +141,18 @@ impl EmbreeAccel {
         let mut occluders = Vec::with_capacity(casters);
         for (index, object) in scene.objects.iter().enumerate() {
             let mesh = &object.mesh;
-            if mesh.triangles.is_empty() || mesh.keys.is_empty() {
+            if mesh.triangle_count() == 0 {
                 continue;
             }
             let id = index as u32;
-            let geometry = Geometry::triangles(&device, &mesh.keys, &mesh.triangles, options.ray_quality)?;
+            let geometry = Geometry::triangles(&device, mesh.keys(), mesh.triangles(), options.ray_quality)?;
             rays.attach(&geometry, id)?;
             if let (Some(shadows), true) = (shadows.as_mut(), object.casts_shadows) {
                 shadows.attach(&geometry, id)?;
             }
             boxes.push((id, SweptBoxes::new(id, mesh)));
             if object.casts_shadows {
-                occluders.push((id, TimeBoxes::new(mesh)));
+                occluders.push((id, TimeBoxes::new(std::sync::Arc::clone(mesh))));
             }
         }
         let rays = rays.commit()?;
@@ -191,20 +193,14 @@ fn validate(scene: &Scene) -> Result<()> {
     for object in &scene.objects {
         let mesh = &object.mesh;
         let bad = |message: String| Error::invalid_at(&scene.source, None, format!("object `{}`: {message}", object.name));
-        if mesh.keys.len() > MAX_TIME_STEPS {
-            return Err(bad(format!("{} motion keys; Embree takes at most {MAX_TIME_STEPS}", mesh.keys.len())));
+        // (Key lengths and indices are consistent by construction.)
+        if mesh.keys().len() > MAX_TIME_STEPS {
+            return Err(bad(format!("{} motion keys; Embree takes at most {MAX_TIME_STEPS}", mesh.keys().len())));
         }
-        let vertices = mesh.keys.first().map_or(0, Vec::len);
-        if mesh.keys.iter().any(|k| k.len() != vertices) {
-            return Err(bad("motion keys have different vertex counts".into()));
-        }
-        if mesh.triangles.iter().flatten().any(|&i| i as usize >= vertices) {
-            return Err(bad(format!("a triangle refers to a vertex beyond the {vertices} it has")));
-        }
-        if mesh.triangles.len() as u64 * mesh.segments().max(1) as u64 >= u32::MAX as u64 {
+        if mesh.triangle_count() as u64 * mesh.segments().max(1) as u64 >= u32::MAX as u64 {
             return Err(bad("too many triangles × motion segments for Embree".into()));
         }
-        if mesh.keys.iter().flatten().any(|p| !p.is_finite()) {
+        if mesh.keys().iter().flatten().any(|p| !p.is_finite()) {
             return Err(bad("a vertex position is not finite".into()));
         }
     }
@@ -260,7 +256,8 @@ impl Accel for EmbreeAccel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Shutter};
+    use crate::geometry::{MotionMesh, Shutter};
+    use crate::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings};
 
     fn scene_of(objects: Vec<Object>) -> Scene {
         Scene {
@@ -276,10 +273,9 @@ mod tests {
     }
 
     fn object(name: &str, keys: Vec<Vec<Vec3>>, triangles: Vec<[u32; 3]>, casts_shadows: bool) -> Object {
-        let rest = keys[0].clone();
         Object {
             name: name.into(),
-            mesh: MotionMesh { keys, normals: None, rest, uvs: None, triangles },
+            mesh: MotionMesh::new(keys, triangles).unwrap().into(),
             material: Material { albedo: Albedo::Constant(Vec3::ONE), specular: None },
             casts_shadows,
         }
@@ -355,10 +351,8 @@ mod tests {
     #[test]
     fn bad_meshes_are_invalid_input() {
         let nan = scene_of(vec![object("n", vec![vec![Vec3::NAN, Vec3::X, Vec3::Y]], vec![[0, 1, 2]], true)]);
-        assert!(matches!(EmbreeAccel::new(&nan), Err(Error::Invalid { .. })));
-        let index = scene_of(vec![object("i", vec![tri_at(-1.0, 0.0)], vec![[0, 1, 3]], true)]);
-        let err = EmbreeAccel::new(&index).err().expect("bad index");
-        assert!(err.to_string().contains("object `i`"), "{err}");
+        let err = EmbreeAccel::new(&nan).err().expect("a NaN vertex");
+        assert!(matches!(err, Error::Invalid { .. }) && err.to_string().contains("object `n`"), "{err}");
         let keys = scene_of(vec![object("k", vec![tri_at(-1.0, 0.0); MAX_TIME_STEPS + 1], vec![[0, 1, 2]], true)]);
         assert!(matches!(EmbreeAccel::new(&keys), Err(Error::Invalid { .. })));
         let most = scene_of(vec![object("k", vec![tri_at(-1.0, 0.0); MAX_TIME_STEPS], vec![[0, 1, 2]], true)]);

@@ -64,7 +64,7 @@ impl RTCIntersectContext {
 // The hand-written pieces above and the safe layer assume this library build.
 const _: () = assert!(RTC_MAX_INSTANCE_LEVEL_COUNT == 1, "regenerate bindings and revisit rtcInitIntersectContext");
 const _: () = assert!(RTC_MIN_WIDTH == 0, "RTCIntersectContext gains minWidthDistanceFactor");
-const _: () = assert!(RTC_MAX_TIME_STEP_COUNT as usize == crate::scene::MAX_TIME_STEPS);
+const _: () = assert!(RTC_MAX_TIME_STEP_COUNT as usize == crate::geometry::MAX_TIME_STEPS);
 
 // Layout checks for every struct the safe layer passes across the boundary (bindgen's
 // own layout tests are off: `--no-layout-tests`). Sizes are those of the C structs on

@@ -1,38 +1,16 @@
-//! Motion in scene time and its sampling at the uniform shutter keys (DESIGN.md §1).
+//! Motion in scene time: keys at scene times (frames) with linear interpolation
+//! between them — one generic [`Track`] for object transforms, camera frames and light
+//! states (DESIGN.md §1).
 //!
-//! A scene file describes motion by **keys in scene time** (frames): transforms
-//! (translate, rotate, scale), camera frames (position, look-at point, up) and light
-//! states. Between keys every component is linear in scene time; a rotation whose two
-//! keys share an axis interpolates its angle (so spins beyond 180° work), otherwise
-//! the quaternions are slerped. Outside the keys the first/last key holds.
-//!
-//! The loader samples that motion at `K + 1` uniform shutter times `t_k = k / K`
-//! (K = the object's, camera's or light's `motion_segments`); in between, the sampled
-//! quantity is linear in `t`. When two motions with different `K` meet (an object seen
-//! by a moving camera), the render-space keys are the common refinement (`lcm`), and
-//! each motion is evaluated on the finer keys by linear interpolation of its own
-//! samples ([`refine`]): so whatever is static in the world moves identically in
-//! render space, whichever object it belongs to.
+//! Between keys every component is linear in scene time; a rotation whose two keys
+//! share an axis interpolates its angle (so spins beyond 180° work), otherwise the
+//! quaternions are slerped. Outside the keys the first/last key holds. What a key
+//! interpolates to is the [`Keyframe`] trait's business: a transform key gives the
+//! composed `world_from_object`, a camera key the interpolated frame.
 //!
 //! Pure math on `f64` glam types; no scene types, no errors beyond `String` reasons.
 
 use glam::{DAffine3, DMat3, DQuat, DVec3};
-
-/// Greatest common divisor (`gcd(0, b) = b`).
-pub fn gcd(mut a: u32, mut b: u32) -> u32 {
-    while b != 0 {
-        (a, b) = (b, a % b);
-    }
-    a
-}
-
-/// Least common multiple of two positive numbers, `None` on overflow.
-pub fn lcm(a: u32, b: u32) -> Option<u32> {
-    if a == 0 || b == 0 {
-        return Some(a.max(b));
-    }
-    (a / gcd(a, b)).checked_mul(b)
-}
 
 /// Linear interpolation of `a` and `b`; exactly `a` at `u = 0` and `b` at `u = 1`.
 pub fn lerp(a: f64, b: f64, u: f64) -> f64 {
@@ -45,6 +23,7 @@ pub fn lerp(a: f64, b: f64, u: f64) -> f64 {
     }
 }
 
+/// [`lerp`] per component.
 pub fn lerp3(a: DVec3, b: DVec3, u: f64) -> DVec3 {
     DVec3::new(lerp(a.x, b.x, u), lerp(a.y, b.y, u), lerp(a.z, b.z, u))
 }
@@ -67,36 +46,6 @@ pub fn lerp_affine(a: &DAffine3, b: &DAffine3, u: f64) -> DAffine3 {
     }
 }
 
-/// Where the key `k` of `fine` uniform segments falls among `coarse` uniform
-/// segments (`coarse` divides `fine`): segment index and local parameter, computed
-/// in integers so that shared keys are hit exactly (`u = 0`).
-pub fn refine(k: u32, fine: u32, coarse: u32) -> (usize, f64) {
-    debug_assert!(coarse > 0 && fine % coarse == 0);
-    let m = fine / coarse;
-    let j = k / m;
-    let r = k % m;
-    if j == coarse {
-        // The last key.
-        (j as usize, 0.0)
-    } else {
-        (j as usize, r as f64 / m as f64)
-    }
-}
-
-/// Evaluates `samples` (K + 1 values over K uniform segments) at key `k` of `fine`.
-pub fn sample_refined<T: Copy>(samples: &[T], k: u32, fine: u32, lerp: impl Fn(&T, &T, f64) -> T) -> T {
-    if samples.len() == 1 {
-        return samples[0];
-    }
-    let coarse = (samples.len() - 1) as u32;
-    let (j, u) = refine(k, fine, coarse);
-    if u == 0.0 {
-        samples[j]
-    } else {
-        lerp(&samples[j], &samples[j + 1], u)
-    }
-}
-
 /// The matrix that maps normals under the linear map `m`: the cofactor matrix with the
 /// sign of the determinant, i.e. the direction of the inverse transpose, defined even
 /// when `m` is singular (a zero scale).
@@ -109,9 +58,6 @@ pub fn normal_matrix(m: &DMat3) -> DMat3 {
         cof
     }
 }
-
-// ---------------------------------------------------------------------------
-// Keys in scene time
 
 /// The segment of sorted key `times` containing scene time `s`: `(i, u)` with the
 /// value `lerp(key[i], key[i + 1], u)`, or `(i, 0)` when `s` is at or outside an end.
@@ -129,6 +75,56 @@ pub fn locate(times: &[f64], s: f64) -> (usize, f64) {
     let lo = hi - 1;
     let u = (s - times[lo]) / (times[hi] - times[lo]);
     (lo, u)
+}
+
+/// A key of a [`Track`]: what it is worth on its own, and between two keys.
+pub trait Keyframe {
+    /// What the track evaluates to (a key itself, or what it describes).
+    type Value;
+    /// The value at this key.
+    fn value(&self) -> Self::Value;
+    /// The value a fraction `u ∈ (0, 1)` of the way from `a` to `b`.
+    fn lerp(a: &Self, b: &Self, u: f64) -> Self::Value;
+}
+
+/// Keys at strictly increasing scene times; constant before the first and after
+/// the last.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track<K> {
+    times: Vec<f64>,
+    keys: Vec<K>,
+}
+
+impl<K: Keyframe> Track<K> {
+    /// One key, at all times.
+    pub fn constant(key: K) -> Self {
+        Track { times: vec![0.0], keys: vec![key] }
+    }
+
+    /// Keys at `times`, which the caller has checked to increase strictly; `None`
+    /// when there are no keys or the lengths differ.
+    pub fn new(times: Vec<f64>, keys: Vec<K>) -> Option<Self> {
+        (!keys.is_empty() && times.len() == keys.len()).then_some(Track { times, keys })
+    }
+
+    pub fn times(&self) -> &[f64] {
+        &self.times
+    }
+
+    /// The key segment containing scene time `s` (see [`locate`]).
+    pub fn locate(&self, s: f64) -> (usize, f64) {
+        locate(&self.times, s)
+    }
+
+    /// The value at scene time `s`.
+    pub fn at(&self, s: f64) -> K::Value {
+        let (i, u) = self.locate(s);
+        if u == 0.0 {
+            self.keys[i].value()
+        } else {
+            K::lerp(&self.keys[i], &self.keys[i + 1], u)
+        }
+    }
 }
 
 /// A rotation by `angle` radians about a unit `axis` (the angle is kept, not
@@ -188,30 +184,14 @@ fn compose(translate: DVec3, rotation: DQuat, scale: DVec3) -> DAffine3 {
     DAffine3 { matrix3: DMat3::from_quat(rotation) * DMat3::from_diagonal(scale), translation: translate }
 }
 
-/// An object's transform over scene time: keys with strictly increasing times.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TransformTrack {
-    pub times: Vec<f64>,
-    pub keys: Vec<TransformKey>,
-}
-
-impl TransformTrack {
-    pub fn constant(key: TransformKey) -> Self {
-        TransformTrack { times: vec![0.0], keys: vec![key] }
+/// A transform track evaluates to `world_from_object`.
+impl Keyframe for TransformKey {
+    type Value = DAffine3;
+    fn value(&self) -> DAffine3 {
+        self.world_from_object()
     }
-
-    /// `world_from_object` at scene time `s`.
-    pub fn at(&self, s: f64) -> DAffine3 {
-        let (i, u) = locate(&self.times, s);
-        if u == 0.0 {
-            return self.keys[i].world_from_object();
-        }
-        let (a, b) = (&self.keys[i], &self.keys[i + 1]);
-        compose(
-            lerp3(a.translate, b.translate, u),
-            interpolate_rotation(a.rotate, b.rotate, u),
-            lerp3(a.scale, b.scale, u),
-        )
+    fn lerp(a: &Self, b: &Self, u: f64) -> DAffine3 {
+        compose(lerp3(a.translate, b.translate, u), interpolate_rotation(a.rotate, b.rotate, u), lerp3(a.scale, b.scale, u))
     }
 }
 
@@ -247,67 +227,19 @@ impl CameraKey {
             DAffine3 { matrix3: DMat3::from_cols(right, true_up, -forward), translation: self.position };
         Ok(world_from_camera.inverse())
     }
+}
 
-    fn lerp(a: &CameraKey, b: &CameraKey, u: f64) -> CameraKey {
+/// A camera track evaluates to the camera frame, every component linear between keys.
+impl Keyframe for CameraKey {
+    type Value = CameraKey;
+    fn value(&self) -> CameraKey {
+        *self
+    }
+    fn lerp(a: &Self, b: &Self, u: f64) -> CameraKey {
         CameraKey {
             position: lerp3(a.position, b.position, u),
             look_at: lerp3(a.look_at, b.look_at, u),
             up: lerp3(a.up, b.up, u),
-        }
-    }
-}
-
-/// The camera over scene time: every component linear between keys.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CameraTrack {
-    pub times: Vec<f64>,
-    pub keys: Vec<CameraKey>,
-}
-
-impl CameraTrack {
-    pub fn at(&self, s: f64) -> CameraKey {
-        let (i, u) = locate(&self.times, s);
-        if u == 0.0 {
-            self.keys[i]
-        } else {
-            CameraKey::lerp(&self.keys[i], &self.keys[i + 1], u)
-        }
-    }
-}
-
-/// A light at one key, in world space (unused fields are zero).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LightState {
-    pub position: DVec3,
-    /// Sun: towards the light; spot: the cone axis. Not necessarily unit length
-    /// between keys; normalised when sampled.
-    pub direction: DVec3,
-    pub intensity: DVec3,
-}
-
-impl LightState {
-    pub fn lerp(a: &LightState, b: &LightState, u: f64) -> LightState {
-        LightState {
-            position: lerp3(a.position, b.position, u),
-            direction: lerp3(a.direction, b.direction, u),
-            intensity: lerp3(a.intensity, b.intensity, u),
-        }
-    }
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct LightTrack {
-    pub times: Vec<f64>,
-    pub keys: Vec<LightState>,
-}
-
-impl LightTrack {
-    pub fn at(&self, s: f64) -> LightState {
-        let (i, u) = locate(&self.times, s);
-        if u == 0.0 {
-            self.keys[i]
-        } else {
-            LightState::lerp(&self.keys[i], &self.keys[i + 1], u)
         }
     }
 }
@@ -322,31 +254,6 @@ mod tests {
     }
 
     #[test]
-    fn gcd_lcm() {
-        assert_eq!(gcd(12, 18), 6);
-        assert_eq!(lcm(4, 6), Some(12));
-        assert_eq!(lcm(1, 32), Some(32));
-        assert_eq!(lcm(32, 32), Some(32));
-        assert_eq!(lcm(7, 0), Some(7));
-        assert_eq!(lcm(u32::MAX, u32::MAX - 1), None);
-    }
-
-    #[test]
-    fn refine_hits_shared_keys_exactly() {
-        // coarse 2 inside fine 6: keys 0, 3, 6 are coarse keys 0, 1, 2.
-        assert_eq!(refine(0, 6, 2), (0, 0.0));
-        assert_eq!(refine(3, 6, 2), (1, 0.0));
-        assert_eq!(refine(6, 6, 2), (2, 0.0));
-        let (j, u) = refine(4, 6, 2);
-        assert_eq!(j, 1);
-        assert!((u - 1.0 / 3.0).abs() < 1e-15);
-        let s = [0.0_f64, 10.0, 40.0];
-        let v = sample_refined(&s, 5, 6, |a, b, u| lerp(*a, *b, u));
-        assert!((v - 30.0).abs() < 1e-12);
-        assert_eq!(sample_refined(&[7.0_f64], 3, 6, |a, _, _| *a), 7.0);
-    }
-
-    #[test]
     fn locate_holds_outside_and_interpolates_inside() {
         let t = [0.0, 1.0, 3.0];
         assert_eq!(locate(&t, -5.0), (0, 0.0));
@@ -358,6 +265,17 @@ mod tests {
         assert_eq!(locate(&t, 9.0), (2, 0.0));
         assert_eq!(locate(&[2.0], 9.0), (0, 0.0));
         assert_eq!(locate(&t, f64::NAN), (0, 0.0));
+    }
+
+    #[test]
+    fn tracks_need_keys_of_matching_length() {
+        assert!(Track::<CameraKey>::new(vec![], vec![]).is_none());
+        let key = CameraKey { position: DVec3::ZERO, look_at: -DVec3::Z, up: DVec3::Y };
+        assert!(Track::new(vec![0.0, 1.0], vec![key]).is_none());
+        let track = Track::new(vec![0.0, 2.0], vec![key, CameraKey { position: DVec3::X * 2.0, ..key }]).unwrap();
+        assert_eq!(track.at(1.0).position, DVec3::X);
+        assert_eq!(track.at(5.0).position, DVec3::X * 2.0);
+        assert_eq!(Track::constant(key).at(-3.0), key);
     }
 
     #[test]
@@ -390,21 +308,12 @@ mod tests {
     #[test]
     fn door_formula() {
         // PAPER_SCENES door_swing: hinge at (-0.75, 0, 0), φ = 0 → 90° about +Y.
-        let track = TransformTrack {
-            times: vec![0.0, 1.0],
-            keys: vec![
-                TransformKey {
-                    translate: DVec3::new(-0.75, 0.0, 0.0),
-                    rotate: AxisAngle { axis: DVec3::Y, angle: 0.0 },
-                    scale: DVec3::ONE,
-                },
-                TransformKey {
-                    translate: DVec3::new(-0.75, 0.0, 0.0),
-                    rotate: AxisAngle { axis: DVec3::Y, angle: 90f64.to_radians() },
-                    scale: DVec3::ONE,
-                },
-            ],
+        let key = |deg: f64| TransformKey {
+            translate: DVec3::new(-0.75, 0.0, 0.0),
+            rotate: AxisAngle { axis: DVec3::Y, angle: deg.to_radians() },
+            scale: DVec3::ONE,
         };
+        let track = Track::new(vec![0.0, 1.0], vec![key(0.0), key(90.0)]).unwrap();
         for i in 0..=16 {
             let t = i as f64 / 16.0;
             let phi = t * std::f64::consts::FRAC_PI_2;
@@ -481,22 +390,6 @@ mod tests {
             prop_assert!((qu.length() - 1.0).abs() < 1e-12);
             let total = q0.angle_between(q1);
             prop_assert!((q0.angle_between(qu) - u * total).abs() < 1e-7);
-        }
-
-        /// Refined sampling of a piecewise-linear track equals evaluating the track
-        /// (as a function of t) at the fine key times.
-        #[test]
-        fn refinement_is_exact_on_linear_pieces(coarse in 1u32..8, m in 1u32..8, vals in proptest::collection::vec(-10.0f64..10.0, 9)) {
-            let fine = coarse * m;
-            let samples = &vals[..=coarse as usize];
-            for k in 0..=fine {
-                let t = k as f64 / fine as f64;
-                let x = t * coarse as f64;
-                let j = (x.floor() as usize).min(coarse as usize - 1);
-                let want = samples[j] + (samples[j + 1] - samples[j]) * (x - j as f64);
-                let got = sample_refined(samples, k, fine, |a, b, u| lerp(*a, *b, u));
-                prop_assert!((got - want).abs() < 1e-12);
-            }
         }
     }
 }
