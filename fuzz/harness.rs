@@ -22,8 +22,10 @@
 #![allow(dead_code)]
 
 use staa::error::Location;
-use staa::scene::load::{MAX_PIXELS, MAX_RESOLUTION};
-use staa::scene::parse::{read_document, AlbedoSpec, MaterialRef, MaterialSpec, SceneFile, ShapeSpec};
+use staa::scene::material::{AlbedoSpec, MaterialRef, MaterialSpec};
+use staa::scene::object::ShapeSpec;
+use staa::scene::parse::{read_document, SceneFile};
+use staa::scene::settings::{MAX_PIXELS, MAX_RESOLUTION};
 use staa::geometry::MAX_TIME_STEPS;
 use staa::scene::{load_scene, LightKind, Scene};
 use staa::Error;

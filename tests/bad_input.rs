@@ -262,9 +262,12 @@ fn command_line_cases() -> Vec<Case> {
         c(&["--res", "12"], At::CommandLine, &["--res"]),
         c(&["--spp", "0"], At::CommandLine, &["--spp must be at least 1"]),
         c(&["--spp=-1"], At::CommandLine, &["--spp"]),
-        c(&["--res", "100000x100000"], At::File, &["--set render.width=100000", "at most 32768", "GiB"]),
-        c(&["--res", "30000x30000"], At::File, &["--set render.height=30000", "GiB"]),
-        c(&["--spp", "4294967295"], At::File, &["--set render.spp=4294967295", "at most 65536"]),
+        // Typed flags name themselves (and the scene key they set).
+        c(&["--res", "100000x100000"], At::File, &["--res 100000x100000: render.width", "at most 32768", "GiB"]),
+        c(&["--res", "30000x30000"], At::File, &["--res 30000x30000: render.height", "GiB"]),
+        c(&["--spp", "4294967295"], At::File, &["--spp 4294967295: render.spp", "at most 65536"]),
+        // A `--set` of the same key wins over the flag, and is the one named.
+        c(&["--res", "64x64", "--set", "render.width=40000"], At::File, &["--set render.width=40000", "at most 32768"]),
         c(&["--set", "render.tile_size=0"], At::File, &["--set render.tile_size=0", "at least 1"]),
         c(&["--set", "render.visibility_adaptive=65536", "--res", "512x512"], At::File, &["GiB", "tile_size"]),
         c(&["--set", "render.shading_adaptive=-1"], At::File, &["--set render.shading_adaptive=-1"]),
@@ -347,7 +350,7 @@ fn the_corpus_is_large_and_covers_every_fixture() {
 /// The renderer's per-tile memory estimate quotes at least the real sample size.
 #[test]
 fn sample_size_estimate_is_a_lower_bound() {
-    assert!(std::mem::size_of::<staa::render::film::Sample>() as u64 >= staa::scene::load::SAMPLE_BYTES);
+    assert!(std::mem::size_of::<staa::render::film::Sample>() as u64 >= staa::scene::settings::SAMPLE_BYTES);
 }
 
 // ---------------------------------------------------------------------------

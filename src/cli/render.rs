@@ -1,8 +1,9 @@
 //! `staa render`: one frame, a frame list (`--frames`), a crop window (`--crop`).
 //!
-//! For each frame in turn: load the scene at that frame (`render.frame`, so scene
-//! time differs), build the accelerator, render, write the EXR (and the optional
-//! preview and stats) atomically. A crop's EXR holds only the crop's pixels; its data
+//! The scene file is read and loaded once per command (OBJ and PNG files included);
+//! for each frame in turn it is baked at that frame (scene time differs), the
+//! accelerator is built, the frame rendered and the EXR (and the optional preview
+//! and stats) written atomically. A crop's EXR holds only the crop's pixels; its data
 //! window is the crop and its display window the full frame. SIGINT/SIGTERM set the
 //! render's cancel flag: the current frame stops after the tiles in flight, nothing
 //! is written for it, and the command fails with [`Error::Aborted`] (exit 1). A second
@@ -16,9 +17,9 @@ use crate::accel;
 use crate::output::{self, AttrValue, Channel, Image, Window};
 use crate::render::film::Rect;
 use crate::render::{self, RenderOptions, RenderOutput};
-use crate::scene::{load::load_scene, Method, Scene};
+use crate::scene::{AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
 use crate::{Error, Result};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -33,9 +34,9 @@ pub(super) struct RenderArgs {
     /// of `#`, replaced by the zero-padded frame number: out.####.exr.
     #[arg(short, long)]
     output: Option<PathBuf>,
-    /// analytic | stochastic | instantaneous (scene key render.method).
-    #[arg(long)]
-    method: Option<String>,
+    /// The rendering method (scene key render.method).
+    #[arg(long, value_enum)]
+    method: Option<MethodArg>,
     /// Samples per pixel: render.spp for stochastic/instantaneous,
     /// render.visibility_samples for analytic.
     #[arg(long)]
@@ -49,9 +50,9 @@ pub(super) struct RenderArgs {
     /// Random seed (render.seed).
     #[arg(long)]
     seed: Option<u64>,
-    /// Accelerator: embree | bvh | brute (render.accel).
-    #[arg(long)]
-    accel: Option<String>,
+    /// Accelerator (scene key render.accel).
+    #[arg(long, value_enum)]
+    accel: Option<AccelArg>,
     /// Render only the pixels x0 <= x < x1, y0 <= y < y1 (row 0 at the top) of the
     /// full frame, exactly as the full render has them; `staa merge` puts crops together.
     #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
@@ -73,10 +74,10 @@ pub(super) struct RenderArgs {
     /// Override any scene setting by its dotted key, e.g. render.pixel_filter.width=2.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Extra output channels, any of: Z,motion,id,coverage,samples (added to the
-    /// scene's [output] aovs; Z is always written).
-    #[arg(long, value_delimiter = ',', value_name = "LIST")]
-    aov: Vec<String>,
+    /// Extra output channels, a comma-separated list (added to the scene's [output]
+    /// aovs; Z is always written).
+    #[arg(long, value_enum, value_delimiter = ',', value_name = "LIST")]
+    aov: Vec<AovArg>,
     /// Write the per-pixel sample counts as a heat map: visibility samples on the
     /// left, shading samples on the right, each scaled to its own maximum (with
     /// several frames: a name with `#`).
@@ -92,34 +93,72 @@ pub(super) struct RenderArgs {
     quiet: bool,
 }
 
-/// The scene-key overrides implied by the command-line flags, then `--set`s.
-fn overrides(args: &RenderArgs) -> Result<Vec<(String, String)>> {
-    let mut o = Vec::new();
-    if let Some(m) = &args.method {
-        if Method::parse(m).is_none() {
-            return Err(Error::invalid(format!("--method {m:?}: expected analytic, stochastic or instantaneous")));
+/// `--method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum MethodArg {
+    Analytic,
+    Stochastic,
+    Instantaneous,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Method {
+        match m {
+            MethodArg::Analytic => Method::Analytic,
+            MethodArg::Stochastic => Method::Stochastic,
+            MethodArg::Instantaneous => Method::Instantaneous,
         }
-        o.push(("render.method".into(), format!("{m:?}")));
     }
-    if let Some(spp) = args.spp {
-        if spp == 0 {
-            return Err(Error::invalid("--spp must be at least 1"));
+}
+
+/// `--accel`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum AccelArg {
+    Embree,
+    Bvh,
+    #[value(alias = "brute_force")]
+    Brute,
+}
+
+impl From<AccelArg> for AccelKind {
+    fn from(a: AccelArg) -> AccelKind {
+        match a {
+            AccelArg::Embree => AccelKind::Embree,
+            AccelArg::Bvh => AccelKind::Bvh,
+            AccelArg::Brute => AccelKind::BruteForce,
         }
-        // Only the key of the effective method is used; setting both is harmless.
-        o.push(("render.spp".into(), spp.to_string()));
-        o.push(("render.visibility_samples".into(), spp.to_string()));
     }
-    if let Some(res) = &args.res {
-        let (w, h) = parse_res(res)?;
-        o.push(("render.width".into(), w.to_string()));
-        o.push(("render.height".into(), h.to_string()));
+}
+
+/// `--aov`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum AovArg {
+    #[value(name = "Z", alias = "z", alias = "depth")]
+    Z,
+    Motion,
+    Id,
+    Coverage,
+    Samples,
+}
+
+impl From<AovArg> for Aov {
+    fn from(a: AovArg) -> Aov {
+        match a {
+            AovArg::Z => Aov::Depth,
+            AovArg::Motion => Aov::Motion,
+            AovArg::Id => Aov::Id,
+            AovArg::Coverage => Aov::Coverage,
+            AovArg::Samples => Aov::Samples,
+        }
     }
-    if let Some(seed) = args.seed {
-        o.push(("render.seed".into(), seed.to_string()));
+}
+
+/// What the command line sets over the scene: the typed flags, then the `--set`s.
+fn overrides(args: &RenderArgs) -> Result<Overrides> {
+    if args.spp == Some(0) {
+        return Err(Error::invalid("--spp must be at least 1"));
     }
-    if let Some(a) = &args.accel {
-        o.push(("render.accel".into(), format!("{a:?}")));
-    }
+    let mut set = Vec::with_capacity(args.set.len());
     for kv in &args.set {
         let Some((k, v)) = kv.split_once('=') else {
             return Err(Error::invalid(format!("--set {kv:?}: expected KEY=VALUE")));
@@ -127,9 +166,16 @@ fn overrides(args: &RenderArgs) -> Result<Vec<(String, String)>> {
         if k.trim().is_empty() {
             return Err(Error::invalid(format!("--set {kv:?}: empty key")));
         }
-        o.push((k.trim().to_string(), v.trim().to_string()));
+        set.push((k.trim().to_string(), v.trim().to_string()));
     }
-    Ok(o)
+    Ok(Overrides {
+        method: args.method.map(Method::from),
+        spp: args.spp,
+        resolution: args.res.as_deref().map(parse_res).transpose()?,
+        seed: args.seed,
+        accel: args.accel.map(AccelKind::from),
+        set,
+    })
 }
 
 pub(super) fn parse_res(s: &str) -> Result<(u32, u32)> {
@@ -170,8 +216,8 @@ pub(crate) fn parse_crop(s: &str) -> Result<Rect> {
 }
 
 /// The output name (pattern) when `-o` is not given.
-fn default_output(args: &RenderArgs, scene: &Scene) -> PathBuf {
-    if let Some(p) = &scene.outputs.path {
+fn default_output(args: &RenderArgs, scene: &SceneDescription) -> PathBuf {
+    if let Some(p) = &scene.outputs().path {
         return p.clone();
     }
     let stem = args.scene.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "staa".into());
@@ -179,14 +225,6 @@ fn default_output(args: &RenderArgs, scene: &Scene) -> PathBuf {
         PathBuf::from(format!("{stem}.####.exr"))
     } else {
         PathBuf::from(format!("{stem}.exr"))
-    }
-}
-
-/// Samples per pixel of the method that runs (for stats and headers).
-fn samples_per_pixel(scene: &Scene) -> u32 {
-    match scene.settings.method {
-        Method::Analytic => scene.settings.visibility_samples,
-        Method::Stochastic | Method::Instantaneous => scene.settings.spp,
     }
 }
 
@@ -205,7 +243,6 @@ fn install_signal_handlers() -> Result<Arc<AtomicBool>> {
 /// What every frame of one command shares.
 struct Job<'a> {
     args: &'a RenderArgs,
-    overrides: Vec<(String, String)>,
     crop: Option<Rect>,
     cancel: Arc<AtomicBool>,
     progress: Arc<Progress>,
@@ -216,15 +253,6 @@ struct Job<'a> {
 }
 
 impl Job<'_> {
-    fn load(&self, frame: Option<u32>) -> Result<Scene> {
-        let mut o = self.overrides.clone();
-        if let Some(f) = frame {
-            // Last, so it wins over a --set render.frame.
-            o.push(("render.frame".into(), f.to_string()));
-        }
-        load_scene(&self.args.scene, &o)
-    }
-
     fn frame_label(&self, frame: Option<u32>) -> String {
         frame.map(|f| format!(" of frame {f}")).unwrap_or_default()
     }
@@ -238,15 +266,11 @@ impl Job<'_> {
         self.cancel.load(Ordering::Relaxed)
     }
 
-    /// Renders and writes one frame; `index` is its place in the job.
-    /// `preloaded`: the scene of this frame if it was loaded already.
-    fn frame(&self, index: usize, frame: Option<u32>, preloaded: Option<Scene>, out_path: &Path) -> Result<()> {
+    /// Renders and writes one frame, baked from the scene already; `index` is its
+    /// place in the job, `wall` when its work began (the scene's loading included)
+    /// and `load_seconds` how long getting its scene took.
+    fn frame(&self, index: usize, frame: Option<u32>, scene: Scene, out_path: &Path, wall: Instant, load_seconds: f64) -> Result<()> {
         let args = self.args;
-        let wall = Instant::now();
-        let scene = match preloaded {
-            Some(scene) => scene,
-            None => self.load(frame)?,
-        };
         let s = &scene.settings;
         if let Some(c) = self.crop {
             if c.x1 > s.width || c.y1 > s.height {
@@ -256,8 +280,6 @@ impl Job<'_> {
                 )));
             }
         }
-        let load_seconds = wall.elapsed().as_secs_f64();
-
         let t = Instant::now();
         let accel = accel::build(&scene, scene.settings.accel)?;
         let accel_seconds = t.elapsed().as_secs_f64();
@@ -266,15 +288,8 @@ impl Job<'_> {
         }
 
         let mut aovs = scene.outputs.aovs;
-        for a in &args.aov {
-            match a.trim() {
-                "Z" | "z" | "depth" => aovs.depth = true,
-                "motion" => aovs.motion = true,
-                "id" => aovs.id = true,
-                "coverage" => aovs.coverage = true,
-                "samples" => aovs.samples = true,
-                other => return Err(Error::invalid(format!("--aov {other:?}: expected any of Z, motion, id, coverage, samples"))),
-            }
+        for &a in &args.aov {
+            aovs.add(a.into());
         }
         // The heat map needs the sample counts; they go into the EXR only when asked.
         let write_samples = aovs.samples;
@@ -289,17 +304,11 @@ impl Job<'_> {
             cancel: Some(Arc::clone(&self.cancel)),
             shortcuts: !args.no_shortcuts,
             progress: Some(Box::new(move |done, total| progress.update(index, done, total))),
+            frame: frame.filter(|_| self.framed),
         };
         let out = match render::render(&scene, accel.as_ref(), &opts) {
             Ok(out) => out,
-            Err(Error::Aborted(m)) => {
-                // "interrupted after 37 of 64 tiles; no output written"
-                let m = match frame {
-                    Some(f) if self.framed => m.replacen(" tiles;", &format!(" tiles of frame {f};"), 1),
-                    _ => m,
-                };
-                return Err(self.aborted(m, index));
-            }
+            Err(Error::Aborted(m)) => return Err(self.aborted(m, index)),
             Err(e) => return Err(e),
         };
 
@@ -336,7 +345,7 @@ impl Job<'_> {
                 s.width,
                 s.height,
                 s.method.name(),
-                samples_per_pixel(&scene),
+                scene.settings.samples_per_pixel(),
                 wall.elapsed().as_secs_f64()
             ));
         }
@@ -381,7 +390,6 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
     };
     let mut job = Job {
         args,
-        overrides,
         crop,
         cancel,
         progress: Arc::new(Progress::new(true, 1)),
@@ -389,17 +397,19 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         framed: frames.is_some(),
     };
 
-    // The output name; without -o it comes from the scene, so load the first frame.
-    let mut preloaded: Option<(Option<u32>, Scene)> = None;
-    let pattern = match &args.output {
-        Some(o) => o.clone(),
-        None => {
-            let scene = job.load(list[0])?;
-            let p = default_output(args, &scene);
+    // The scene, read and loaded once for every frame.
+    let loading = Instant::now();
+    let mut description = Some(SceneDescription::load(&args.scene, &overrides)?);
+    let mut load_seconds = loading.elapsed().as_secs_f64();
+    // The output name; without -o it comes from the scene.
+    let pattern = match (&args.output, &description) {
+        (Some(o), _) => o.clone(),
+        (None, Some(d)) => {
+            let p = default_output(args, d);
             check_pattern("the output path", &p, n_frames)?;
-            preloaded = Some((list[0], scene));
             p
         }
+        (None, None) => return Err(Error::Internal("the scene was not loaded".into())),
     };
 
     let mut todo = Vec::with_capacity(list.len());
@@ -424,11 +434,22 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
             return Err(job.aborted(format!("interrupted before {what}; no output written for it"), index));
         }
         job.progress.start_frame(index, *frame);
-        let scene = match preloaded.take() {
-            Some((f, scene)) if f == *frame => Some(scene),
-            _ => None,
+        // The first frame's time includes reading the scene.
+        let wall = if index == 0 { loading } else { Instant::now() };
+        let baking = Instant::now();
+        let scene = match &description {
+            Some(d) => d.bake(*frame),
+            None => Err(Error::Internal("the scene was not loaded".into())),
         };
-        let result = job.frame(index, *frame, scene, out);
+        if index + 1 == todo.len() {
+            // The last frame: what only baking needed (the scene-time description,
+            // the OBJ meshes in object space) goes before the accelerator is built.
+            description = None;
+        }
+        let result = scene.and_then(|scene| {
+            let seconds = std::mem::take(&mut load_seconds) + baking.elapsed().as_secs_f64();
+            job.frame(index, *frame, scene, out, wall, seconds)
+        });
         if let Err(e) = result {
             job.progress.clear();
             if let (Some(f), false) = (frame, matches!(e, Error::Aborted(_))) {
@@ -471,7 +492,7 @@ fn to_image(scene: &Scene, accel_name: &str, out: &RenderOutput, frame: Option<u
     let f = &out.frame;
     let mut attributes = vec![
         ("staa.method".into(), AttrValue::Text(s.method.name().into())),
-        ("staa.spp".into(), AttrValue::I32(samples_per_pixel(scene) as i32)),
+        ("staa.spp".into(), AttrValue::I32(scene.settings.samples_per_pixel() as i32)),
         ("staa.seed".into(), AttrValue::Text(s.seed.to_string())),
         ("staa.shutter".into(), AttrValue::Text(format!("{} {}", scene.shutter.open, scene.shutter.close))),
         ("staa.renderSeconds".into(), AttrValue::F32(out.stats.render_seconds as f32)),
@@ -520,7 +541,7 @@ fn stats_json(
         "height": s.height,
         "frame": frame,
         "window": [w.x0, w.y0, w.x1, w.y1],
-        "samples_per_pixel": samples_per_pixel(scene),
+        "samples_per_pixel": scene.settings.samples_per_pixel(),
         "seed": s.seed,
         "threads": out.stats.threads,
         "tiles": out.stats.tiles,

@@ -81,11 +81,21 @@ pub struct RenderOptions {
     /// Use the exact shortcuts (static geometry, time-constant shading). They
     /// never change the image; off only to measure or test exactly that.
     pub shortcuts: bool,
+    /// The frame number of a frame list, named when the render is interrupted.
+    pub frame: Option<u32>,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { threads: None, crop: None, aovs: Aovs::default(), cancel: None, progress: None, shortcuts: true }
+        RenderOptions {
+            threads: None,
+            crop: None,
+            aovs: Aovs::default(),
+            cancel: None,
+            progress: None,
+            shortcuts: true,
+            frame: None,
+        }
     }
 }
 
@@ -242,7 +252,8 @@ pub fn run_tiles(scene: &Scene, sampler: &dyn RegionSampler, opts: &RenderOption
     let render_seconds = start.elapsed().as_secs_f64();
     let finished = done.load(Ordering::Relaxed);
     if finished < total {
-        return Err(Error::Aborted(format!("interrupted after {finished} of {total} tiles; no output written")));
+        let of_frame = opts.frame.map(|f| format!(" of frame {f}")).unwrap_or_default();
+        return Err(Error::Aborted(format!("interrupted after {finished} of {total} tiles{of_frame}; no output written")));
     }
     Ok(RenderOutput {
         frame: frame.into_inner().unwrap_or_else(|p| p.into_inner()),

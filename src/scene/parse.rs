@@ -1,19 +1,32 @@
 //! The TOML scene format (documented in `scenes/README.md`): the typed document that
-//! serde reads, and the `--set` overrides applied to the text before it is read.
+//! serde reads ([`SceneFile`]; each element's tables are defined next to the element,
+//! in `settings`, `camera`, `material`, `object` and `light`), the value types with
+//! their own rules, and the `--set` overrides applied to the text before it is read.
 //!
-//! This stage checks syntax, key names (unknown keys are denied everywhere), types,
-//! enum values and that every number is finite; the errors carry the span serde
-//! reports, turned into a line of the original file (or the `--set` override that
-//! supplied the value) by [`super::source`]. Everything that needs more than one value
-//! or a file on disk is checked by [`super::load`]. Nothing here touches the disk.
+//! The text is parsed once (`toml`'s span-keeping [`DeTable`]; again only after
+//! `--set` edits). This stage checks syntax, key names (unknown keys are denied
+//! everywhere), types, enum values and that every number is finite; the errors carry
+//! the span serde reports, turned into a line of the original file (or the `--set`
+//! override that supplied the value) by [`super::source`]. Everything that needs more
+//! than one value or a file on disk is checked by [`super::load`] and the element
+//! modules. Nothing here touches the disk.
 
+use super::camera::{CameraSpec, ShutterSpec};
+use super::light::{LightSpec, LIGHT_TYPES};
+use super::material::MaterialSpec;
+use super::object::ObjectSpec;
+use super::settings::{OutputSpec, RenderSpec};
 use super::source::{line_of_offset, line_text, KeyPath, Override, Seg, Source, SourceMap};
 use crate::error::{Error, Location};
+use glam::DVec3;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::fmt;
+use std::ops::Range;
 use std::path::Path;
+use toml::de::{DeTable, DeValue};
+use toml::Spanned;
 
 // ---------------------------------------------------------------------------
 // Value types with their own rules
@@ -93,7 +106,57 @@ impl<'de> Deserialize<'de> for Splat3 {
     }
 }
 
+impl Splat3 {
+    pub fn dvec3(&self) -> DVec3 {
+        DVec3::from_array(self.0)
+    }
+
+    // The number and array forms, for visitors of values that may be one (an albedo).
+    pub(super) fn from_i64<E: de::Error>(v: i64) -> Result<Splat3, E> {
+        Splat3Visitor.visit_i64(v)
+    }
+    pub(super) fn from_u64<E: de::Error>(v: u64) -> Result<Splat3, E> {
+        Splat3Visitor.visit_u64(v)
+    }
+    pub(super) fn from_f64<E: de::Error>(v: f64) -> Result<Splat3, E> {
+        Splat3Visitor.visit_f64(v)
+    }
+    pub(super) fn from_seq<'de, A: SeqAccess<'de>>(seq: A) -> Result<Splat3, A::Error> {
+        Splat3Visitor.visit_seq(seq)
+    }
+}
+
 pub type Vec3Spec = [Num; 3];
+
+pub fn v3(a: &Vec3Spec) -> DVec3 {
+    DVec3::new(a[0].0, a[1].0, a[2].0)
+}
+
+/// The key of a table that must have exactly one (`{ KIND = ... }`, a variant).
+pub(super) fn first_key<'de, A: MapAccess<'de>>(
+    map: &mut A,
+    what: &str,
+    kinds: &'static [&'static str],
+) -> Result<String, A::Error> {
+    match map.next_key::<String>()? {
+        Some(k) => Ok(k),
+        None => Err(de::Error::custom(format!(
+            "`{what}` takes a table with one key (`{}`), found an empty table",
+            kinds.join("`, `")
+        ))),
+    }
+}
+
+/// Fails if a one-key table has a second key (serde's derived enums would ignore it).
+pub(super) fn no_second_key<'de, A: MapAccess<'de>>(map: &mut A, what: &str, first: &str) -> Result<(), A::Error> {
+    match map.next_key::<String>()? {
+        Some(k) => {
+            Err(de::Error::custom(format!("`{what}` takes a table with one key, found both `{first}` and `{k}`")))
+        }
+        None => Ok(()),
+    }
+}
+
 
 // ---------------------------------------------------------------------------
 // The document
@@ -118,408 +181,6 @@ pub struct SceneFile {
     pub lights: Vec<LightSpec>,
     #[serde(default)]
     pub output: OutputSpec,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum MethodSpec {
-    Analytic,
-    Stochastic,
-    Instantaneous,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AccelSpec {
-    Embree,
-    Bvh,
-    #[serde(alias = "brute_force")]
-    Brute,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PixelFilterKindSpec {
-    Box,
-    Triangle,
-    Gaussian,
-    Mitchell,
-}
-
-/// `pixel_filter = { type = "gaussian", width = 3 }`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PixelFilterSpec {
-    /// Default: box.
-    #[serde(rename = "type")]
-    pub kind: Option<PixelFilterKindSpec>,
-    /// Full support in pixels; defaults per kind (see the README).
-    pub width: Option<Num>,
-}
-
-/// `temporal_filter = "box" | "tent" | { curve = [[t, w], ...] }`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TemporalFilterSpec {
-    Box,
-    Tent,
-    Curve(Vec<[Num; 2]>),
-}
-
-/// The `[render]` table; every key optional.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RenderSpec {
-    pub width: Option<u32>,
-    pub height: Option<u32>,
-    pub method: Option<MethodSpec>,
-    pub spp: Option<u32>,
-    pub visibility_samples: Option<u32>,
-    pub shading_samples: Option<u32>,
-    pub visibility_adaptive: Option<u32>,
-    pub visibility_contrast: Option<Num>,
-    pub shading_adaptive: Option<u32>,
-    pub shading_samples_adaptive: Option<u32>,
-    pub shading_contrast: Option<Splat3>,
-    pub seed: Option<u64>,
-    pub pixel_filter: Option<PixelFilterSpec>,
-    pub temporal_filter: Option<TemporalFilterSpec>,
-    pub instant_time: Option<Num>,
-    pub accel: Option<AccelSpec>,
-    pub tile_size: Option<u32>,
-    /// The frame being rendered (scene time of its start); the shutter is relative
-    /// to it. `staa render --frames` sets it per frame.
-    pub frame: Option<Num>,
-}
-
-/// `[shutter]`: scene times (frames) at `t = 0` and `t = 1`, relative to
-/// `render.frame`.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ShutterSpec {
-    pub open: Option<Num>,
-    pub close: Option<Num>,
-}
-
-/// One `[[camera.keys]]` entry; what it leaves out holds the previous key's value.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CameraKeySpec {
-    pub time: Num,
-    pub position: Option<Vec3Spec>,
-    pub look_at: Option<Vec3Spec>,
-    pub up: Option<Vec3Spec>,
-}
-
-/// `[camera]`. The top-level `position`/`look_at`/`up` are the camera's state
-/// before its first key (or always, without keys).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CameraSpec {
-    /// Vertical field of view in degrees.
-    pub fov: Option<Num>,
-    pub position: Option<Vec3Spec>,
-    pub look_at: Option<Vec3Spec>,
-    pub up: Option<Vec3Spec>,
-    pub motion_segments: Option<u32>,
-    #[serde(default)]
-    pub keys: Vec<CameraKeySpec>,
-}
-
-/// `{ cell = 0.25, offset = [1, 1], even = 0.8, odd = 0.2 }`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CheckerSpec {
-    pub cell: Num,
-    pub offset: Option<[Num; 2]>,
-    pub even: Splat3,
-    pub odd: Splat3,
-}
-
-/// The table forms of an albedo: `{ checker = {...} }` or `{ texture = "file.png" }`.
-const ALBEDO_TABLES: &[&str] = &["checker", "texture"];
-
-/// The key of a table that must have exactly one (`{ KIND = ... }`, a variant).
-fn first_key<'de, A: MapAccess<'de>>(
-    map: &mut A,
-    what: &str,
-    kinds: &'static [&'static str],
-) -> Result<String, A::Error> {
-    match map.next_key::<String>()? {
-        Some(k) => Ok(k),
-        None => Err(de::Error::custom(format!(
-            "`{what}` takes a table with one key (`{}`), found an empty table",
-            kinds.join("`, `")
-        ))),
-    }
-}
-
-/// Fails if a one-key table has a second key (serde's derived enums would ignore it).
-fn no_second_key<'de, A: MapAccess<'de>>(map: &mut A, what: &str, first: &str) -> Result<(), A::Error> {
-    match map.next_key::<String>()? {
-        Some(k) => {
-            Err(de::Error::custom(format!("`{what}` takes a table with one key, found both `{first}` and `{k}`")))
-        }
-        None => Ok(()),
-    }
-}
-
-/// A material's albedo: a number (grey), `[r, g, b]`, a checker or a texture.
-#[derive(Debug, Clone)]
-pub enum AlbedoSpec {
-    Constant(Splat3),
-    Checker(CheckerSpec),
-    Texture(String),
-}
-
-struct AlbedoVisitor;
-
-impl<'de> Visitor<'de> for AlbedoVisitor {
-    type Value = AlbedoSpec;
-    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        write!(f, "a number, [r, g, b], {{ checker = {{ ... }} }} or {{ texture = \"file.png\" }}")
-    }
-    fn visit_i64<E: de::Error>(self, v: i64) -> Result<AlbedoSpec, E> {
-        Splat3Visitor.visit_i64(v).map(AlbedoSpec::Constant)
-    }
-    fn visit_u64<E: de::Error>(self, v: u64) -> Result<AlbedoSpec, E> {
-        Splat3Visitor.visit_u64(v).map(AlbedoSpec::Constant)
-    }
-    fn visit_f64<E: de::Error>(self, v: f64) -> Result<AlbedoSpec, E> {
-        Splat3Visitor.visit_f64(v).map(AlbedoSpec::Constant)
-    }
-    fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<AlbedoSpec, A::Error> {
-        Splat3Visitor.visit_seq(seq).map(AlbedoSpec::Constant)
-    }
-    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<AlbedoSpec, A::Error> {
-        let kind = first_key(&mut map, "albedo", ALBEDO_TABLES)?;
-        let albedo = match kind.as_str() {
-            "checker" => AlbedoSpec::Checker(map.next_value()?),
-            "texture" => AlbedoSpec::Texture(map.next_value()?),
-            other => return Err(de::Error::unknown_variant(other, ALBEDO_TABLES)),
-        };
-        no_second_key(&mut map, "albedo", &kind)?;
-        Ok(albedo)
-    }
-}
-
-impl<'de> Deserialize<'de> for AlbedoSpec {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_any(AlbedoVisitor)
-    }
-}
-
-/// `specular = { color = 0.04, exponent = 64 }`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SpecularSpec {
-    pub color: Splat3,
-    pub exponent: Num,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MaterialSpec {
-    /// Default: grey 0.5.
-    pub albedo: Option<AlbedoSpec>,
-    pub specular: Option<SpecularSpec>,
-}
-
-/// An object's `material`: the name of a `[materials]` entry, or an inline table.
-#[derive(Debug, Clone)]
-pub enum MaterialRef {
-    Named(String),
-    Inline(MaterialSpec),
-}
-
-struct MaterialRefVisitor;
-
-impl<'de> Visitor<'de> for MaterialRefVisitor {
-    type Value = MaterialRef;
-    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        write!(f, "a material name or a material table")
-    }
-    fn visit_str<E: de::Error>(self, v: &str) -> Result<MaterialRef, E> {
-        Ok(MaterialRef::Named(v.to_string()))
-    }
-    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<MaterialRef, A::Error> {
-        MaterialSpec::deserialize(de::value::MapAccessDeserializer::new(map)).map(MaterialRef::Inline)
-    }
-}
-
-impl<'de> Deserialize<'de> for MaterialRef {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_any(MaterialRefVisitor)
-    }
-}
-
-/// `quad = { size = [sx, sy] }`: `x ∈ [-sx/2, sx/2]`, `y ∈ [-sy/2, sy/2]`, `z = 0`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct QuadSpec {
-    pub size: [Num; 2],
-}
-
-/// `box = { min = [..], max = [..], face_uvs = false }`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BoxSpec {
-    pub min: Vec3Spec,
-    pub max: Vec3Spec,
-    /// 24 vertices with a `[0, 1]²` uv square per face instead of 8 shared corners.
-    pub face_uvs: Option<bool>,
-}
-
-/// `sphere = { radius = 1, rings = 32, sectors = 64 }`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SphereSpec {
-    pub radius: Num,
-    pub rings: Option<u32>,
-    pub sectors: Option<u32>,
-}
-
-/// An object's `shape`.
-#[derive(Debug, Clone)]
-pub enum ShapeSpec {
-    Quad(QuadSpec),
-    Box(BoxSpec),
-    Sphere(SphereSpec),
-    /// A Wavefront OBJ file, relative to the scene file.
-    Mesh(String),
-}
-
-const SHAPES: &[&str] = &["quad", "box", "sphere", "mesh"];
-
-struct ShapeVisitor;
-
-impl<'de> Visitor<'de> for ShapeVisitor {
-    type Value = ShapeSpec;
-    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        write!(f, "a shape table: {{ quad = {{ .. }} }}, {{ box = {{ .. }} }}, {{ sphere = {{ .. }} }} or {{ mesh = \"file.obj\" }}")
-    }
-    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ShapeSpec, A::Error> {
-        let kind = first_key(&mut map, "shape", SHAPES)?;
-        let shape = match kind.as_str() {
-            "quad" => ShapeSpec::Quad(map.next_value()?),
-            "box" => ShapeSpec::Box(map.next_value()?),
-            "sphere" => ShapeSpec::Sphere(map.next_value()?),
-            "mesh" => ShapeSpec::Mesh(map.next_value()?),
-            other => return Err(de::Error::unknown_variant(other, SHAPES)),
-        };
-        no_second_key(&mut map, "shape", &kind)?;
-        Ok(shape)
-    }
-}
-
-impl<'de> Deserialize<'de> for ShapeSpec {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_any(ShapeVisitor)
-    }
-}
-
-/// `rotate = { axis = [x, y, z], angle = degrees }`.
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RotateSpec {
-    pub axis: Vec3Spec,
-    pub angle: Num,
-}
-
-/// One `[[objects.keys]]` entry; what it leaves out holds the previous key's value.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TransformKeySpec {
-    pub time: Num,
-    pub translate: Option<Vec3Spec>,
-    pub rotate: Option<RotateSpec>,
-    pub scale: Option<Splat3>,
-}
-
-/// One deformation key: the object's local mesh at a scene time.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DeformKeySpec {
-    pub time: Num,
-    pub mesh: String,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ObjectSpec {
-    pub name: Option<String>,
-    pub shape: Option<ShapeSpec>,
-    pub deform: Option<Vec<DeformKeySpec>>,
-    pub material: Option<MaterialRef>,
-    pub motion_segments: Option<u32>,
-    pub casts_shadows: Option<bool>,
-    /// The transform before the first key (or always, without keys).
-    pub translate: Option<Vec3Spec>,
-    pub rotate: Option<RotateSpec>,
-    pub scale: Option<Splat3>,
-    #[serde(default)]
-    pub keys: Vec<TransformKeySpec>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LightKindSpec {
-    Sun,
-    Point,
-    Spot,
-}
-
-/// One `[[lights.keys]]` entry; what it leaves out holds the previous key's value.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LightKeySpec {
-    pub time: Num,
-    pub position: Option<Vec3Spec>,
-    pub direction: Option<Vec3Spec>,
-    pub axis: Option<Vec3Spec>,
-    pub intensity: Option<Splat3>,
-    pub irradiance: Option<Splat3>,
-}
-
-/// A light. Which keys apply depends on `type` (checked by the loader).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LightSpec {
-    #[serde(rename = "type")]
-    pub kind: LightKindSpec,
-    pub name: Option<String>,
-    pub position: Option<Vec3Spec>,
-    pub direction: Option<Vec3Spec>,
-    pub axis: Option<Vec3Spec>,
-    pub half_angle: Option<Num>,
-    pub intensity: Option<Splat3>,
-    pub irradiance: Option<Splat3>,
-    pub color: Option<Splat3>,
-    pub casts_shadows: Option<bool>,
-    pub motion_segments: Option<u32>,
-    #[serde(default)]
-    pub keys: Vec<LightKeySpec>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-pub enum AovSpec {
-    #[serde(rename = "Z", alias = "z", alias = "depth")]
-    Depth,
-    #[serde(rename = "motion")]
-    Motion,
-    #[serde(rename = "id")]
-    Id,
-    #[serde(rename = "coverage")]
-    Coverage,
-    #[serde(rename = "samples")]
-    Samples,
-}
-
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OutputSpec {
-    pub path: Option<String>,
-    pub aovs: Option<Vec<AovSpec>>,
 }
 
 // ---------------------------------------------------------------------------
@@ -553,7 +214,7 @@ pub fn parse_overrides(overrides: &[(String, String)]) -> crate::Result<Vec<Over
             if path.0.is_empty() {
                 return Err(Error::invalid(format!("--set {text}: empty key")));
             }
-            Ok(Override { path, text })
+            Ok(Override { path, origin: format!("--set {text}") })
         })
         .collect()
 }
@@ -689,31 +350,82 @@ pub fn read_document(file: &Path, text: &str, overrides: &[(String, String)]) ->
     // document below). Only text it accepts goes to toml_edit (the source map, the
     // overrides): toml_edit's document builder panics on some invalid input
     // (fuzz/README.md, Findings).
-    if let Err(e) = toml::from_str::<toml::Table>(text) {
+    let original = DeTable::parse(text).map_err(|e| {
         let line = e.span().map(|s| line_of_offset(text, s.start));
-        return Err(syntax_error(file, text, line, e.message()));
-    }
+        syntax_error(file, text, line, e.message())
+    })?;
     let source = Source::new(file, text, parsed.clone());
+    if parsed.is_empty() {
+        return match document(original) {
+            Ok(doc) => Ok((doc, source)),
+            Err(e) => Err(deserialize_error(&source, text, &e)),
+        };
+    }
 
-    let effective = if parsed.is_empty() {
-        text.to_string()
-    } else {
-        let mut doc = text
-            .parse::<toml_edit::DocumentMut>()
-            .map_err(|e| Error::invalid_at(file, None, e.message().to_string()))?;
-        for (o, (_, v)) in parsed.iter().zip(overrides) {
-            apply_override(&mut doc, o, v).map_err(|m| Error::Invalid {
-                at: Some(Location { file: file.to_path_buf(), line: None }),
-                message: format!("--set {}: {m}", o.text),
-            })?;
-        }
-        doc.to_string()
-    };
-
-    match toml::from_str::<SceneFile>(&effective) {
+    let mut doc =
+        text.parse::<toml_edit::DocumentMut>().map_err(|e| Error::invalid_at(file, None, e.message().to_string()))?;
+    for (o, (_, v)) in parsed.iter().zip(overrides) {
+        apply_override(&mut doc, o, v).map_err(|m| Error::Invalid {
+            at: Some(Location { file: file.to_path_buf(), line: None }),
+            message: format!("{}: {m}", o.origin),
+        })?;
+    }
+    let effective = doc.to_string();
+    let result = DeTable::parse(&effective).map_err(|e| Failure { message: e.message().to_string(), span: e.span() });
+    match result.and_then(document) {
         Ok(doc) => Ok((doc, source)),
         Err(e) => Err(deserialize_error(&source, &effective, &e)),
     }
+}
+
+/// Why a document could not be read: a message and where (a byte span of the text read).
+struct Failure {
+    message: String,
+    span: Option<Range<usize>>,
+}
+
+impl From<toml::de::Error> for Failure {
+    fn from(e: toml::de::Error) -> Self {
+        Failure { message: e.message().trim().to_string(), span: e.span() }
+    }
+}
+
+/// The typed document of a parsed table.
+fn document(mut root: Spanned<DeTable<'_>>) -> Result<SceneFile, Failure> {
+    if let Some(lights) = root.get_mut().get_mut("lights") {
+        if let DeValue::Array(items) = lights.get_mut() {
+            for item in items.iter_mut() {
+                tag_externally(item, "light", LIGHT_TYPES)?;
+            }
+        }
+    }
+    Ok(SceneFile::deserialize(toml::de::Deserializer::from(root))?)
+}
+
+/// Rewrites an internally tagged table `{ type = "KIND", k = v, ... }` into the
+/// externally tagged `{ KIND = { k = v, ... } }` that a derived serde enum reads,
+/// keeping every span (the new key gets the span of the `type` value, the inner
+/// table that of the table), so that an unknown variant is reported at `type` and
+/// an unknown or mistyped key at its own line. serde's internally tagged enums
+/// buffer the table and lose those spans. Anything that is not a table is left for
+/// serde to refuse.
+fn tag_externally(item: &mut Spanned<DeValue<'_>>, what: &str, kinds: &[&str]) -> Result<(), Failure> {
+    let span = item.span();
+    let DeValue::Table(table) = item.get_mut() else { return Ok(()) };
+    let names = match kinds.split_last() {
+        Some((last, init)) if !init.is_empty() => format!("{} or {last}", init.join(", ")),
+        _ => kinds.join(", "),
+    };
+    let Some(kind) = table.remove("type") else {
+        return Err(Failure { message: format!("a {what} needs a `type`: {names}"), span: Some(span) });
+    };
+    let kind_span = kind.span();
+    let DeValue::String(name) = kind.into_inner() else {
+        return Err(Failure { message: format!("`type` must be a string: {names}"), span: Some(kind_span) });
+    };
+    let inner = std::mem::take(table);
+    table.insert(Spanned::new(kind_span, name), Spanned::new(span, DeValue::Table(inner)));
+    Ok(())
 }
 
 fn syntax_error(file: &Path, text: &str, line: Option<usize>, message: &str) -> Error {
@@ -725,10 +437,11 @@ fn syntax_error(file: &Path, text: &str, line: Option<usize>, message: &str) -> 
     Error::invalid_at(file, line, message)
 }
 
-/// Maps a serde error on the effective text back to the original file.
-fn deserialize_error(source: &Source, effective: &str, e: &toml::de::Error) -> Error {
-    let message = e.message().trim().to_string();
-    let Some(span) = e.span() else {
+/// Maps a failure on the effective text (the file, or the file with `--set` edits)
+/// back to the original file.
+fn deserialize_error(source: &Source, effective: &str, e: &Failure) -> Error {
+    let message = e.message.trim().to_string();
+    let Some(span) = e.span.clone() else {
         return Error::invalid_at(&source.file, None, message);
     };
     if source.overrides.is_empty() {
@@ -743,8 +456,8 @@ fn deserialize_error(source: &Source, effective: &str, e: &toml::de::Error) -> E
         Some(path) => {
             let (at, o) = source.location(&path);
             let message = match o {
-                Some(o) => format!("--set {}: {message}", o.text),
-                None => match at.line.and_then(|l| line_text(source.map.text(), l)).filter(|s| !s.is_empty()) {
+                Some(o) => format!("{}: {message}", o.origin),
+                None => match at.line.and_then(|l| line_text(source.map().text(), l)).filter(|s| !s.is_empty()) {
                     Some(q) => format!("{message}\n    {q}"),
                     None => message,
                 },

@@ -7,13 +7,14 @@
 //! a path into the file and line of that key in the original text, or into the name
 //! of the `--set` override that put the value there.
 //!
-//! It reads the original text with `toml_edit` (which keeps byte spans) and touches
-//! nothing else.
+//! It reads the original text with `toml_edit` (which keeps byte spans), only when
+//! an error needs a line, and touches nothing else.
 
 use crate::error::{Error, Location};
 use std::fmt;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 use toml_edit::{Item, Table, Value};
 
 /// One step of a key path: a table key or an array index.
@@ -75,12 +76,13 @@ fn is_bare_key(k: &str) -> bool {
     !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
 }
 
-/// A parsed `--set key=value` override: where it points, and how to name it.
+/// A value the command line put over the scene file: a `--set key=value` override
+/// or a typed flag (`--res`, `--spp`, ...). Where it points, and how to name it.
 #[derive(Debug, Clone)]
 pub struct Override {
     pub path: KeyPath,
-    /// `key=value` as the user wrote it.
-    pub text: String,
+    /// What supplied it, as the user wrote it: `--set key=value`, `--res 64x64`.
+    pub origin: String,
 }
 
 /// 1-based line of byte `offset` in `text`.
@@ -96,6 +98,7 @@ pub fn line_text(text: &str, line: usize) -> Option<&str> {
 }
 
 /// Spans of the keys and values of a parsed TOML text.
+#[derive(Debug)]
 pub struct SourceMap {
     text: String,
     doc: Option<toml_edit::Document<String>>,
@@ -256,24 +259,36 @@ fn search_value(v: &Value, offset: usize, path: &mut KeyPath, best: &mut Option<
 }
 
 /// The scene file being loaded: turns key paths into error locations.
+#[derive(Debug)]
 pub struct Source {
     pub file: PathBuf,
     pub dir: PathBuf,
-    pub map: SourceMap,
+    /// The original text (a TOML document the parser accepted).
+    text: String,
+    /// Its spans, indexed on the first error that needs a line.
+    map: OnceLock<SourceMap>,
+    /// What the command line put over the file, in increasing precedence.
     pub overrides: Vec<Override>,
 }
 
 impl Source {
+    /// The source of `text`, read from `file`: a document `toml` accepted (so that
+    /// `toml_edit`, which panics on some invalid input, may index it).
     pub fn new(file: &Path, text: &str, overrides: Vec<Override>) -> Self {
         let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
-        Source { file: file.to_path_buf(), dir, map: SourceMap::new(text), overrides }
+        Source { file: file.to_path_buf(), dir, text: text.to_string(), map: OnceLock::new(), overrides }
+    }
+
+    /// The spans of the original text.
+    pub fn map(&self) -> &SourceMap {
+        self.map.get_or_init(|| SourceMap::new(&self.text))
     }
 
     /// The override responsible for the value at `path`, if any: one that set
     /// `path` or an ancestor of it, or one that created `path` as a new table.
     pub fn override_for(&self, path: &KeyPath) -> Option<&Override> {
         self.overrides.iter().rev().find(|o| {
-            o.path.is_prefix_of(path) || (path.is_prefix_of(&o.path) && !path.0.is_empty() && !self.map.contains(path))
+            o.path.is_prefix_of(path) || (path.is_prefix_of(&o.path) && !path.0.is_empty() && !self.map().contains(path))
         })
     }
 
@@ -281,7 +296,7 @@ impl Source {
     pub fn location(&self, path: &KeyPath) -> (Location, Option<&Override>) {
         match self.override_for(path) {
             Some(o) => (Location { file: self.file.clone(), line: None }, Some(o)),
-            None => (Location { file: self.file.clone(), line: self.map.line(path) }, None),
+            None => (Location { file: self.file.clone(), line: self.map().line(path) }, None),
         }
     }
 
@@ -290,7 +305,7 @@ impl Source {
     pub fn error(&self, path: &KeyPath, message: impl fmt::Display) -> Error {
         let (at, o) = self.location(path);
         let message = match o {
-            Some(o) => format!("--set {}: {path}: {message}", o.text),
+            Some(o) => format!("{}: {path}: {message}", o.origin),
             None => format!("{path}: {message}"),
         };
         Error::Invalid { at: Some(at), message }

@@ -5,9 +5,17 @@
 //! palette and low-bit-depth images are expanded by the decoder. Row 0 of the image is
 //! the top (`v = 1`). Reads the one file it is given.
 
-use super::Texture;
 use glam::Vec3;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// A decoded image texture in linear RGB, row 0 at the top (`v = 1`).
+#[derive(Debug, Clone)]
+pub struct Texture {
+    pub path: PathBuf,
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec3>,
+}
 
 /// Largest texture accepted, in texels (a 16k × 16k image).
 pub const MAX_TEXELS: u64 = 1 << 28;

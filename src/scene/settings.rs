@@ -1,0 +1,518 @@
+//! The `[render]` and `[output]` tables: their file format, the settings they
+//! become, and the limits that keep a render within memory (checked before anything
+//! is allocated).
+
+use super::load::{Loader, GIB};
+use super::parse::{Num, Splat3};
+use super::source::KeyPath;
+use crate::Result;
+use serde::Deserialize;
+use std::path::PathBuf;
+
+/// Largest image side accepted.
+pub const MAX_RESOLUTION: u32 = 32768;
+/// Largest image accepted, in pixels.
+pub const MAX_PIXELS: u64 = 1 << 28;
+/// Largest per-pixel sample count (`spp`, `visibility_samples`, `shading_samples`)
+/// and largest adaptive budget (`visibility_adaptive`, `shading_adaptive`).
+pub const MAX_SAMPLES: u32 = 1 << 16;
+/// Bytes per pixel of the frame's five float channels (R, G, B, A, Z): the least an
+/// image needs, quoted when a resolution is refused.
+pub const FRAME_BYTES_PER_PIXEL: u64 = 5 * 4;
+/// The least memory one reconstructed sample takes (`render::film::Sample`: film
+/// position, RGB, alpha, depth, id, motion).
+pub const SAMPLE_BYTES: u64 = 40;
+/// Largest memory the sample lists of one tile (with its filter apron) may take;
+/// every rendering thread holds one tile at a time.
+pub const MAX_TILE_SAMPLE_BYTES: u64 = 1 << 30;
+
+// ---------------------------------------------------------------------------
+// The settings
+
+/// Rendering method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Analytic visibility in time, stochastic shading inside it (the paper).
+    Analytic,
+    /// Distributed ray tracing in `(x, y, t)` (Cook 1984): the reference.
+    Stochastic,
+    /// No exposure: every sample at `instant_time`.
+    Instantaneous,
+}
+
+impl Method {
+    /// The name in scene files, stats and EXR headers.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Analytic => "analytic",
+            Method::Stochastic => "stochastic",
+            Method::Instantaneous => "instantaneous",
+        }
+    }
+}
+
+/// Spatial reconstruction filter kind (`width` in pixels is in [`PixelFilter`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PixelFilterKind {
+    Box,
+    Triangle,
+    /// Truncated Gaussian with standard deviation `width / 6`... see `math::filter`.
+    Gaussian,
+    /// Mitchell–Netravali with `B = C = 1/3`.
+    Mitchell,
+}
+
+impl PixelFilterKind {
+    /// The full width a filter of this kind has when the scene gives none.
+    pub fn default_width(self) -> f64 {
+        match self {
+            PixelFilterKind::Box => 1.0,
+            PixelFilterKind::Triangle => 2.0,
+            PixelFilterKind::Gaussian => 3.0,
+            PixelFilterKind::Mitchell => 4.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PixelFilter {
+    pub kind: PixelFilterKind,
+    /// Full support width in pixels (box 1 = the pixel square).
+    pub width: f32,
+}
+
+/// Temporal reconstruction filter over normalised shutter time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TemporalFilter {
+    Box,
+    Tent,
+    /// A shutter-efficiency curve: piecewise linear through `(t, weight)` points
+    /// covering `[0, 1]`, weights `>= 0`, not all zero.
+    Curve(Vec<(f32, f32)>),
+}
+
+/// Which accelerator answers candidate and ray queries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AccelKind {
+    Embree,
+    Bvh,
+    /// Every triangle is a candidate; for tests only.
+    #[serde(rename = "brute", alias = "brute_force")]
+    BruteForce,
+}
+
+impl AccelKind {
+    /// Embree when this staa is built with the `embree` feature (the default),
+    /// else the pure-Rust BVH.
+    pub const DEFAULT: AccelKind = if cfg!(feature = "embree") { AccelKind::Embree } else { AccelKind::Bvh };
+
+    /// The name in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            AccelKind::Embree => "embree",
+            AccelKind::Bvh => "bvh",
+            AccelKind::BruteForce => "brute",
+        }
+    }
+}
+
+/// The `[render]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub method: Method,
+    /// Samples per pixel of the stochastic and instantaneous methods.
+    pub spp: u32,
+    /// Initial spatial (visibility) positions per pixel of the analytic method.
+    pub visibility_samples: u32,
+    /// Temporal shading samples per unit of visible time (`N_l = max(1, round(shading_samples · τ_l))`).
+    pub shading_samples: u32,
+    /// Extra visibility positions a pixel may take when its contrast is exceeded.
+    pub visibility_adaptive: u32,
+    pub visibility_contrast: f32,
+    /// Extra spatial shading positions a pixel may take.
+    pub shading_adaptive: u32,
+    /// Temporal shading samples per unit of visible time, at the pixel's own
+    /// positions, where shading varies in time but not in space (0: no temporal
+    /// refinement; else at least twice `shading_samples`, rounded to a multiple of it).
+    pub shading_samples_adaptive: u32,
+    /// Per-channel (R, G, B) shading contrast thresholds.
+    pub shading_contrast: [f32; 3],
+    pub seed: u64,
+    pub pixel_filter: PixelFilter,
+    pub temporal_filter: TemporalFilter,
+    /// Shutter time of the instantaneous method.
+    pub instant_time: f32,
+    pub accel: AccelKind,
+    /// Tile edge in pixels (does not change the image).
+    pub tile_size: u32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 512,
+            height: 512,
+            method: Method::Analytic,
+            spp: 16,
+            visibility_samples: 1,
+            shading_samples: 1,
+            visibility_adaptive: 8,
+            visibility_contrast: 0.1,
+            shading_adaptive: 0,
+            shading_samples_adaptive: 0,
+            shading_contrast: [0.4, 0.3, 0.6],
+            seed: 0,
+            pixel_filter: PixelFilter { kind: PixelFilterKind::Box, width: 1.0 },
+            temporal_filter: TemporalFilter::Box,
+            instant_time: 0.5,
+            accel: AccelKind::DEFAULT,
+            tile_size: 32,
+        }
+    }
+}
+
+impl RenderSettings {
+    /// Samples per pixel of the method that runs: `visibility_samples` for the
+    /// analytic method, `spp` for the others (for stats and headers).
+    pub fn samples_per_pixel(&self) -> u32 {
+        match self.method {
+            Method::Analytic => self.visibility_samples,
+            Method::Stochastic | Method::Instantaneous => self.spp,
+        }
+    }
+}
+
+/// An arbitrary output variable: extra EXR channels a scene (`[output] aovs`) or the
+/// command line (`--aov`) can ask for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum Aov {
+    /// `Z` (always written).
+    #[serde(rename = "Z", alias = "z", alias = "depth")]
+    Depth,
+    #[serde(rename = "motion")]
+    Motion,
+    #[serde(rename = "id")]
+    Id,
+    #[serde(rename = "coverage")]
+    Coverage,
+    #[serde(rename = "samples")]
+    Samples,
+}
+
+/// Which output variables are asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Aovs {
+    /// `Z`: camera distance of the front-most surface, `inf` for background.
+    pub depth: bool,
+    /// `motion.X`, `motion.Y`: screen-space motion over the shutter, in pixels.
+    pub motion: bool,
+    /// `id`: object index of the front-most surface (`-1` background).
+    pub id: bool,
+    /// `coverage`: visible fraction of the shutter.
+    pub coverage: bool,
+    /// `samples.visibility`, `samples.shading`: sample counts per pixel.
+    pub samples: bool,
+}
+
+impl Aovs {
+    /// Asks for `aov` too.
+    pub fn add(&mut self, aov: Aov) {
+        match aov {
+            Aov::Depth => self.depth = true,
+            Aov::Motion => self.motion = true,
+            Aov::Id => self.id = true,
+            Aov::Coverage => self.coverage = true,
+            Aov::Samples => self.samples = true,
+        }
+    }
+}
+
+/// The `[output]` table.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Outputs {
+    /// Default EXR path (the command line's `-o` wins).
+    pub path: Option<PathBuf>,
+    pub aovs: Aovs,
+}
+
+// ---------------------------------------------------------------------------
+// The file format
+
+/// `pixel_filter = { type = "gaussian", width = 3 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PixelFilterSpec {
+    /// Default: box.
+    #[serde(rename = "type")]
+    pub kind: Option<PixelFilterKind>,
+    /// Full support in pixels; defaults per kind (see the README).
+    pub width: Option<Num>,
+}
+
+/// `temporal_filter = "box" | "tent" | { curve = [[t, w], ...] }`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TemporalFilterSpec {
+    Box,
+    Tent,
+    Curve(Vec<[Num; 2]>),
+}
+
+/// The `[render]` table; every key optional.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSpec {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub method: Option<Method>,
+    pub spp: Option<u32>,
+    pub visibility_samples: Option<u32>,
+    pub shading_samples: Option<u32>,
+    pub visibility_adaptive: Option<u32>,
+    pub visibility_contrast: Option<Num>,
+    pub shading_adaptive: Option<u32>,
+    pub shading_samples_adaptive: Option<u32>,
+    pub shading_contrast: Option<Splat3>,
+    pub seed: Option<u64>,
+    pub pixel_filter: Option<PixelFilterSpec>,
+    pub temporal_filter: Option<TemporalFilterSpec>,
+    pub instant_time: Option<Num>,
+    pub accel: Option<AccelKind>,
+    pub tile_size: Option<u32>,
+    /// The frame being rendered (scene time of its start); the shutter is relative
+    /// to it. `staa render --frames` renders other frames of the same loaded scene.
+    pub frame: Option<Num>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    pub path: Option<String>,
+    pub aovs: Option<Vec<Aov>>,
+}
+
+// ---------------------------------------------------------------------------
+// Loading
+
+/// The least memory the sample lists of one tile take: the tile (clipped to the
+/// image), grown by the pixel filter's apron and the analytic method's two rings of
+/// neighbours, times `samples` per pixel.
+pub fn tile_sample_bytes(s: &RenderSettings, samples: u64) -> u64 {
+    let apron = crate::math::filter::Spatial::new(s.pixel_filter).apron() as u64;
+    let ring = if s.method == Method::Analytic { 2 } else { 0 };
+    let side = |n: u32| (s.tile_size.min(n) as u64 + 2 * (apron + ring)).min(n as u64);
+    side(s.width) * side(s.height) * samples * SAMPLE_BYTES
+}
+
+/// `[render]` checked and defaulted.
+pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Result<RenderSettings> {
+    let d = RenderSettings::default();
+    let width = ld.positive(r.width, d.width, &path.key("width"))?;
+    let height = ld.positive(r.height, d.height, &path.key("height"))?;
+    let frame_gib = |w: u32, h: u32| w as f64 * h as f64 * FRAME_BYTES_PER_PIXEL as f64 / GIB;
+    for (v, k) in [(width, "width"), (height, "height")] {
+        if v > MAX_RESOLUTION {
+            return Err(ld.err(
+                &path.key(k),
+                format!(
+                    "{v} pixels: at most {MAX_RESOLUTION} per side ({width} × {height} would need {:.1} GiB \
+                     for the frame's 5 float channels alone)",
+                    frame_gib(width, height)
+                ),
+            ));
+        }
+    }
+    let pixels = width as u64 * height as u64;
+    if pixels > MAX_PIXELS {
+        return Err(ld.err(
+            &path.key(if r.height.is_some() { "height" } else { "width" }),
+            format!(
+                "{width} × {height} = {pixels} pixels would need {:.1} GiB for the frame's 5 float channels \
+                 alone; at most {MAX_PIXELS} pixels",
+                frame_gib(width, height)
+            ),
+        ));
+    }
+    let count = |v: Option<u32>, default: u32, min: u32, max: u32, k: &str| -> Result<u32> {
+        match v {
+            Some(v) if v < min => Err(ld.err(&path.key(k), format!("must be at least {min}"))),
+            Some(v) if v > max => Err(ld.err(&path.key(k), format!("{v}: at most {max}"))),
+            Some(v) => Ok(v),
+            None => Ok(default),
+        }
+    };
+    let spp = count(r.spp, d.spp, 1, MAX_SAMPLES, "spp")?;
+    let visibility_samples = count(r.visibility_samples, d.visibility_samples, 1, MAX_SAMPLES, "visibility_samples")?;
+    let shading_samples = count(r.shading_samples, d.shading_samples, 1, MAX_SAMPLES, "shading_samples")?;
+    let visibility_adaptive =
+        count(r.visibility_adaptive, d.visibility_adaptive, 0, MAX_SAMPLES, "visibility_adaptive")?;
+    let shading_adaptive = count(r.shading_adaptive, d.shading_adaptive, 0, MAX_SAMPLES, "shading_adaptive")?;
+    let shading_samples_adaptive =
+        count(r.shading_samples_adaptive, d.shading_samples_adaptive, 0, MAX_SAMPLES, "shading_samples_adaptive")?;
+    let tile_size = count(r.tile_size, d.tile_size, 1, MAX_RESOLUTION, "tile_size")?;
+    let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
+        match v {
+            Some(n) => Ok(ld.non_negative(n.0, &path.key(k))? as f32),
+            None => Ok(def),
+        }
+    };
+    let shading_contrast = match &r.shading_contrast {
+        Some(c) => ld.non_negative3(c.dvec3(), &path.key("shading_contrast"))?.as_vec3().to_array(),
+        None => d.shading_contrast,
+    };
+    let pixel_filter = match &r.pixel_filter {
+        None => d.pixel_filter,
+        Some(p) => {
+            let kind = p.kind.unwrap_or(PixelFilterKind::Box);
+            let width = p.width.map_or(kind.default_width(), |w| w.0);
+            if !(width > 0.0 && width <= 64.0) {
+                return Err(ld.err(
+                    &path.key("pixel_filter").key("width"),
+                    format!("filter width {width}: must be in (0, 64] pixels"),
+                ));
+            }
+            PixelFilter { kind, width: width as f32 }
+        }
+    };
+    let temporal_filter = match &r.temporal_filter {
+        None => d.temporal_filter.clone(),
+        Some(TemporalFilterSpec::Box) => TemporalFilter::Box,
+        Some(TemporalFilterSpec::Tent) => TemporalFilter::Tent,
+        Some(TemporalFilterSpec::Curve(points)) => {
+            TemporalFilter::Curve(curve(ld, points, &path.key("temporal_filter").key("curve"))?)
+        }
+    };
+    let instant_time = match r.instant_time {
+        Some(n) if !(0.0..=1.0).contains(&n.0) => {
+            return Err(ld.err(&path.key("instant_time"), format!("{}: must be in [0, 1]", n.0)))
+        }
+        Some(n) => n.0 as f32,
+        None => d.instant_time,
+    };
+    let settings = RenderSettings {
+        width,
+        height,
+        method: r.method.unwrap_or(d.method),
+        spp,
+        visibility_samples,
+        shading_samples,
+        visibility_adaptive,
+        visibility_contrast: contrast(r.visibility_contrast, d.visibility_contrast, "visibility_contrast")?,
+        shading_adaptive,
+        shading_samples_adaptive,
+        shading_contrast,
+        seed: r.seed.unwrap_or(d.seed),
+        pixel_filter,
+        temporal_filter,
+        instant_time,
+        accel: r.accel.unwrap_or(d.accel),
+        tile_size,
+    };
+    tile_memory(ld, &settings, r, path)?;
+    Ok(settings)
+}
+
+/// Refuses sample counts whose per-tile sample lists would not fit in
+/// [`MAX_TILE_SAMPLE_BYTES`], before anything is allocated.
+fn tile_memory(ld: &Loader, s: &RenderSettings, r: &RenderSpec, path: &KeyPath) -> Result<()> {
+    let (samples, keys): (u64, &[&str]) = match s.method {
+        Method::Stochastic | Method::Instantaneous => (s.spp as u64, &["spp"]),
+        Method::Analytic => (
+            s.visibility_samples as u64 + s.visibility_adaptive as u64 + s.shading_adaptive as u64,
+            &["visibility_samples", "visibility_adaptive", "shading_adaptive"],
+        ),
+    };
+    let bytes = tile_sample_bytes(s, samples);
+    if bytes <= MAX_TILE_SAMPLE_BYTES {
+        return Ok(());
+    }
+    // Name the key the user wrote (the last one, if several), else the table.
+    let written = [&["tile_size"][..], keys].concat();
+    let key = written.iter().rev().find(|k| match **k {
+        "tile_size" => r.tile_size.is_some(),
+        "spp" => r.spp.is_some(),
+        "visibility_samples" => r.visibility_samples.is_some(),
+        "visibility_adaptive" => r.visibility_adaptive.is_some(),
+        _ => r.shading_adaptive.is_some(),
+    });
+    let at = key.map_or(path.clone(), |k| path.key(k));
+    let (tw, th) = (s.tile_size.min(s.width), s.tile_size.min(s.height));
+    Err(ld.err(
+        &at,
+        format!(
+            "{samples} samples per pixel in tiles of {tw} × {th} pixels would need {:.1} GiB of samples \
+             per tile being rendered (at least {SAMPLE_BYTES} bytes each, filter apron included); at most \
+             {:.0} GiB: lower render.tile_size or the sample counts",
+            bytes as f64 / GIB,
+            MAX_TILE_SAMPLE_BYTES as f64 / GIB
+        ),
+    ))
+}
+
+/// A shutter curve: `(t, weight)` points from `t = 0` to `t = 1`, `t` not
+/// decreasing, weights `>= 0` and not all zero.
+fn curve(ld: &Loader, points: &[[Num; 2]], path: &KeyPath) -> Result<Vec<(f32, f32)>> {
+    if points.len() < 2 {
+        return Err(ld.err(path, "a shutter curve needs at least 2 points [t, weight]"));
+    }
+    for (i, p) in points.iter().enumerate() {
+        let (t, w) = (p[0].0, p[1].0);
+        if !(0.0..=1.0).contains(&t) {
+            return Err(ld.err(&path.index(i), format!("t = {t}: must be in [0, 1]")));
+        }
+        if w < 0.0 {
+            return Err(ld.err(&path.index(i), format!("weight {w} must not be negative")));
+        }
+        if i > 0 && t < points[i - 1][0].0 {
+            return Err(ld.err(&path.index(i), "points must be sorted by t"));
+        }
+    }
+    if points[0][0].0 != 0.0 || points[points.len() - 1][0].0 != 1.0 {
+        return Err(ld.err(path, "a shutter curve must start at t = 0 and end at t = 1"));
+    }
+    if points.iter().all(|p| p[1].0 == 0.0) {
+        return Err(ld.err(path, "a shutter curve needs a positive weight somewhere"));
+    }
+    Ok(points.iter().map(|p| (p[0].0 as f32, p[1].0 as f32)).collect())
+}
+
+/// `[output]`: the default path (relative to the scene file) and the AOVs.
+pub(super) fn load_outputs(ld: &Loader, o: &OutputSpec) -> Outputs {
+    let mut aovs = Aovs::default();
+    for a in o.aovs.iter().flatten() {
+        aovs.add(*a);
+    }
+    Outputs { path: o.path.as_deref().map(|p| ld.src.resolve(p)), aovs }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::load::tests::load;
+
+    #[test]
+    fn documented_tile_limits_hold() {
+        // scenes/README.md, Limits: with the box filter, spp = 65536 fits 20 × 20 tiles,
+        // the largest analytic counts together fit 7 × 7; one pixel more does not.
+        let fits = |method, tile_size, samples| {
+            let s = RenderSettings { method, tile_size, ..RenderSettings::default() };
+            tile_sample_bytes(&s, samples) <= MAX_TILE_SAMPLE_BYTES
+        };
+        assert!(fits(Method::Stochastic, 20, 65536) && !fits(Method::Stochastic, 21, 65536));
+        assert!(fits(Method::Analytic, 7, 3 * 65536) && !fits(Method::Analytic, 8, 3 * 65536));
+        // A tile larger than the image is the image.
+        let s = RenderSettings { width: 4, height: 2, tile_size: 32768, ..RenderSettings::default() };
+        assert_eq!(tile_sample_bytes(&s, 1), 8 * SAMPLE_BYTES);
+        // Each count alone, and the sum, are checked; the error names the key.
+        let e = load("[render]\nvisibility_adaptive = 65536\n").unwrap_err().to_string();
+        assert!(e.contains(":2:") && e.contains("render.visibility_adaptive") && e.contains("GiB"), "{e}");
+        assert!(load("[render]\nwidth = 4\nheight = 4\nvisibility_adaptive = 65536\n").is_ok());
+        let e = load("[render]\nshading_samples = 65537\n").unwrap_err().to_string();
+        assert!(e.contains("at most 65536"), "{e}");
+    }
+}
