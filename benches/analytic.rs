@@ -7,7 +7,8 @@ use staa::accel;
 use staa::render::analytic::Analytic;
 use staa::render::film::{Rect, RegionSamples};
 use staa::render::stochastic::Stochastic;
-use staa::render::{Counters, RegionSampler};
+use staa::render::counters::{AnalyticCounters, StochasticCounters};
+use staa::render::RegionSampler;
 use staa::scene::{load_scene, Aovs, Method};
 use std::path::PathBuf;
 
@@ -27,7 +28,7 @@ fn tile(c: &mut Criterion) {
         g.bench_function(format!("{name}/analytic"), |b| {
             b.iter(|| {
                 let mut out = RegionSamples::new(region);
-                let mut counters = Counters::default();
+                let mut counters = AnalyticCounters::default();
                 analytic.sample_region(region, region, &mut out, &mut counters);
                 out
             })
@@ -38,7 +39,7 @@ fn tile(c: &mut Criterion) {
         g.bench_function(format!("{name}/stochastic16"), |b| {
             b.iter(|| {
                 let mut out = RegionSamples::new(region);
-                let mut counters = Counters::default();
+                let mut counters = StochasticCounters::default();
                 stochastic.sample_region(region, region, &mut out, &mut counters);
                 out
             })

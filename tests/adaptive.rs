@@ -352,15 +352,15 @@ fn adaptive_images_do_not_depend_on_tiles_or_threads() {
 fn unrequested_aovs_cost_nothing() {
     let s = paper("door_swing.toml", &[("render.width", "24"), ("render.height", "24")]);
     let (f, stats) = render_aovs(&s, Aovs::default());
-    assert_eq!(stats.counters.get("seconds.aov"), 0.0);
+    assert_eq!(stats.counters.aov_seconds(), 0.0);
     let names: Vec<&str> = f.channels.iter().map(|c| c.0.as_str()).collect();
     assert_eq!(names, ["R", "G", "B", "A", "Z"]);
     let (f, stats) = render_aovs(&s, Aovs { motion: true, ..Aovs::default() });
-    assert!(stats.counters.get("seconds.aov") > 0.0);
+    assert!(stats.counters.aov_seconds() > 0.0);
     assert!(f.channel("motion.X").is_some());
     for method in ["\"stochastic\"", "\"instantaneous\""] {
         let s = paper("door_swing.toml", &[("render.width", "24"), ("render.height", "24"), ("render.method", method)]);
-        assert_eq!(render_aovs(&s, Aovs::default()).1.counters.get("seconds.aov"), 0.0);
+        assert_eq!(render_aovs(&s, Aovs::default()).1.counters.aov_seconds(), 0.0);
     }
 }
 

@@ -280,23 +280,23 @@ intensity = 20
         assert!(worst < 1e-5, "shortcuts changed the image by {worst}");
         assert_eq!(on.channel("A"), off.channel("A"), "coverage is exact either way");
         let has_static = scene.objects.iter().any(|o| o.mesh.is_static());
-        assert_eq!(stats_on.counters.get("static_coverage_tests") > 0.0, has_static);
-        assert_eq!(stats_off.counters.get("static_coverage_tests"), 0.0);
+        assert_eq!(stats_on.counters.analytic().unwrap().static_coverage_tests > 0, has_static);
+        assert_eq!(stats_off.counters.analytic().unwrap().static_coverage_tests, 0);
         let culls = staa::render::visibility::front_faces_only(scene).iter().any(|&b| b);
-        assert_eq!(stats_on.counters.get("back_faces_skipped") > 0.0, culls);
-        assert_eq!(stats_off.counters.get("back_faces_skipped"), 0.0);
-        assert_eq!(stats_off.counters.get("occluded_skipped"), 0.0);
+        assert_eq!(stats_on.counters.analytic().unwrap().back_faces_skipped > 0, culls);
+        assert_eq!(stats_off.counters.analytic().unwrap().back_faces_skipped, 0);
+        assert_eq!(stats_off.counters.analytic().unwrap().occluded_skipped, 0);
     }
     // In front of its own back half, the moving ball hides it: those candidates are
     // never solved.
     let a = accel::build(&ball, ball.settings.accel).unwrap();
     let (_, stats) = render_with(&ball, a.as_ref(), true);
-    assert!(stats.counters.get("occluded_skipped") > 0.0);
+    assert!(stats.counters.analytic().unwrap().occluded_skipped > 0);
     // Without motion every candidate takes the static test: no root solve at all.
     let a = accel::build(&frozen, frozen.settings.accel).unwrap();
     let (_, stats) = render_with(&frozen, a.as_ref(), true);
-    assert_eq!(stats.counters.get("moving_coverage_solves"), 0.0);
-    assert!(stats.counters.get("static_coverage_tests") > 0.0);
+    assert_eq!(stats.counters.analytic().unwrap().moving_coverage_solves, 0);
+    assert!(stats.counters.analytic().unwrap().static_coverage_tests > 0);
 }
 
 #[test]

@@ -506,9 +506,21 @@ fn bad_farm_flags_exit_2_without_output() {
         let err = fails_2(d, &args);
         assert!(err.contains(needle), "{extra:?}: {err}");
     }
-    // A bad scene in one frame of several: names the frame, exit 2, nothing written.
+    // A scene that is bad for every frame fails before any frame is rendered
+    // (the scene is loaded once per job): exit 2, nothing written.
     let err = fails_2(d, &["render", s, "--frames", "1-2", "-o", "o.####.exr", "--set", "render.spp=0", "--method", "stochastic"]);
-    assert!(err.contains("frame 1 failed"), "{err}");
+    assert!(err.contains("--set render.spp=0") && !err.contains("frames written"), "{err}");
+    // A scene that fails at one frame's time only (the camera looks nowhere at scene
+    // time 2, where frame 1's shutter closes): names the frame, exit 2, nothing written.
+    std::fs::write(
+        d.join("nowhere.toml"),
+        "[camera]\n[[camera.keys]]\ntime = 0\nposition = [0, 0, 4]\nlook_at = [0, 0, 0]\n\
+         [[camera.keys]]\ntime = 2\nlook_at = [0, 0, 4]\n[[camera.keys]]\ntime = 3\nlook_at = [0, 0, 0]\n",
+    )
+    .unwrap();
+    let err = fails_2(d, &["render", "nowhere.toml", "--res", "8x8", "--frames", "1-2", "-o", "o.####.exr"]);
+    assert!(err.contains("frame 1 failed") && err.contains("looks nowhere"), "{err}");
+    std::fs::remove_file(d.join("nowhere.toml")).unwrap();
     // merge without inputs or -o is a usage error.
     let o = staa().args(["merge", "-o", "x.exr"]).current_dir(d).output().unwrap();
     assert_eq!(o.status.code(), Some(2));

@@ -23,6 +23,7 @@ mod report;
 
 use crate::accel;
 use crate::output::{self, Channel, Image};
+use crate::render::counters::AnalyticCounters;
 use crate::render::{self, Frame, RenderOptions};
 use crate::scene::{load_scene, load_scene_str, AccelKind, Method, Scene};
 use crate::{Error, Result};
@@ -260,10 +261,10 @@ fn reference(src: &SceneSource, base: &[(String, String)], opts: &BenchOptions) 
 }
 
 fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Reference>, x: Option<f64>) -> Row {
-    let c = &m.counters;
-    let per = |num: &str, den: &str| {
-        let d = c.get(den);
-        (d > 0.0).then(|| c.get(num) / d)
+    let c = m.counters.analytic();
+    // A ratio of two of the analytic method's counts (`None` for the others).
+    let per = |num: fn(&AnalyticCounters) -> u64, den: fn(&AnalyticCounters) -> u64| {
+        c.and_then(|c| (den(c) > 0).then(|| num(c) as f64 / den(c) as f64))
     };
     let (rmse, rmse_raw, psnr) = match r {
         Some(r) => {
@@ -286,12 +287,11 @@ fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Refer
         rmse,
         rmse_raw,
         psnr,
-        visibility_per_nonbg_pixel: per("nonbg_visibility_samples", "nonbg_pixels"),
-        shading_per_nonbg_pixel: per("nonbg_shading_samples", "nonbg_pixels"),
-        candidates_per_visibility_sample: per("candidates", "visibility_samples"),
-        solved_per_visibility_sample: (c.get("visibility_samples") > 0.0)
-            .then(|| (c.get("moving_coverage_solves") + c.get("static_coverage_tests")) / c.get("visibility_samples")),
-        aov_seconds: c.get("seconds.aov"),
+        visibility_per_nonbg_pixel: per(|c| c.nonbg_visibility_samples, |c| c.nonbg_pixels),
+        shading_per_nonbg_pixel: per(|c| c.nonbg_shading_samples, |c| c.nonbg_pixels),
+        candidates_per_visibility_sample: per(|c| c.candidates, |c| c.visibility_samples),
+        solved_per_visibility_sample: per(|c| c.moving_coverage_solves + c.static_coverage_tests, |c| c.visibility_samples),
+        aov_seconds: m.counters.aov_seconds(),
         x,
         triangles: m.triangles,
         accel_build_seconds: m.accel_build_seconds,

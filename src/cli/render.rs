@@ -16,7 +16,7 @@ use super::progress::Progress;
 use crate::accel;
 use crate::output::{self, AttrValue, Channel, Image, Window};
 use crate::render::film::Rect;
-use crate::render::{self, RenderOptions, RenderOutput};
+use crate::render::{self, Channel as FrameChannel, RenderOptions, RenderOutput};
 use crate::scene::{AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
 use crate::{Error, Result};
 use clap::{Args, ValueEnum};
@@ -318,7 +318,8 @@ impl Job<'_> {
             write_heatmap(&path_for(p, frame)?, &image)?;
         }
         if !write_samples {
-            image.channels.retain(|c| !c.name.starts_with("samples."));
+            let counts = [FrameChannel::SamplesVisibility, FrameChannel::SamplesShading].map(FrameChannel::name);
+            image.channels.retain(|c| !counts.contains(&c.name.as_str()));
         }
         output::write_exr(out_path, &image)?;
         let preview = args.preview.as_ref().map(|p| path_for(p, frame)).transpose()?;
@@ -469,7 +470,9 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
 /// (a one-pixel magenta column between them).
 fn write_heatmap(path: &Path, image: &Image) -> Result<()> {
     let (w, h) = (image.width, image.height);
-    let (Some(vis), Some(shade)) = (image.channel("samples.visibility"), image.channel("samples.shading")) else {
+    let (Some(vis), Some(shade)) =
+        (image.channel(FrameChannel::SamplesVisibility.name()), image.channel(FrameChannel::SamplesShading.name()))
+    else {
         return Err(Error::Internal("sample counts were not computed".into()));
     };
     let norm = |c: &[f32]| {
@@ -527,10 +530,7 @@ fn stats_json(
     write: f64,
 ) -> String {
     let s = &scene.settings;
-    let mut counters = serde_json::Map::new();
-    for (k, v) in &out.stats.counters.values {
-        counters.insert((*k).to_string(), serde_json::json!(v));
-    }
+    let counters = serde_json::to_value(&out.stats.counters).unwrap_or_default();
     let build = accel.build_stats();
     let w = out.frame.window;
     let json = serde_json::json!({

@@ -60,7 +60,8 @@ use super::camera::Projection;
 use super::film::{Rect, RegionSamples, Sample};
 use super::shade::{self, surface_point};
 use super::visibility::{Span, VisStats, Visibility, VisibleList};
-use super::{Counters, RegionSampler};
+use super::counters::{AnalyticCounters, Merge};
+use super::RegionSampler;
 use crate::accel::Accel;
 use crate::math::filter::Temporal;
 use crate::math::sampling::PixelStream;
@@ -753,7 +754,9 @@ fn closest_on_edges(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3])
 }
 
 impl RegionSampler for Analytic<'_> {
-    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut Counters) {
+    type Counters = AnalyticCounters;
+
+    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut AnalyticCounters) {
         let s = &self.scene.settings;
         let n_init = s.visibility_samples.max(1);
         // Rings: shading decisions need shaded neighbours (r1 = region + 1 when
@@ -933,24 +936,26 @@ impl RegionSampler for Analytic<'_> {
                 cell.coverage_samples = n_vis;
             }
         }
-        counters.add("seconds.shading", t_shade.elapsed().as_secs_f64());
-        counters.add("seconds.aov", aov_seconds);
-        counters.add("visibility_samples", vstats.samples as f64);
-        counters.add("candidates", vstats.candidates as f64);
-        counters.add("static_coverage_tests", vstats.static_tests as f64);
-        counters.add("moving_coverage_solves", vstats.moving_solves as f64);
-        counters.add("back_faces_skipped", vstats.back_faces_skipped as f64);
-        counters.add("occluded_skipped", vstats.occluded_skipped as f64);
-        counters.add("visible_spans", vstats.spans as f64);
-        counters.add("depth_solves", vstats.depth_solves as f64);
-        counters.add("shading_positions_adaptive", extra_positions_total as f64);
-        counters.add("shading_positions_temporal", temporal_positions as f64);
-        counters.add("nonbg_pixels", stats.0 as f64);
-        counters.add("nonbg_visibility_samples", stats.1 as f64);
-        counters.add("nonbg_shading_samples", stats.2 as f64);
-        counters.add("seconds.candidates", vstats.seconds_candidates);
-        counters.add("seconds.coverage", vstats.seconds_coverage);
-        counters.add("seconds.depth", vstats.seconds_depth);
+        counters.merge(&AnalyticCounters {
+            visibility_samples: vstats.samples,
+            candidates: vstats.candidates,
+            static_coverage_tests: vstats.static_tests,
+            moving_coverage_solves: vstats.moving_solves,
+            back_faces_skipped: vstats.back_faces_skipped,
+            occluded_skipped: vstats.occluded_skipped,
+            visible_spans: vstats.spans,
+            depth_solves: vstats.depth_solves,
+            shading_positions_adaptive: extra_positions_total,
+            shading_positions_temporal: temporal_positions,
+            nonbg_pixels: stats.0,
+            nonbg_visibility_samples: stats.1,
+            nonbg_shading_samples: stats.2,
+            seconds_candidates: vstats.seconds_candidates,
+            seconds_coverage: vstats.seconds_coverage,
+            seconds_depth: vstats.seconds_depth,
+            seconds_shading: t_shade.elapsed().as_secs_f64(),
+            seconds_aov: aov_seconds,
+        });
     }
 }
 

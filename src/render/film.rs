@@ -12,7 +12,7 @@
 //! and `motion` belong to the sample with that depth, `coverage` is the mean alpha.
 
 use crate::math::filter::Spatial;
-use crate::scene::Rgb;
+use crate::scene::{Aovs, Rgb};
 use glam::Vec2;
 
 /// One reconstructed sample.
@@ -116,6 +116,85 @@ impl Rect {
 
     pub fn pixels(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
         (self.y0..self.y1).flat_map(move |y| (self.x0..self.x1).map(move |x| (x, y)))
+    }
+}
+
+/// An output channel of a frame. [`Channel::list`] is the one place that decides
+/// which channels a render has and in which order; names and values both come from
+/// here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    R,
+    G,
+    B,
+    /// Covered fraction of the shutter.
+    A,
+    /// Camera distance of the front-most surface (always written).
+    Z,
+    MotionX,
+    MotionY,
+    Id,
+    Coverage,
+    SamplesVisibility,
+    SamplesShading,
+}
+
+impl Channel {
+    /// The channels of a render with `aovs`, in the frame's order.
+    pub fn list(aovs: Aovs) -> Vec<Channel> {
+        let mut c = vec![Channel::R, Channel::G, Channel::B, Channel::A, Channel::Z];
+        if aovs.motion {
+            c.extend([Channel::MotionX, Channel::MotionY]);
+        }
+        if aovs.id {
+            c.push(Channel::Id);
+        }
+        if aovs.coverage {
+            c.push(Channel::Coverage);
+        }
+        if aovs.samples {
+            c.extend([Channel::SamplesVisibility, Channel::SamplesShading]);
+        }
+        c
+    }
+
+    /// The EXR channel name (dotted names are layers of one part).
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::R => "R",
+            Channel::G => "G",
+            Channel::B => "B",
+            Channel::A => "A",
+            Channel::Z => "Z",
+            Channel::MotionX => "motion.X",
+            Channel::MotionY => "motion.Y",
+            Channel::Id => "id",
+            Channel::Coverage => "coverage",
+            Channel::SamplesVisibility => "samples.visibility",
+            Channel::SamplesShading => "samples.shading",
+        }
+    }
+
+    /// Whether this is one of the sample-count channels (`--aov samples`).
+    pub fn is_sample_count(self) -> bool {
+        matches!(self, Channel::SamplesVisibility | Channel::SamplesShading)
+    }
+
+    /// The channel's value in a reconstructed pixel.
+    pub fn value(self, v: &PixelValue) -> f32 {
+        match self {
+            Channel::R => v.rgb.x,
+            Channel::G => v.rgb.y,
+            Channel::B => v.rgb.z,
+            Channel::A => v.alpha,
+            Channel::Z => v.depth,
+            Channel::MotionX => v.motion.x,
+            Channel::MotionY => v.motion.y,
+            Channel::Id => v.id as f32,
+            Channel::Coverage => v.coverage,
+            Channel::SamplesVisibility => v.visibility_samples as f32,
+            Channel::SamplesShading => v.shading_samples as f32,
+        }
     }
 }
 

@@ -1,6 +1,8 @@
 //! Rendering: the tile scheduler, the methods, shading and reconstruction.
 //!
-//! * [`film`] — samples, regions, and the spatial-filter reconstruction.
+//! * [`film`] — samples, regions, the spatial-filter reconstruction and the output
+//!   channels ([`Channel`]).
+//! * [`counters`] — what each method counts, as types ([`Counters`]).
 //! * [`camera`] — primary ray directions.
 //! * [`shade`] — surface points and direct lighting, shared by all methods.
 //! * [`stochastic`] — distributed ray tracing in `(x, y, t)` and the
@@ -16,53 +18,36 @@
 
 pub mod analytic;
 pub mod camera;
+pub mod counters;
 pub mod film;
 pub mod patches;
 pub mod shade;
 pub mod stochastic;
 pub mod visibility;
 
+pub use counters::Counters;
+pub use film::Channel;
+
 use crate::accel::Accel;
 use crate::math::filter::Spatial;
 use crate::scene::{Aovs, Method, Scene};
 use crate::{Error, Result};
+use counters::Merge;
 use film::{PixelValue, Rect, RegionSamples};
 use rayon::prelude::*;
-use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-/// Counters and per-phase thread-seconds a method accumulates while sampling.
-/// Merged across tiles by summation, so totals do not depend on scheduling
-/// (timings aside).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Counters {
-    pub values: BTreeMap<&'static str, f64>,
-}
-
-impl Counters {
-    pub fn add(&mut self, key: &'static str, v: f64) {
-        *self.values.entry(key).or_insert(0.0) += v;
-    }
-
-    pub fn get(&self, key: &str) -> f64 {
-        self.values.get(key).copied().unwrap_or(0.0)
-    }
-
-    pub fn merge(&mut self, other: &Counters) {
-        for (k, v) in &other.values {
-            self.add(k, *v);
-        }
-    }
-}
-
 /// What a method must provide: the samples of every pixel of a region.
 pub trait RegionSampler: Sync {
+    /// What the method counts (merged over tiles by summation).
+    type Counters: Merge + Default + Send;
+
     /// Fills the samples of every pixel of `region` (a tile grown by the filter's
     /// apron). `core` is the tile itself: per-pixel statistics count only its
     /// pixels, so totals do not depend on the tiling.
-    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut Counters);
+    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut Self::Counters);
 }
 
 /// How to run a render (what is not part of the scene).
@@ -135,19 +120,27 @@ impl Frame {
     }
 }
 
-#[derive(Debug, Clone, Default)]
-pub struct RenderStats {
+/// How a render went: timings, the method's counters, the tiling.
+#[derive(Debug, Clone)]
+pub struct RenderStats<C = Counters> {
     /// Wall-clock seconds of the tile loop.
     pub render_seconds: f64,
     /// Summed over tiles (thread-seconds for phases, counts for the rest).
-    pub counters: Counters,
+    pub counters: C,
     pub tiles: usize,
     pub threads: usize,
 }
 
-pub struct RenderOutput {
+pub struct RenderOutput<C = Counters> {
     pub frame: Frame,
-    pub stats: RenderStats,
+    pub stats: RenderStats<C>,
+}
+
+impl<C> RenderOutput<C> {
+    fn map_counters<D>(self, f: impl FnOnce(C) -> D) -> RenderOutput<D> {
+        let RenderStats { render_seconds, counters, tiles, threads } = self.stats;
+        RenderOutput { frame: self.frame, stats: RenderStats { render_seconds, counters: f(counters), tiles, threads } }
+    }
 }
 
 /// Renders `scene` with the method of its settings.
@@ -156,18 +149,18 @@ pub fn render(scene: &Scene, accel: &dyn Accel, opts: &RenderOptions) -> Result<
     match s.method {
         Method::Stochastic | Method::Instantaneous => {
             let sampler = stochastic::Stochastic::new(scene, accel, opts.aovs);
-            run_tiles(scene, &sampler, opts)
+            Ok(run_tiles(scene, &sampler, opts)?.map_counters(Counters::Stochastic))
         }
         Method::Analytic => {
             let sampler = analytic::Analytic::with_shortcuts(scene, accel, opts.aovs, opts.shortcuts);
-            run_tiles(scene, &sampler, opts)
+            Ok(run_tiles(scene, &sampler, opts)?.map_counters(Counters::Analytic))
         }
     }
 }
 
 /// The tile scheduler: runs `sampler` over the crop window in tiles on a thread
 /// pool and reconstructs the frame.
-pub fn run_tiles(scene: &Scene, sampler: &dyn RegionSampler, opts: &RenderOptions) -> Result<RenderOutput> {
+pub fn run_tiles<S: RegionSampler>(scene: &Scene, sampler: &S, opts: &RenderOptions) -> Result<RenderOutput<S::Counters>> {
     let s = &scene.settings;
     let full = Rect::new(0, 0, s.width, s.height);
     let window = match opts.crop {
@@ -196,28 +189,15 @@ pub fn run_tiles(scene: &Scene, sampler: &dyn RegionSampler, opts: &RenderOption
         y += ts;
     }
 
-    let aovs = opts.aovs;
-    let mut names: Vec<&str> = vec!["R", "G", "B", "A", "Z"];
-    if aovs.motion {
-        names.extend(["motion.X", "motion.Y"]);
-    }
-    if aovs.id {
-        names.push("id");
-    }
-    if aovs.coverage {
-        names.push("coverage");
-    }
-    if aovs.samples {
-        names.extend(["samples.visibility", "samples.shading"]);
-    }
+    let channels = Channel::list(opts.aovs);
     let npix = window.area();
     let frame = Mutex::new(Frame {
         window,
         full_width: s.width,
         full_height: s.height,
-        channels: names.iter().map(|n| (n.to_string(), vec![0.0f32; npix])).collect(),
+        channels: channels.iter().map(|c| (c.name().to_string(), vec![0.0f32; npix])).collect(),
     });
-    let totals = Mutex::new(Counters::default());
+    let totals = Mutex::new(S::Counters::default());
     let done = AtomicUsize::new(0);
     let total = tiles.len();
 
@@ -235,12 +215,12 @@ pub fn run_tiles(scene: &Scene, sampler: &dyn RegionSampler, opts: &RenderOption
             }
             let region = tile.expand(apron, full);
             let mut samples = RegionSamples::new(region);
-            let mut counters = Counters::default();
+            let mut counters = S::Counters::default();
             sampler.sample_region(region, *tile, &mut samples, &mut counters);
             let values: Vec<PixelValue> = tile.pixels().map(|(px, py)| film::reconstruct(&filter, &samples, px, py)).collect();
             {
                 let mut f = frame.lock().unwrap_or_else(|p| p.into_inner());
-                write_tile(&mut f, *tile, &values, aovs);
+                write_tile(&mut f, *tile, &values, &channels);
             }
             totals.lock().unwrap_or_else(|p| p.into_inner()).merge(&counters);
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
@@ -266,37 +246,14 @@ pub fn run_tiles(scene: &Scene, sampler: &dyn RegionSampler, opts: &RenderOption
     })
 }
 
-fn write_tile(frame: &mut Frame, tile: Rect, values: &[PixelValue], aovs: Aovs) {
+/// Writes a tile's pixel values into the frame, `channels` in the frame's order.
+fn write_tile(frame: &mut Frame, tile: Rect, values: &[PixelValue], channels: &[Channel]) {
     let window = frame.window;
     let w = window.width() as usize;
-    let mut i = 0;
-    for (px, py) in tile.pixels() {
-        let v = &values[i];
-        i += 1;
+    for ((px, py), v) in tile.pixels().zip(values) {
         let at = (py - window.y0) as usize * w + (px - window.x0) as usize;
-        let mut c = 0;
-        let mut put = |frame: &mut Frame, x: f32| {
-            frame.channels[c].1[at] = x;
-            c += 1;
-        };
-        put(frame, v.rgb.x);
-        put(frame, v.rgb.y);
-        put(frame, v.rgb.z);
-        put(frame, v.alpha);
-        put(frame, v.depth);
-        if aovs.motion {
-            put(frame, v.motion.x);
-            put(frame, v.motion.y);
-        }
-        if aovs.id {
-            put(frame, v.id as f32);
-        }
-        if aovs.coverage {
-            put(frame, v.coverage);
-        }
-        if aovs.samples {
-            put(frame, v.visibility_samples as f32);
-            put(frame, v.shading_samples as f32);
+        for (data, c) in frame.channels.iter_mut().zip(channels) {
+            data.1[at] = c.value(v);
         }
     }
 }

@@ -11,7 +11,8 @@
 use super::camera::Projection;
 use super::film::{Rect, RegionSamples, Sample};
 use super::shade::{self, surface_point};
-use super::{Counters, RegionSampler};
+use super::counters::{Merge, StochasticCounters};
+use super::RegionSampler;
 use crate::accel::{Accel, Ray};
 use crate::math::filter::Temporal;
 use crate::math::sampling::PixelStream;
@@ -84,7 +85,9 @@ impl<'a> Stochastic<'a> {
 }
 
 impl RegionSampler for Stochastic<'_> {
-    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut Counters) {
+    type Counters = StochasticCounters;
+
+    fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut StochasticCounters) {
         let start = Instant::now();
         for (px, py) in region.pixels() {
             let stream = PixelStream::new(self.seed, px, py, DOMAIN);
@@ -95,9 +98,11 @@ impl RegionSampler for Stochastic<'_> {
                 cell.samples = samples;
             }
         }
-        counters.add("samples", (core.area() as u64 * self.spp as u64) as f64);
-        counters.add("seconds.trace_and_shade", start.elapsed().as_secs_f64());
         let aov = self.aov_nanos.swap(0, std::sync::atomic::Ordering::Relaxed);
-        counters.add("seconds.aov", aov as f64 * 1e-9);
+        counters.merge(&StochasticCounters {
+            samples: core.area() as u64 * self.spp as u64,
+            seconds_trace_and_shade: start.elapsed().as_secs_f64(),
+            seconds_aov: aov as f64 * 1e-9,
+        });
     }
 }
