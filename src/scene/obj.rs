@@ -1,15 +1,28 @@
-//! A small Wavefront OBJ reader: `v`, `vt`, `vn` and `f` (polygons fan-triangulated),
-//! positive and negative (relative) indices, `#` comments. Everything else (`o`, `g`,
-//! `s`, `usemtl`, `mtllib`, lines, points, free-form geometry) is ignored: materials
-//! come from the scene file. All groups of a file become one mesh.
+//! Wavefront OBJ meshes: read by `tobj`, with staa's guarantees as a thin layer on top.
 //!
-//! Why not `tobj`: staa needs every error to name the OBJ line (a broken index, a bad
-//! number), no panic on any input, and a vertex order the coverage solver can rely on:
-//! output vertices are the distinct `(v, vt, vn)` corners the faces use, **sorted by
-//! position index first**, so that where a position is split for a uv or normal seam,
-//! the index order of two positions is the same for all their copies (edges stay
-//! watertight, see [`super::shapes`]). Texture coordinates (normals) are kept only
-//! when every face corner has one; unused vertices are dropped.
+//! What staa reads: `v`, `vt`, `vn` and `f` (polygons fan-triangulated), positive and
+//! negative (relative) indices, `#` comments. Everything else (`o`, `g`, `s`,
+//! `usemtl`, `mtllib`, lines, points, free-form geometry) is ignored: materials come
+//! from the scene file. All groups of a file become one mesh.
+//!
+//! What the layer adds to `tobj` (which reports errors without a line, accepts `nan`,
+//! reads `l` lines as faces, treats one- and two-corner faces as points and lines,
+//! divides by a `w` coordinate, fills a missing `vt`/`vn` index with a neighbour's and
+//! numbers vertices by first use in faces):
+//!
+//! * **a checking pass first**, so every problem is an [`ObjError`] naming the OBJ
+//!   line (a broken index, a bad or non-finite number, a face of fewer than three
+//!   corners) and `tobj` only ever reads text known to be valid — one canonical line
+//!   per `v`, `vt`, `vn`, `f` of the file, in the file's order, nothing else (so no
+//!   input can reach a `tobj` panic or a behaviour staa does not document);
+//! * **the vertex order the coverage solver relies on**: output vertices are the
+//!   distinct `(v, vt, vn)` corners the faces use, **sorted by the file's position
+//!   index first**, so that where a position is split for a uv or normal seam, the
+//!   index order of two positions is the same for all their copies (edges stay
+//!   watertight, see [`super::shapes`]). `tobj`'s own indices are mapped back to the
+//!   file's through the corners, which both passes visit in face order;
+//! * texture coordinates (normals) only when every face corner has one; unused
+//!   vertices are dropped.
 //!
 //! Reads text only; the caller reads the file.
 
@@ -27,7 +40,7 @@ fn err(line: usize, message: impl Into<String>) -> ObjError {
     ObjError { line: Some(line), message: message.into() }
 }
 
-/// One face corner: 0-based indices into positions, texcoords, normals.
+/// One face corner: 0-based indices into the file's positions, texcoords, normals.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 struct Corner {
     v: u32,
@@ -38,21 +51,23 @@ struct Corner {
 /// A face corner as written: 0-based `(v, vt, vn)`, not yet checked against the counts.
 type RawCorner = (i64, Option<i64>, Option<i64>);
 
-fn parse_floats<const N: usize>(
-    words: &mut std::str::SplitWhitespace<'_>,
+/// Checks that the next `required..=N` words are finite numbers and returns them
+/// (as written, for the canonical line).
+fn numbers<'a, const N: usize>(
+    words: &mut std::str::SplitWhitespace<'a>,
     line: usize,
     what: &str,
     required: usize,
-) -> Result<[f64; N], ObjError> {
-    let mut out = [0.0; N];
-    for (i, o) in out.iter_mut().enumerate() {
+) -> Result<Vec<&'a str>, ObjError> {
+    let mut out = Vec::with_capacity(N);
+    for i in 0..N {
         match words.next() {
             Some(w) => {
                 let x: f64 = w.parse().map_err(|_| err(line, format!("{what}: `{w}` is not a number")))?;
                 if !x.is_finite() {
                     return Err(err(line, format!("{what}: `{w}` is not a finite number")));
                 }
-                *o = x;
+                out.push(w);
             }
             None if i >= required => break,
             None => return Err(err(line, format!("{what} needs {required} numbers, found {i}"))),
@@ -80,13 +95,20 @@ fn resolve(word: &str, count: usize, line: usize, what: &str) -> Result<i64, Obj
     }
 }
 
-/// Parses OBJ `text` into an object-space mesh.
-pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
-    let mut positions: Vec<DVec3> = Vec::new();
-    let mut texcoords: Vec<Vec2> = Vec::new();
-    let mut normals: Vec<DVec3> = Vec::new();
+/// The checking pass: the file's faces as checked corners, which attributes every
+/// corner has, and the canonical text `tobj` reads.
+struct Checked {
+    faces: Vec<Vec<Corner>>,
+    has_vt: bool,
+    has_vn: bool,
+    text: String,
+}
+
+fn check(text: &str) -> Result<Checked, ObjError> {
+    let (mut positions, mut texcoords, mut normals) = (0usize, 0usize, 0usize);
     // Faces as resolved-but-unchecked corners, with their line for messages.
     let mut faces: Vec<(usize, Vec<RawCorner>)> = Vec::new();
+    let mut canonical = String::with_capacity(text.len());
 
     for (n, raw) in text.lines().enumerate() {
         let line = n + 1;
@@ -95,35 +117,51 @@ pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
         let Some(tag) = words.next() else { continue };
         match tag {
             "v" => {
-                let [x, y, z] = parse_floats::<3>(&mut words, line, "vertex `v`", 3)?;
-                positions.push(DVec3::new(x, y, z));
+                let xyz = numbers::<3>(&mut words, line, "vertex `v`", 3)?;
+                canonical.push_str(&format!("v {}\n", xyz.join(" ")));
+                positions += 1;
             }
             "vt" => {
-                let [u, v] = parse_floats::<2>(&mut words, line, "texture coordinate `vt`", 1)?;
-                texcoords.push(Vec2::new(u as f32, v as f32));
+                let mut uv = numbers::<2>(&mut words, line, "texture coordinate `vt`", 1)?;
+                if uv.len() < 2 {
+                    uv.push("0");
+                }
+                canonical.push_str(&format!("vt {}\n", uv.join(" ")));
+                texcoords += 1;
             }
             "vn" => {
-                let [x, y, z] = parse_floats::<3>(&mut words, line, "normal `vn`", 3)?;
-                normals.push(DVec3::new(x, y, z));
+                let xyz = numbers::<3>(&mut words, line, "normal `vn`", 3)?;
+                canonical.push_str(&format!("vn {}\n", xyz.join(" ")));
+                normals += 1;
             }
             "f" => {
                 let mut corners = Vec::new();
+                canonical.push('f');
                 for w in words {
                     let mut parts = w.split('/');
-                    let v = resolve(parts.next().unwrap_or(""), positions.len(), line, "vertex")?;
+                    let v = resolve(parts.next().unwrap_or(""), positions, line, "vertex")?;
                     let vt = match parts.next() {
                         None | Some("") => None,
-                        Some(s) => Some(resolve(s, texcoords.len(), line, "texture coordinate")?),
+                        Some(s) => Some(resolve(s, texcoords, line, "texture coordinate")?),
                     };
                     let vn = match parts.next() {
                         None | Some("") => None,
-                        Some(s) => Some(resolve(s, normals.len(), line, "normal")?),
+                        Some(s) => Some(resolve(s, normals, line, "normal")?),
                     };
                     if parts.next().is_some() {
                         return Err(err(line, format!("face corner `{w}` has more than 3 indices")));
                     }
+                    // Canonical: 1-based positive indices, resolved.
+                    canonical.push_str(&format!(" {}/", v + 1));
+                    if let Some(t) = vt {
+                        canonical.push_str(&(t + 1).to_string());
+                    }
+                    if let Some(n) = vn {
+                        canonical.push_str(&format!("/{}", n + 1));
+                    }
                     corners.push((v, vt, vn));
                 }
+                canonical.push('\n');
                 if corners.len() < 3 {
                     return Err(err(line, format!("a face needs at least 3 vertices, found {}", corners.len())));
                 }
@@ -136,7 +174,7 @@ pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
     if faces.is_empty() {
         return Err(ObjError { line: None, message: "no faces".into() });
     }
-    if positions.len() > u32::MAX as usize / 2 {
+    if positions > u32::MAX as usize / 2 {
         return Err(ObjError { line: None, message: "too many vertices".into() });
     }
 
@@ -150,40 +188,82 @@ pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
     };
     let mut has_vt = true;
     let mut has_vn = true;
-    let mut checked: Vec<(usize, Vec<Corner>)> = Vec::with_capacity(faces.len());
+    let mut checked: Vec<Vec<Corner>> = Vec::with_capacity(faces.len());
     for (line, corners) in &faces {
         let mut out = Vec::with_capacity(corners.len());
         for &(v, vt, vn) in corners {
-            let v = check(v, positions.len(), *line, "vertex")?;
-            let vt = vt.map(|i| check(i, texcoords.len(), *line, "texture coordinate")).transpose()?;
-            let vn = vn.map(|i| check(i, normals.len(), *line, "normal")).transpose()?;
+            let v = check(v, positions, *line, "vertex")?;
+            let vt = vt.map(|i| check(i, texcoords, *line, "texture coordinate")).transpose()?;
+            let vn = vn.map(|i| check(i, normals, *line, "normal")).transpose()?;
             has_vt &= vt.is_some();
             has_vn &= vn.is_some();
             out.push(Corner { v, vt, vn });
         }
-        checked.push((*line, out));
+        checked.push(out);
     }
+    Ok(Checked { faces: checked, has_vt, has_vn, text: canonical })
+}
+
+/// What `tobj` is asked for: faces as written (no triangulation), one index per
+/// attribute, no points or lines.
+fn options() -> tobj::LoadOptions {
+    tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: true, ignore_lines: true, ..Default::default() }
+}
+
+/// Parses OBJ `text` into an object-space mesh.
+pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
+    let Checked { faces, has_vt, has_vn, text } = check(text)?;
+    let internal = |what: &str| ObjError { line: None, message: format!("the OBJ reader disagrees with staa's check: {what}") };
+    let (models, _materials) = tobj::load_obj_buf(&mut text.as_bytes(), &options(), |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| internal(&e.to_string()))?;
 
     // Distinct corners with only the complete attributes, sorted by position index.
     let strip = |c: Corner| Corner { v: c.v, vt: c.vt.filter(|_| has_vt), vn: c.vn.filter(|_| has_vn) };
-    let mut distinct: Vec<Corner> = checked.iter().flat_map(|(_, cs)| cs.iter().map(|&c| strip(c))).collect();
+    let mut distinct: Vec<Corner> = faces.iter().flat_map(|cs| cs.iter().map(|&c| strip(c))).collect();
     distinct.sort_unstable();
     distinct.dedup();
     let index_of = |c: Corner| distinct.binary_search(&strip(c)).map(|i| i as u32).unwrap_or(0);
 
+    // The values of each distinct corner, from tobj's arrays, through the corners
+    // both passes list in face order.
+    let mut positions = vec![DVec3::ZERO; distinct.len()];
+    let mut uvs = vec![Vec2::ZERO; if has_vt { distinct.len() } else { 0 }];
+    let mut normals = vec![DVec3::ZERO; if has_vn { distinct.len() } else { 0 }];
+    let mut corners = faces.iter().flatten();
+    for model in &models {
+        let m = &model.mesh;
+        for (i, &p) in m.indices.iter().enumerate() {
+            let c = *corners.next().ok_or_else(|| internal("more face corners"))?;
+            let at = index_of(c) as usize;
+            let p = p as usize;
+            let xyz = m.positions.get(3 * p..3 * p + 3).ok_or_else(|| internal("a position index"))?;
+            positions[at] = DVec3::new(xyz[0], xyz[1], xyz[2]);
+            if has_vt {
+                let t = *m.texcoord_indices.get(i).ok_or_else(|| internal("texture coordinate indices"))? as usize;
+                let uv = m.texcoords.get(2 * t..2 * t + 2).ok_or_else(|| internal("a texture coordinate index"))?;
+                uvs[at] = Vec2::new(uv[0] as f32, uv[1] as f32);
+            }
+            if has_vn {
+                let n = *m.normal_indices.get(i).ok_or_else(|| internal("normal indices"))? as usize;
+                let xyz = m.normals.get(3 * n..3 * n + 3).ok_or_else(|| internal("a normal index"))?;
+                normals[at] = DVec3::new(xyz[0], xyz[1], xyz[2]);
+            }
+        }
+    }
+    if corners.next().is_some() {
+        return Err(internal("fewer face corners"));
+    }
+
     let mut triangles = Vec::new();
-    for (_, cs) in &checked {
+    for cs in &faces {
         let ids: Vec<u32> = cs.iter().map(|&c| index_of(c)).collect();
         for k in 1..ids.len() - 1 {
             triangles.push([ids[0], ids[k], ids[k + 1]]);
         }
     }
-    Ok(LocalMesh {
-        positions: distinct.iter().map(|c| positions[c.v as usize]).collect(),
-        uvs: has_vt.then(|| distinct.iter().map(|c| texcoords[c.vt.unwrap_or(0) as usize]).collect()),
-        normals: has_vn.then(|| distinct.iter().map(|c| normals[c.vn.unwrap_or(0) as usize]).collect()),
-        triangles,
-    })
+    Ok(LocalMesh { positions, uvs: has_vt.then_some(uvs), normals: has_vn.then_some(normals), triangles })
 }
 
 #[cfg(test)]
@@ -212,12 +292,35 @@ mod tests {
         assert_eq!(m.triangles, vec![[0, 2, 3], [1, 3, 2]]);
     }
 
+    /// The vertex order is the file's position order, not the order of first use
+    /// (what tobj numbers by), also across groups: the two triangles of the quad in
+    /// two groups still share vertices 0 and 2.
+    #[test]
+    fn vertices_keep_the_file_order_across_groups() {
+        let text = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\ng b\nf 3 4 1\ng a\nusemtl x\nf 1 2 3\n";
+        let m = parse_obj(text).unwrap();
+        assert_eq!(m.positions, vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y]);
+        assert_eq!(m.triangles, vec![[2, 3, 0], [0, 1, 2]]);
+    }
+
     #[test]
     fn incomplete_attributes_are_dropped_and_corners_merge() {
         let m = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nf 1/1 2/1 3/1\nf 2 4 3\n").unwrap();
         assert!(m.uvs.is_none());
         assert_eq!(m.positions.len(), 4);
         assert_eq!(m.triangles, vec![[0, 1, 2], [1, 3, 2]]);
+    }
+
+    /// What tobj alone would read differently: comments after data, a `w`
+    /// coordinate, one-number texture coordinates, `l` lines, `usemtl` without a name.
+    #[test]
+    fn the_documented_subset_is_read_as_documented() {
+        let text = "v 0 0 0 # origin\nv 2 0 0 0.5\nv 0 1 0\nvt 0.25\nvt 1 0\nvt 0 1\nl 1 2\nusemtl\n\
+                    f 1/1 2/2 3/3 # a face\n";
+        let m = parse_obj(text).unwrap();
+        assert_eq!(m.positions[1], DVec3::new(2.0, 0.0, 0.0), "the w coordinate is ignored");
+        assert_eq!(m.uvs.as_ref().unwrap()[0], Vec2::new(0.25, 0.0));
+        assert_eq!(m.triangles, vec![[0, 1, 2]], "the line is not a face");
     }
 
     #[test]
@@ -237,6 +340,8 @@ mod tests {
         assert_eq!(e.line, Some(3));
         let e = parse_obj("v nan 0 0\n").unwrap_err();
         assert_eq!(e.line, Some(1));
+        let e = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/0 2/1 3/1\n").unwrap_err();
+        assert_eq!(e.line, Some(5));
         assert!(parse_obj("v 0 0 0\n").unwrap_err().line.is_none());
         assert!(parse_obj("").is_err());
     }
@@ -252,6 +357,8 @@ mod tests {
             "vt\nvn 1\n",
             "f -0 1 1",
             "\u{0}\u{ffff}",
+            "v 1 2 3\nv 1 2 3\nv 1 2 3\nf 1 2 3\ng\no\nusemtl\nmtllib\nf 1 2 3 # x\n",
+            "v 1e400 0 0\nf 1 1 1\n",
         ] {
             let _ = parse_obj(text);
         }
