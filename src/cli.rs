@@ -18,7 +18,7 @@ mod merge;
 mod progress;
 mod render;
 
-use crate::Result;
+use staa::Result;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]

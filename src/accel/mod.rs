@@ -22,7 +22,9 @@
 
 pub mod brute;
 pub mod bvh;
+// The one place `unsafe` is allowed (the crate denies it everywhere else).
 #[cfg(feature = "embree")]
+#[allow(unsafe_code)]
 pub mod embree;
 
 use crate::geometry::SegmentIndex;

@@ -16,21 +16,21 @@
 //!   for the time) is interpolated log-log; the ratio says how much longer the
 //!   slower method needs.
 //!
-//! Nothing here is used by rendering; it only drives it.
+//! Nothing here is used by rendering; it only drives it (a module of the `staa`
+//! binary, not of the library).
 
 mod plot;
 mod report;
 
-use crate::accel;
-use crate::output::{self, Channel, Image};
-use crate::render::counters::AnalyticCounters;
-use crate::render::{self, Frame, RenderOptions};
-use crate::scene::{load_scene, load_scene_str, AccelKind, Method, Scene};
-use crate::{Error, Result};
+use staa::accel;
+use staa::output::{self, Channel, Image};
+use staa::render::counters::AnalyticCounters;
+use staa::render::{self, Frame, RenderOptions};
+use staa::scene::{load_scene, load_scene_str, AccelKind, Method, Scene};
+use staa::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub use report::machine_description;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -176,9 +176,9 @@ fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, 
     let accel = accel::build(&scene, scene.settings.accel)?;
     let accel_build_seconds = t.elapsed().as_secs_f64();
     let aovs = if config.all_aovs {
-        crate::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true }
+        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true }
     } else {
-        crate::scene::Aovs::default()
+        staa::scene::Aovs::default()
     };
     let ropts = RenderOptions { threads: opts.threads, shortcuts: config.shortcuts, aovs, ..RenderOptions::default() };
     let mut seconds = Vec::new();
@@ -228,7 +228,7 @@ fn reference(src: &SceneSource, base: &[(String, String)], opts: &BenchOptions) 
             .chain(format!("{base:?}|{half}|{}", env!("CARGO_PKG_VERSION")).bytes())
             .map(|b| b as u64)
             .collect();
-        crate::math::sampling::hash(&words)
+        staa::math::sampling::hash(&words)
     };
     std::fs::create_dir_all(&opts.cache_dir).map_err(|e| Error::write(&opts.cache_dir, e))?;
     let mut halves = Vec::new();

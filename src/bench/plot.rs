@@ -2,7 +2,7 @@
 //! from Debian's `fonts-dejavu-core`, loaded at run time; without it the plot is
 //! skipped with a warning (the tables carry the numbers anyway).
 
-use crate::{Error, Result};
+use staa::{Error, Result};
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;

@@ -3,7 +3,7 @@
 
 use super::plot::{self, Series};
 use super::{pareto, time_to_error, BenchOptions, Row};
-use crate::{Error, Result};
+use staa::{Error, Result};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;

@@ -1,7 +1,7 @@
 //! `staa bench`: run time against error, the Fig. 5 ladder, accelerators and
 //! scaling (see [`crate::bench`]).
 
-use crate::{Error, Result};
+use staa::{Error, Result};
 use clap::Args;
 use std::path::PathBuf;
 

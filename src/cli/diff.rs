@@ -1,8 +1,8 @@
 //! `staa diff A.exr B.exr [--json]`: RMSE, PSNR and the largest difference over
-//! R, G, B (see [`crate::output::diff`]). Reads two files, writes only to stdout.
+//! R, G, B (see [`staa::output::diff`]). Reads two files, writes only to stdout.
 
-use crate::output;
-use crate::Result;
+use staa::output;
+use staa::Result;
 use clap::Args;
 use std::path::PathBuf;
 

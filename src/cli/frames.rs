@@ -12,7 +12,7 @@
 //! the order written; a frame listed twice is rendered once (at its first place).
 //! Negative frame numbers are not part of the grammar (a leading `-` is an error).
 
-use crate::{Error, Result};
+use staa::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// Largest frame number accepted (it must fit the EXR `staa.frame` int attribute).

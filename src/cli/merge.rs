@@ -1,10 +1,10 @@
 //! `staa merge CROP.exr... -o FULL.exr`: reads crop files written by
-//! `staa render --crop`, assembles them with [`crate::output::merge_crops`] (same
+//! `staa render --crop`, assembles them with [`staa::output::merge_crops`] (same
 //! display window and channels, no overlaps, no gaps) and writes the full frame
 //! atomically. Reads the inputs, writes only the output.
 
-use crate::output;
-use crate::{Error, Result};
+use staa::output;
+use staa::{Error, Result};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;

@@ -13,12 +13,12 @@
 
 use super::frames::{check_pattern, frame_path, parse_frames};
 use super::progress::Progress;
-use crate::accel;
-use crate::output::{self, AttrValue, Channel, Image, Window};
-use crate::render::film::Rect;
-use crate::render::{self, Channel as FrameChannel, RenderOptions, RenderOutput};
-use crate::scene::{AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
-use crate::{Error, Result};
+use staa::accel;
+use staa::output::{self, AttrValue, Channel, Image, Window};
+use staa::render::film::Rect;
+use staa::render::{self, Channel as FrameChannel, RenderOptions, RenderOutput};
+use staa::scene::{AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
+use staa::{Error, Result};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
