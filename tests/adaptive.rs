@@ -4,7 +4,7 @@
 
 use proptest::prelude::*;
 use staa::accel;
-use staa::render::analytic::{closest_point_on_triangle, pull_to_triangle};
+use staa::render::closest::{closest_point_on_triangle, pull_to_triangle};
 use staa::render::{self, Frame, RenderOptions, RenderStats};
 use staa::scene::{load_scene, load_scene_str, AccelKind, Aovs, Scene};
 use std::path::{Path, PathBuf};

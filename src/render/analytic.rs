@@ -56,7 +56,9 @@
 //! per object; static meshes take the
 //! static visibility path. `shortcuts = false` turns all of them off.
 
+use super::adaptive::{completion_measures, shading_refine, temporal_split, visibility_refine, Contribution, ShadingRefine};
 use super::camera::Projection;
+use super::closest::pull_to_triangle;
 use super::film::{Rect, RegionSamples, Sample};
 use super::shade::{self, surface_point};
 use super::visibility::{Span, VisStats, Visibility, VisibleList};
@@ -116,29 +118,6 @@ pub struct Shaded {
 enum ShadeAt {
     Own,
     Borrowed { dir: DVec3 },
-}
-
-/// One object's shading at one position: its contribution `(τ_l/N_l) Σ_k L_l(t_k)`
-/// from `n = N_l` samples, and the range of its coverage-weighted samples
-/// `τ_l L_l(t_k)`, per channel.
-#[derive(Debug, Clone, Copy)]
-struct Contribution {
-    object: u32,
-    value: Rgb,
-    n: u32,
-    lo: Rgb,
-    hi: Rgb,
-}
-
-/// What the shading contrast of a pixel asks for.
-#[derive(Debug, PartialEq)]
-enum ShadingRefine {
-    None,
-    /// The objects whose shading varies in time only: more temporal samples at
-    /// the pixel's own visibility positions, for these objects.
-    Temporal(Vec<u32>),
-    /// Shading varies in space: extra spatial positions borrowing visibility.
-    Spatial,
 }
 
 /// One visibility position of a pixel.
@@ -508,25 +487,6 @@ fn initial_jitter(stream: &PixelStream, index: u32, sub: (u32, u32), object: u32
     (sub.0 as f64 + stream.uniform(index, object, k)) / sub.1.max(1) as f64
 }
 
-/// The new samples of a temporal refinement, as visible measures in `[0, τ)`:
-/// each of the `n` strata `[k, k + 1)·τ/n` is split into `r` sub-strata; its
-/// initial sample, at jitter `first(k)` in `[0, 1)`, already lies in sub-stratum
-/// `⌊first(k)·r⌋`, and every other sub-stratum `j` takes one sample at jitter
-/// `u(k, j)` inside it. With the initial samples that is one sample in each of
-/// the `n·r` sub-strata: a stratified set, each sample uniform in its cell
-/// (given that the initial jitter is uniform over whole sub-strata). `first =
-/// None`: no initial sample to keep, every sub-stratum takes a new one.
-pub fn completion_measures(n: u32, r: u32, tau: f64, first: Option<&dyn Fn(u32) -> f64>, u: impl Fn(u32, u32) -> f64) -> Vec<f64> {
-    let mut out = Vec::with_capacity((n * r) as usize);
-    for k in 0..n {
-        let taken = first.map(|f| ((f(k) * r as f64) as u32).min(r.saturating_sub(1)));
-        for j in (0..r).filter(|&j| Some(j) != taken) {
-            out.push((k as f64 + (j as f64 + u(k, j)) / r as f64) / n as f64 * tau);
-        }
-    }
-    out
-}
-
 /// Film position of visibility position `j` of pixel `(px, py)` under `seed`: the
 /// `j`-th point of the pixel's Owen-scrambled Sobol stream (stratified for every
 /// power-of-two prefix; adaptive positions continue the stream).
@@ -540,217 +500,6 @@ fn permutation(stream: &PixelStream, n: u32) -> Vec<u32> {
     let mut keys: Vec<(f64, u32)> = (0..n).map(|j| (stream.uniform(j, u32::MAX, 0), j)).collect();
     keys.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     keys.into_iter().map(|k| k.1).collect()
-}
-
-/// The split `r ≥ 2` of every temporal stratum in a temporal refinement: the
-/// nearest to `adaptive / samples`.
-pub fn temporal_split(samples: u32, adaptive: u32) -> u32 {
-    ((adaptive as f64 / samples.max(1) as f64).round() as u32).max(2)
-}
-
-/// Mitchell's contrast `(max − min)/(max + min)`; 0 when both are 0.
-fn contrast(min: f32, max: f32) -> f32 {
-    if max + min > 0.0 {
-        (max - min) / (max + min)
-    } else {
-        0.0
-    }
-}
-
-fn exceeds(c: f32, threshold: f32) -> bool {
-    threshold <= 0.0 || c > threshold
-}
-
-/// Visibility contrast over the positions of a pixel neighbourhood: whether the
-/// visible time `τ` of any object varies beyond `threshold` — taken per object
-/// and smooth patch (`patch_tau` of each position), which also sees a visible
-/// face of the object giving way to another of its faces. (The per-object
-/// contrast cannot exceed the largest per-patch one: `τ_l` is the sum of its
-/// patches' and Mitchell's contrast of a sum is at most the largest of its
-/// terms', so this refines wherever the paper's per-object test does.)
-fn visibility_refine(positions: &[&[(u64, f32)]], threshold: f32) -> bool {
-    if threshold <= 0.0 {
-        return true;
-    }
-    let mut keys: Vec<u64> = positions
-        .iter()
-        .flat_map(|p| p.iter().map(|o| o.0))
-        .collect();
-    keys.sort_unstable();
-    keys.dedup();
-    keys.iter().any(|&key| {
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for p in positions {
-            let tau = p
-                .binary_search_by_key(&key, |e| e.0)
-                .map_or(0.0, |i| p[i].1);
-            lo = lo.min(tau);
-            hi = hi.max(tau);
-        }
-        exceeds(contrast(lo, hi), threshold)
-    })
-}
-
-/// Shading contrast over a neighbourhood (the positions of a pixel and its 8
-/// neighbours), per object and channel, Mitchell's `(max − min)/(max + min)`; a
-/// position that does not see the object counts as 0.
-///
-/// * **Spatial**: over the positions' contributions `(τ_l/N_l) Σ_k L_l(t_k)` (the
-///   paper's §5.3 measure). Exceeded for any object: extra spatial positions.
-/// * **Temporal**: over the positions' individual coverage-weighted samples
-///   `τ_l L_l(t_k)`, which also sees shading that changes in time at a position
-///   (a texture edge or a shadow crossing it during the shutter) and that the
-///   averaged contributions hide. Exceeded (spatial not, or spatial refinement
-///   off: `spatial = false`): more temporal samples for those objects at the
-///   pixel's own visibility positions. (A position's contribution is the mean of
-///   its samples, so the temporal contrast is never below the spatial one.)
-fn shading_refine(
-    contribs: &[&Vec<Contribution>],
-    thresholds: [f32; 3],
-    spatial: bool,
-) -> ShadingRefine {
-    if spatial && thresholds.iter().all(|&t| t <= 0.0) {
-        return ShadingRefine::Spatial;
-    }
-    let mut objects: Vec<u32> = contribs
-        .iter()
-        .flat_map(|c| c.iter().map(|o| o.object))
-        .collect();
-    objects.sort_unstable();
-    objects.dedup();
-    let mut temporal = Vec::new();
-    for &obj in &objects {
-        let inf = Rgb::splat(f32::INFINITY);
-        let (mut lo, mut hi, mut vlo, mut vhi) = (inf, -inf, inf, -inf);
-        for c in contribs {
-            match c.iter().find(|o| o.object == obj) {
-                Some(o) => {
-                    lo = lo.min(o.lo);
-                    hi = hi.max(o.hi);
-                    vlo = vlo.min(o.value);
-                    vhi = vhi.max(o.value);
-                }
-                None => {
-                    lo = lo.min(Rgb::ZERO);
-                    vlo = vlo.min(Rgb::ZERO);
-                }
-            }
-        }
-        if spatial && exceeds_rgb(vlo, vhi, thresholds) {
-            return ShadingRefine::Spatial;
-        }
-        if exceeds_rgb(lo, hi, thresholds) {
-            temporal.push(obj);
-        }
-    }
-    if temporal.is_empty() {
-        ShadingRefine::None
-    } else {
-        ShadingRefine::Temporal(temporal)
-    }
-}
-
-/// Whether Mitchell's contrast of `[lo, hi]` exceeds `thresholds` in any channel.
-fn exceeds_rgb(lo: Rgb, hi: Rgb, thresholds: [f32; 3]) -> bool {
-    (0..3).any(|ch| exceeds(contrast(lo[ch], hi[ch]), thresholds[ch]))
-}
-
-/// Intersects the ray `s · dir` with the plane of `tri` and, when the hit falls
-/// outside the triangle, pulls it to the triangle's closest point. Returns the
-/// point and its barycentrics (all `>= 0`, summing to 1), so the point always lies
-/// on the triangle. A ray parallel to the plane (or a degenerate triangle) gets the
-/// point of the triangle closest to the ray's nearest approach of its centroid.
-pub fn pull_to_triangle(dir: DVec3, tri: [DVec3; 3]) -> (DVec3, [f64; 3]) {
-    let [a, b, c] = tri;
-    let n = (b - a).cross(c - a);
-    let denom = n.dot(dir);
-    let p = if denom.abs() > 1e-300 && n.dot(a) / denom > 0.0 {
-        dir * (n.dot(a) / denom)
-    } else {
-        let centroid = (a + b + c) / 3.0;
-        let dn = dir.normalize_or_zero();
-        dn * centroid.dot(dn).max(0.0)
-    };
-    closest_point_on_triangle(p, a, b, c)
-}
-
-/// The point of triangle `abc` closest to `p` and its barycentrics (Ericson,
-/// Real-Time Collision Detection §5.1.5). A degenerate (zero-area) triangle is
-/// the union of its edges: the nearest point of the three segments.
-pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
-    let ab = b - a;
-    let ac = c - a;
-    let scale = ab.length_squared().max(ac.length_squared()).max((c - b).length_squared());
-    if !(ab.cross(ac).length_squared() > 1e-24 * scale * scale) {
-        return closest_on_edges(p, a, b, c);
-    }
-    let ap = p - a;
-    let d1 = ab.dot(ap);
-    let d2 = ac.dot(ap);
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return (a, [1.0, 0.0, 0.0]);
-    }
-    let bp = p - b;
-    let d3 = ab.dot(bp);
-    let d4 = ac.dot(bp);
-    if d3 >= 0.0 && d4 <= d3 {
-        return (b, [0.0, 1.0, 0.0]);
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let v = d1 / (d1 - d3);
-        return (a + ab * v, [1.0 - v, v, 0.0]);
-    }
-    let cp = p - c;
-    let d5 = ab.dot(cp);
-    let d6 = ac.dot(cp);
-    if d6 >= 0.0 && d5 <= d6 {
-        return (c, [0.0, 0.0, 1.0]);
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let w = d2 / (d2 - d6);
-        return (a + ac * w, [1.0 - w, 0.0, w]);
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return (b + (c - b) * w, [0.0, 1.0 - w, w]);
-    }
-    let sum = va + vb + vc;
-    let v = vb / sum;
-    let w = vc / sum;
-    let bary = [1.0 - v - w, v, w];
-    if bary.iter().all(|x| x.is_finite() && *x >= 0.0) {
-        (a + ab * v + ac * w, bary)
-    } else {
-        closest_on_edges(p, a, b, c)
-    }
-}
-
-/// The nearest point to `p` on the three edges of `abc`, with barycentrics.
-fn closest_on_edges(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
-    let on_segment = |x: DVec3, y: DVec3| {
-        let e = y - x;
-        let l = e.length_squared();
-        let f = if l > 0.0 { ((p - x).dot(e) / l).clamp(0.0, 1.0) } else { 0.0 };
-        (x + e * f, f)
-    };
-    let (pab, fab) = on_segment(a, b);
-    let (pbc, fbc) = on_segment(b, c);
-    let (pca, fca) = on_segment(c, a);
-    let candidates = [
-        (pab, [1.0 - fab, fab, 0.0]),
-        (pbc, [0.0, 1.0 - fbc, fbc]),
-        (pca, [fca, 0.0, 1.0 - fca]),
-    ];
-    let mut best = candidates[0];
-    for cand in &candidates[1..] {
-        if (cand.0 - p).length_squared() < (best.0 - p).length_squared() {
-            best = *cand;
-        }
-    }
-    best
 }
 
 impl RegionSampler for Analytic<'_> {
@@ -956,69 +705,5 @@ impl RegionSampler for Analytic<'_> {
             seconds_shading: t_shade.elapsed().as_secs_f64(),
             seconds_aov: aov_seconds,
         });
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_temporal_refinement_fills_every_other_sub_stratum() {
-        // Pseudo-random jitters; every (n, r) and every place of the initial sample.
-        let hash = |a: u32, b: u32| {
-            ((a.wrapping_mul(2654435761) ^ b.wrapping_mul(40503)) % 1000) as f64 / 1000.0
-        };
-        for n in 1..6u32 {
-            for r in 2..7u32 {
-                let tau = 0.625;
-                let first = |k: u32| hash(k, n * 7 + r);
-                let new = completion_measures(n, r, tau, Some(&first), |k, j| hash(k * 31 + j, r));
-                assert_eq!(new.len(), (n * (r - 1)) as usize);
-                let mut all: Vec<f64> = (0..n)
-                    .map(|k| (k as f64 + first(k)) / n as f64 * tau)
-                    .collect();
-                all.extend(&new);
-                // One sample in each of the n·r cells.
-                let mut cells: Vec<u32> = all
-                    .iter()
-                    .map(|&m| (m / tau * (n * r) as f64).floor() as u32)
-                    .collect();
-                cells.sort_unstable();
-                assert_eq!(cells, (0..n * r).collect::<Vec<_>>(), "n {n}, r {r}");
-                // Nothing kept: every cell takes a new sample.
-                let fresh = completion_measures(n, r, tau, None, |k, j| hash(k * 31 + j, r));
-                let mut cells: Vec<u32> = fresh.iter().map(|&m| (m / tau * (n * r) as f64).floor() as u32).collect();
-                cells.sort_unstable();
-                assert_eq!(cells, (0..n * r).collect::<Vec<_>>(), "n {n}, r {r}, fresh");
-            }
-        }
-    }
-
-    #[test]
-    fn temporal_split_rounds_to_a_multiple_of_at_least_two() {
-        assert_eq!(temporal_split(8, 32), 4);
-        assert_eq!(temporal_split(6, 24), 4);
-        assert_eq!(temporal_split(6, 20), 3);
-        assert_eq!(temporal_split(8, 1), 2);
-        assert_eq!(temporal_split(0, 5), 5);
-    }
-
-    #[test]
-    fn closest_point_is_on_the_triangle() {
-        let a = DVec3::new(0.0, 0.0, -1.0);
-        let b = DVec3::new(1.0, 0.0, -1.0);
-        let c = DVec3::new(0.0, 1.0, -1.0);
-        // Inside: the point itself.
-        let (p, w) = closest_point_on_triangle(DVec3::new(0.25, 0.25, -1.0), a, b, c);
-        assert!((p - DVec3::new(0.25, 0.25, -1.0)).length() < 1e-15);
-        assert!((w[0] - 0.5).abs() < 1e-15);
-        // Beyond edge bc: pulled onto it.
-        let (p, w) = closest_point_on_triangle(DVec3::new(1.0, 1.0, -1.0), a, b, c);
-        assert!((p - DVec3::new(0.5, 0.5, -1.0)).length() < 1e-15, "{p}");
-        assert_eq!(w[0], 0.0);
-        // Beyond a vertex.
-        let (p, _) = closest_point_on_triangle(DVec3::new(-1.0, -1.0, -1.0), a, b, c);
-        assert_eq!(p, a);
     }
 }

@@ -7,7 +7,8 @@
 //! * [`shade`] — surface points and direct lighting, shared by all methods.
 //! * [`stochastic`] — distributed ray tracing in `(x, y, t)` and the
 //!   instantaneous method.
-//! * [`analytic`] — the paper's method.
+//! * [`analytic`] — the paper's method; [`adaptive`] its refinement decisions,
+//!   [`closest`] where a borrowed visible list is shaded.
 //!
 //! Parallelism lives only here, at the tile level: each tile asks its method for
 //! the samples of the tile grown by the filter's apron (recomputing apron samples
@@ -16,8 +17,10 @@
 //! of `(seed, pixel, index, dimension)`, the frame is bit-identical for any thread
 //! count, tile size or crop window.
 
+pub mod adaptive;
 pub mod analytic;
 pub mod camera;
+pub mod closest;
 pub mod counters;
 pub mod film;
 pub mod patches;
