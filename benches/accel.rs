@@ -218,6 +218,7 @@ type BuildFn = fn(&Scene) -> staa::Result<Box<dyn Accel>>;
 
 /// The backends compared; add new ones here.
 fn backends() -> Vec<(&'static str, BuildFn)> {
+    #[cfg_attr(not(feature = "embree"), allow(unused_mut))]
     let mut list: Vec<(&'static str, BuildFn)> = vec![("bvh", |s| Ok(Box::new(staa::accel::bvh::Bvh::new(s)?)))];
     #[cfg(feature = "embree")]
     {

@@ -117,7 +117,7 @@ fn object_edges_trigger_visibility_refinement_and_interiors_do_not() {
             if (11..21).contains(&px) && (11..21).contains(&py) {
                 assert_eq!(v, 1.0, "interior pixel ({px},{py}) refined");
             }
-            if (px < 6 || px > 25) && (py < 6 || py > 25) {
+            if !(6..=25).contains(&px) && !(6..=25).contains(&py) {
                 assert_eq!(v, 1.0, "background pixel ({px},{py}) refined");
             }
         }
@@ -172,7 +172,7 @@ irradiance = 3.141592653589793
             if px == 15 || px == 16 {
                 assert_eq!(v, 9.0, "crease pixel ({px},{py}) not refined");
             }
-            if px < 13 || px > 18 {
+            if !(13..=18).contains(&px) {
                 assert_eq!(v, 1.0, "face pixel ({px},{py}) refined");
             }
         }

@@ -116,27 +116,6 @@ fn adaptive_settings(settings: &str) -> bool {
     on("visibility_adaptive") || on("shading_adaptive") || on("shading_samples_adaptive")
 }
 
-#[cfg(test)]
-mod tests {
-    use super::adaptive_settings;
-
-    #[test]
-    fn any_adaptivity_counts_and_zeros_do_not() {
-        let plain = "method=analytic visibility_samples=4 shading_samples=8 visibility_adaptive=0 shading_adaptive=0 shading_samples_adaptive=0";
-        assert!(!adaptive_settings(plain));
-        assert!(adaptive_settings(&plain.replace(
-            "shading_samples_adaptive=0",
-            "shading_samples_adaptive=64"
-        )));
-        assert!(adaptive_settings(
-            &plain.replace("shading_adaptive=0 ", "shading_adaptive=4 ")
-        ));
-        assert!(adaptive_settings(
-            &plain.replace("visibility_adaptive=0", "visibility_adaptive=8")
-        ));
-        assert!(!adaptive_settings("method=stochastic spp=16"));
-    }
-}
 
 /// Error at time `t` on a front, interpolated log-log between the two points
 /// that bracket `t`; `None` outside the front's measured time range (no
@@ -470,4 +449,26 @@ fn criterion_table(root: &Path) -> Vec<(String, f64, String)> {
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::adaptive_settings;
+
+    #[test]
+    fn any_adaptivity_counts_and_zeros_do_not() {
+        let plain = "method=analytic visibility_samples=4 shading_samples=8 visibility_adaptive=0 shading_adaptive=0 shading_samples_adaptive=0";
+        assert!(!adaptive_settings(plain));
+        assert!(adaptive_settings(&plain.replace(
+            "shading_samples_adaptive=0",
+            "shading_samples_adaptive=64"
+        )));
+        assert!(adaptive_settings(
+            &plain.replace("shading_adaptive=0 ", "shading_adaptive=4 ")
+        ));
+        assert!(adaptive_settings(
+            &plain.replace("visibility_adaptive=0", "visibility_adaptive=8")
+        ));
+        assert!(!adaptive_settings("method=stochastic spp=16"));
+    }
 }

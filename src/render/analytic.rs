@@ -70,6 +70,7 @@ use crate::math::sampling::PixelStream;
 use crate::scene::{Aovs, Rgb, Scene};
 use crate::Result;
 use glam::{DVec3, Vec2, Vec3};
+use std::ops::Range;
 use std::time::Instant;
 
 /// Sample-stream domains (separate random streams per purpose).
@@ -464,9 +465,9 @@ impl<'a> Analytic<'a> {
             .collect()
     }
 
-    /// Solves visibility positions `first..first+count` of pixel `(px, py)`.
-    fn visibility(&self, vis: &mut Visibility, stats: &mut VisStats, px: u32, py: u32, first: u32, count: u32, out: &mut Vec<VisPos>) {
-        for j in first..first + count {
+    /// Solves visibility positions `positions` of pixel `(px, py)`.
+    fn visibility(&self, vis: &mut Visibility, stats: &mut VisStats, px: u32, py: u32, positions: Range<u32>, out: &mut Vec<VisPos>) {
+        for j in positions {
             let (x, y) = visibility_position(self.scene.settings.seed, px, py, j);
             let mut list = VisibleList::default();
             vis.solve(self.proj.dir(x, y), &mut list, stats);
@@ -523,7 +524,7 @@ impl RegionSampler for Analytic<'_> {
         for (px, py) in r2.pixels() {
             if let Some(i) = at(px, py) {
                 let mut v = Vec::with_capacity(n_init as usize);
-                self.visibility(&mut vis, &mut vstats, px, py, 0, n_init, &mut v);
+                self.visibility(&mut vis, &mut vstats, px, py, 0..n_init, &mut v);
                 work[i].vis = v;
             }
         }
@@ -545,7 +546,7 @@ impl RegionSampler for Analytic<'_> {
                 if refine[k] {
                     if let Some(i) = at(px, py) {
                         let mut extra = Vec::new();
-                        self.visibility(&mut vis, &mut vstats, px, py, n_init, s.visibility_adaptive, &mut extra);
+                        self.visibility(&mut vis, &mut vstats, px, py, n_init..n_init + s.visibility_adaptive, &mut extra);
                         work[i].vis.extend(extra);
                         work[i].extra_vis = s.visibility_adaptive;
                     }

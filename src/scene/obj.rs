@@ -207,7 +207,7 @@ fn check(text: &str) -> Result<Checked, ObjError> {
 /// What `tobj` is asked for: faces as written (no triangulation), one index per
 /// attribute, no points or lines.
 fn options() -> tobj::LoadOptions {
-    tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: true, ignore_lines: true, ..Default::default() }
+    tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: true, ignore_lines: true }
 }
 
 /// Parses OBJ `text` into an object-space mesh.
