@@ -49,6 +49,11 @@
 //!   accept the whole segment.
 //! * Static triangles take [`static_covers`]: one evaluation per edge, no root solve,
 //!   with the same tie-breaking as the general path.
+//!
+//! Size (about 780 lines): one file on purpose. The rules above (canonical edges,
+//! exact coefficients, perturbation, noise, fast rejects) are one argument that the
+//! watertightness proof needs in one place; the exact arithmetic itself is
+//! [`crate::math::expansion`], the tests are `tests/coverage_props.rs`.
 
 use glam::DVec3;
 

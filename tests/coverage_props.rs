@@ -1,5 +1,8 @@
 //! Property and closed-form tests of the exact coverage solver (`staa::coverage`).
 //!
+//! Size (about 1200 lines): one test binary for the solver on purpose: every test
+//! shares the independent reference below and its tolerances.
+//!
 //! The reference ("brute force") is independent of the solver: it evaluates the
 //! geometric predicate directly (`d · (b(u) × c(u))` from linearly interpolated
 //! vertices, `a · (b × c)`), with analytic derivatives, samples each function densely

@@ -1,3 +1,6 @@
+//! Size (about 900 lines): one test binary for the OpenEXR reference library on
+//! purpose: it links the library's C shim once, and every case shares its wrappers.
+//!
 //! Files written by `staa::output::write_exr` are read back by the OpenEXR reference
 //! C++ library (3.0.5, through `openexr-sys`'s C shim): identical channel names,
 //! FLOAT pixels with identical bits, a single-part scan-line (not tiled) file in

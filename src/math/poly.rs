@@ -30,6 +30,11 @@
 //! [`SignRuns`] is the result type: `[lo, hi]` cut where (and only where) the sign
 //! changes. Sign 0 means "identically zero" (or non-finite coefficients) on the whole
 //! interval.
+//!
+//! Size (about 900 lines of code, 300 of tests): one file on purpose. Evaluation with
+//! its noise bound, the Bernstein bounds, the sign runs and the root isolation all
+//! apply the one noise rule above through shared private helpers; split, those
+//! helpers would become an interface that promises more than it should.
 
 /// Up to degree 5 (depth crossings are `D_i N_j - D_j N_i`: cubic × quadratic).
 pub const MAX_DEGREE: usize = 5;
