@@ -398,19 +398,19 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         framed: frames.is_some(),
     };
 
-    // The scene, read and loaded once for every frame.
-    let loading = Instant::now();
-    let mut description = Some(SceneDescription::load(&args.scene, &overrides)?);
-    let mut load_seconds = loading.elapsed().as_secs_f64();
-    // The output name; without -o it comes from the scene.
-    let pattern = match (&args.output, &description) {
-        (Some(o), _) => o.clone(),
-        (None, Some(d)) => {
-            let p = default_output(args, d);
+    // The scene, read and loaded once for every frame: here when the output name
+    // comes from it, else below, unless --skip-existing leaves nothing to render.
+    let mut loading = Instant::now();
+    let mut description = None;
+    let pattern = match &args.output {
+        Some(o) => o.clone(),
+        None => {
+            let d = SceneDescription::load(&args.scene, &overrides)?;
+            let p = default_output(args, &d);
             check_pattern("the output path", &p, n_frames)?;
+            description = Some(d);
             p
         }
-        (None, None) => return Err(Error::Internal("the scene was not loaded".into())),
     };
 
     let mut todo = Vec::with_capacity(list.len());
@@ -427,6 +427,11 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
     }
     job.count = todo.len();
     job.progress = Arc::new(Progress::new(args.quiet, todo.len()));
+    if description.is_none() && !todo.is_empty() {
+        loading = Instant::now();
+        description = Some(SceneDescription::load(&args.scene, &overrides)?);
+    }
+    let mut load_seconds = loading.elapsed().as_secs_f64();
 
     for (index, (frame, out)) in todo.iter().enumerate() {
         if job.cancelled() {

@@ -11,6 +11,7 @@ use glam::DVec3;
 
 /// The vertices of triangle `tri` of `mesh` at shutter time `t`, interpolated in
 /// `f64` from the `f32` keys (the exact motion model).
+#[inline]
 pub fn triangle_at_f64(mesh: &MotionMesh, tri: u32, t: f64) -> [DVec3; 3] {
     let idx = mesh.triangles()[tri as usize];
     let keys = mesh.keys();
@@ -30,6 +31,7 @@ pub fn triangle_at_f64(mesh: &MotionMesh, tri: u32, t: f64) -> [DVec3; 3] {
 /// The exact hit distance of the ray `origin + s dir` with triangle `tri` of `mesh`
 /// at time `t` (`s > 0`), or `None`: the one predicate every backend's exact
 /// occlusion uses, so their answers agree bit for bit.
+#[inline]
 pub fn exact_hit_at(mesh: &MotionMesh, tri: u32, origin: DVec3, dir: DVec3, t: f64) -> Option<f64> {
     ray_triangle_f64(origin, dir, triangle_at_f64(mesh, tri, t)).map(|h| h.0)
 }
@@ -38,6 +40,7 @@ pub fn exact_hit_at(mesh: &MotionMesh, tri: u32, origin: DVec3, dir: DVec3, t: f
 /// the ray `o + s d` crosses the triangle iff `d·(b×c)`, `d·(c×a)`, `d·(a×b)` are
 /// nonzero with one sign; `s = a·(b×c) / d·n`. Returns `(s, u, v)` with `s > 0` and
 /// the barycentrics `u`, `v` of vertices 1 and 2.
+#[inline]
 pub fn ray_triangle_f64(origin: DVec3, dir: DVec3, tri: [DVec3; 3]) -> Option<(f64, f64, f64)> {
     let [a, b, c] = tri.map(|p| p - origin);
     let e_bc = dir.dot(b.cross(c));

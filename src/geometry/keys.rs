@@ -15,6 +15,7 @@ pub type SegmentIndex = u32;
 /// The segment of `segments` uniform segments containing `t`, and the local
 /// parameter on it (`f32`). `t` is clamped to `[0, 1]`; `t = 1` belongs to the last
 /// segment. `(0, 0)` without segments.
+#[inline]
 pub fn segment_at(segments: u32, t: f32) -> (SegmentIndex, f32) {
     if segments == 0 {
         return (0, 0.0);
@@ -27,6 +28,7 @@ pub fn segment_at(segments: u32, t: f32) -> (SegmentIndex, f32) {
 /// The motion segment of `segments` uniform ones that contains shutter time `t`, in
 /// `f64` (clamped to `[0, 1]`; `t = 1` is in the last). 0 for a static mesh. The
 /// exact predicate and every backend's segment choice use this one function.
+#[inline]
 pub fn segment_of_time(segments: u32, t: f64) -> SegmentIndex {
     if segments == 0 {
         return 0;
@@ -38,6 +40,7 @@ pub fn segment_of_time(segments: u32, t: f64) -> SegmentIndex {
 /// The value of uniformly keyed data at time `t` (`f32`): `keys[0]` for one key,
 /// else `lerp(keys[k], keys[k + 1], u)` on the segment containing `t`.
 /// `keys` must not be empty.
+#[inline]
 pub fn value_at<T: Copy>(keys: &[T], t: f32, lerp: impl Fn(T, T, f32) -> T) -> T {
     if keys.len() <= 1 {
         return keys[0];

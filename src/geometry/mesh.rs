@@ -108,55 +108,66 @@ impl MotionMesh {
     }
 
     /// Render-space positions per key (at least one key; all of one length).
+    #[inline]
     pub fn keys(&self) -> &[Vec<Vec3>] {
         &self.keys
     }
 
     /// Render-space shading normals per key, when the mesh has them.
+    #[inline]
     pub fn normals(&self) -> Option<&[Vec<Vec3>]> {
         self.normals.as_deref()
     }
 
     /// Object-space rest position per vertex.
+    #[inline]
     pub fn rest(&self) -> &[Vec3] {
         &self.rest
     }
 
     /// Texture coordinates per vertex, when the mesh has them.
+    #[inline]
     pub fn uvs(&self) -> Option<&[Vec2]> {
         self.uvs.as_deref()
     }
 
     /// Vertex indices per triangle (all in range).
+    #[inline]
     pub fn triangles(&self) -> &[[u32; 3]] {
         &self.triangles
     }
 
     /// Number of motion segments `K` (0 for a static mesh).
+    #[inline]
     pub fn segments(&self) -> u32 {
         self.keys.len().saturating_sub(1) as u32
     }
 
     /// Whether the mesh does not move in render space during the shutter.
+    #[inline]
     pub fn is_static(&self) -> bool {
         self.keys.len() <= 1
     }
 
+    #[inline]
     pub fn vertex_count(&self) -> usize {
         self.keys[0].len()
     }
 
+    #[inline]
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()
     }
 
     /// The segment containing time `t` and the local parameter `u ∈ [0, 1]` on it.
     /// For a static mesh: segment 0, `u = 0`.
+    #[inline]
     pub fn segment_at(&self, t: f32) -> (SegmentIndex, f32) {
         segment_at(self.segments(), t)
     }
 
     /// Render-space position of vertex `v` at time `t` (`f32`, as Embree interpolates).
+    #[inline]
     pub fn position_at(&self, v: u32, t: f32) -> Vec3 {
         if self.is_static() {
             return self.keys[0][v as usize];
@@ -168,12 +179,14 @@ impl MotionMesh {
     }
 
     /// Vertex positions of triangle `tri` at time `t` (`f32`, as Embree interpolates).
+    #[inline]
     pub fn triangle_at(&self, tri: u32, t: f32) -> [Vec3; 3] {
         self.triangles[tri as usize].map(|v| self.position_at(v, t))
     }
 
     /// The (unnormalised) shading normals of the vertices of triangle `tri` at time
     /// `t`, interpolated like the positions; `None` without normals.
+    #[inline]
     pub fn triangle_normals_at(&self, tri: u32, t: f32) -> Option<[Vec3; 3]> {
         let normals = self.normals.as_ref()?;
         let idx = self.triangles[tri as usize];
@@ -191,6 +204,7 @@ impl MotionMesh {
 
     /// The three vertices of triangle `tri` at the start and end of segment `seg`
     /// (`[start, end]` per vertex). For a static mesh both are key 0.
+    #[inline]
     pub fn segment_vertices(&self, tri: u32, seg: SegmentIndex) -> [[Vec3; 2]; 3] {
         let idx = self.triangles[tri as usize];
         let (k0, k1) = if self.is_static() { (0, 0) } else { (seg as usize, seg as usize + 1) };

@@ -456,5 +456,11 @@ mod tests {
         assert!(e.contains(":1:") && e.contains("`type`") && e.contains("sun, point or spot"), "{e}");
         let e = load("[[lights]]\ntype = 3\n").unwrap_err().to_string();
         assert!(e.contains(":2:") && e.contains("`type`"), "{e}");
+        // A foreign key put there by --set names the override.
+        let set = [("lights.0.position".to_string(), "[0, 0, 0]".to_string())];
+        let e = crate::scene::load_scene_str(std::path::Path::new("/x/s.toml"), "[[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\n", &set)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--set lights.0.position=[0, 0, 0]") && e.contains("unknown field `position`"), "{e}");
     }
 }

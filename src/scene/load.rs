@@ -388,7 +388,7 @@ impl SceneDescription {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::scene::{Albedo, PixelFilter, PixelFilterKind};
+    use crate::scene::{AccelKind, Albedo, Method, PixelFilter, PixelFilterKind};
     use glam::Vec3;
 
     pub(crate) fn load(text: &str) -> Result<Scene> {
@@ -397,6 +397,64 @@ pub(crate) mod tests {
 
     pub(crate) fn close(a: Vec3, b: Vec3, eps: f32) -> bool {
         (a - b).abs().max_element() <= eps
+    }
+
+    #[test]
+    fn typed_flags_set_the_document_and_name_themselves() {
+        let p = Path::new("/x/s.toml");
+        let text = "[render]\nwidth = 64\n[[objects]]\nshape = { quad = { size = [1, 1] } }\n";
+        let o = Overrides { resolution: Some((40000, 4)), ..Overrides::default() };
+        let e = SceneDescription::from_str(p, text, &o).err().expect("too wide").to_string();
+        assert!(e.starts_with("/x/s.toml: --res 40000x4: render.width:"), "{e}");
+        // A --set of the same key wins over the flag (and only over that key).
+        let o = Overrides { resolution: Some((4, 4)), set: vec![("render.width".into(), "8".into())], ..Overrides::default() };
+        let d = SceneDescription::from_str(p, text, &o).unwrap();
+        assert_eq!((d.settings().width, d.settings().height), (8, 4));
+        // --spp sets both sample counts; --method, --seed and --accel their keys.
+        let o = Overrides {
+            spp: Some(3),
+            method: Some(Method::Stochastic),
+            seed: Some(9),
+            accel: Some(AccelKind::BruteForce),
+            ..Overrides::default()
+        };
+        let s = SceneDescription::from_str(p, text, &o).unwrap().settings().clone();
+        assert_eq!((s.spp, s.visibility_samples, s.method, s.seed, s.accel), (3, 3, Method::Stochastic, 9, AccelKind::BruteForce));
+        let e = SceneDescription::from_str(p, text, &Overrides { spp: Some(70000), ..Overrides::default() })
+            .err()
+            .expect("too many samples")
+            .to_string();
+        assert!(e.contains("--spp 70000: render.spp: 70000: at most 65536"), "{e}");
+    }
+
+    /// Loaded once, baked per frame: each frame is exactly what loading the file at
+    /// that frame gives (what `staa render --frames` relies on).
+    #[test]
+    fn a_description_bakes_any_frame_as_the_file_at_that_frame() {
+        let p = Path::new("/x/s.toml");
+        let text = "[shutter]\nopen = 0\nclose = 0.5\n[camera]\nmotion_segments = 2\n\
+                    [[camera.keys]]\ntime = 0\nposition = [0, 0, 4]\n[[camera.keys]]\ntime = 30\nposition = [3, 0, 4]\n\
+                    [[objects]]\nshape = { sphere = { radius = 1, rings = 4, sectors = 6 } }\nmotion_segments = 3\n\
+                    [[objects.keys]]\ntime = 10\ntranslate = [0, 0, -5]\n\
+                    [[objects.keys]]\ntime = 20\ntranslate = [10, 0, -5]\nrotate = { axis = [0, 1, 0], angle = 90 }\n\
+                    [[lights]]\ntype = \"spot\"\nposition = [0, 2, 0]\naxis = [0, -1, 0]\nhalf_angle = 30\n\
+                    [[lights.keys]]\ntime = 0\n[[lights.keys]]\ntime = 15\nposition = [5, 2, 0]\n";
+        let d = SceneDescription::from_str(p, text, &Overrides::default()).unwrap();
+        for f in [0u32, 3, 12, 25, 40] {
+            let baked = d.bake(Some(f)).unwrap();
+            let direct = load_scene_str(p, text, &[("render.frame".into(), f.to_string())]).unwrap();
+            assert_eq!(baked.shutter, direct.shutter, "frame {f}");
+            assert_eq!(baked.objects.len(), direct.objects.len());
+            for (a, b) in baked.objects.iter().zip(&direct.objects) {
+                assert_eq!(a.mesh, b.mesh, "frame {f}");
+            }
+            for (a, b) in baked.lights.iter().zip(&direct.lights) {
+                assert_eq!(a.keys, b.keys, "frame {f}");
+            }
+        }
+        assert!(d.bake(Some(12)).unwrap().objects[0].mesh.segments() == 6, "lcm of 3 and 2");
+        assert!(d.bake(Some(25)).unwrap().objects[0].mesh.segments() == 2, "after its keys: the camera's only");
+        assert!(d.bake(Some(40)).unwrap().objects[0].mesh.is_static(), "after every key: nothing moves");
     }
 
     #[test]
