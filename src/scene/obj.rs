@@ -13,8 +13,9 @@
 //! * **a checking pass first**, so every problem is an [`ObjError`] naming the OBJ
 //!   line (a broken index, a bad or non-finite number, a face of fewer than three
 //!   corners) and `tobj` only ever reads text known to be valid — one canonical line
-//!   per `v`, `vt`, `vn`, `f` of the file, in the file's order, nothing else (so no
-//!   input can reach a `tobj` panic or a behaviour staa does not document);
+//!   per `v`, `vt`, `vn`, `f` of the file, in the file's order (the numbers and face
+//!   corners as written, comments and extra values dropped), nothing else, so no
+//!   input can reach a `tobj` panic or a behaviour staa does not document;
 //! * **the vertex order the coverage solver relies on**: output vertices are the
 //!   distinct `(v, vt, vn)` corners the faces use, **sorted by the file's position
 //!   index first**, so that where a position is split for a uv or normal seam, the
@@ -51,30 +52,34 @@ struct Corner {
 /// A face corner as written: 0-based `(v, vt, vn)`, not yet checked against the counts.
 type RawCorner = (i64, Option<i64>, Option<i64>);
 
-/// Checks that the next `required..=N` words are finite numbers and returns them
-/// (as written, for the canonical line).
-fn numbers<'a, const N: usize>(
-    words: &mut std::str::SplitWhitespace<'a>,
+/// Checks that the next `required..=n` words are finite numbers and appends them, as
+/// written, to the canonical line `out` (a missing optional one as `0`).
+fn numbers(
+    words: &mut std::str::SplitWhitespace<'_>,
     line: usize,
     what: &str,
     required: usize,
-) -> Result<Vec<&'a str>, ObjError> {
-    let mut out = Vec::with_capacity(N);
-    for i in 0..N {
+    n: usize,
+    out: &mut String,
+) -> Result<(), ObjError> {
+    for i in 0..n {
         match words.next() {
             Some(w) => {
                 let x: f64 = w.parse().map_err(|_| err(line, format!("{what}: `{w}` is not a number")))?;
                 if !x.is_finite() {
                     return Err(err(line, format!("{what}: `{w}` is not a finite number")));
                 }
-                out.push(w);
+                out.push(' ');
+                out.push_str(w);
             }
-            None if i >= required => break,
+            None if i >= required => out.push_str(" 0"),
             None => return Err(err(line, format!("{what} needs {required} numbers, found {i}"))),
         }
     }
-    Ok(out)
+    out.push('\n');
+    Ok(())
 }
+
 
 /// Resolves an OBJ index (1-based, or negative = relative to the `count` elements
 /// defined so far) to a 0-based index. Positive indices are checked later, against
@@ -95,47 +100,55 @@ fn resolve(word: &str, count: usize, line: usize, what: &str) -> Result<i64, Obj
     }
 }
 
-/// The checking pass: the file's faces as checked corners, which attributes every
-/// corner has, and the canonical text `tobj` reads.
+/// The checking pass: the file's face corners, checked (face `f` is
+/// `corners[starts[f]..starts[f + 1]]`), which attributes every corner has, and the
+/// canonical text `tobj` reads.
 struct Checked {
-    faces: Vec<Vec<Corner>>,
+    corners: Vec<Corner>,
+    starts: Vec<usize>,
     has_vt: bool,
     has_vn: bool,
     text: String,
 }
 
+impl Checked {
+    fn faces(&self) -> impl Iterator<Item = &[Corner]> + '_ {
+        self.starts.windows(2).map(|w| &self.corners[w[0]..w[1]])
+    }
+}
+
 fn check(text: &str) -> Result<Checked, ObjError> {
     let (mut positions, mut texcoords, mut normals) = (0usize, 0usize, 0usize);
-    // Faces as resolved-but-unchecked corners, with their line for messages.
-    let mut faces: Vec<(usize, Vec<RawCorner>)> = Vec::new();
+    // Face corners as resolved-but-unchecked indices; each face's first corner and line.
+    let mut raw: Vec<RawCorner> = Vec::new();
+    let mut faces: Vec<(usize, usize)> = Vec::new();
     let mut canonical = String::with_capacity(text.len());
 
-    for (n, raw) in text.lines().enumerate() {
+    for (n, line_text) in text.lines().enumerate() {
         let line = n + 1;
-        let content = raw.split('#').next().unwrap_or("");
+        let content = line_text.split('#').next().unwrap_or("");
         let mut words = content.split_whitespace();
         let Some(tag) = words.next() else { continue };
         match tag {
             "v" => {
-                let xyz = numbers::<3>(&mut words, line, "vertex `v`", 3)?;
-                canonical.push_str(&format!("v {}\n", xyz.join(" ")));
+                canonical.push('v');
+                numbers(&mut words, line, "vertex `v`", 3, 3, &mut canonical)?;
                 positions += 1;
             }
             "vt" => {
-                let mut uv = numbers::<2>(&mut words, line, "texture coordinate `vt`", 1)?;
-                if uv.len() < 2 {
-                    uv.push("0");
-                }
-                canonical.push_str(&format!("vt {}\n", uv.join(" ")));
+                canonical.push_str("vt");
+                numbers(&mut words, line, "texture coordinate `vt`", 1, 2, &mut canonical)?;
                 texcoords += 1;
             }
             "vn" => {
-                let xyz = numbers::<3>(&mut words, line, "normal `vn`", 3)?;
-                canonical.push_str(&format!("vn {}\n", xyz.join(" ")));
+                canonical.push_str("vn");
+                numbers(&mut words, line, "normal `vn`", 3, 3, &mut canonical)?;
                 normals += 1;
             }
             "f" => {
-                let mut corners = Vec::new();
+                let start = raw.len();
+                // The corners as written: tobj resolves relative indices against the
+                // same counts (every `v`, `vt`, `vn` line before this one is kept).
                 canonical.push('f');
                 for w in words {
                     let mut parts = w.split('/');
@@ -151,21 +164,15 @@ fn check(text: &str) -> Result<Checked, ObjError> {
                     if parts.next().is_some() {
                         return Err(err(line, format!("face corner `{w}` has more than 3 indices")));
                     }
-                    // Canonical: 1-based positive indices, resolved.
-                    canonical.push_str(&format!(" {}/", v + 1));
-                    if let Some(t) = vt {
-                        canonical.push_str(&(t + 1).to_string());
-                    }
-                    if let Some(n) = vn {
-                        canonical.push_str(&format!("/{}", n + 1));
-                    }
-                    corners.push((v, vt, vn));
+                    canonical.push(' ');
+                    canonical.push_str(w);
+                    raw.push((v, vt, vn));
                 }
                 canonical.push('\n');
-                if corners.len() < 3 {
-                    return Err(err(line, format!("a face needs at least 3 vertices, found {}", corners.len())));
+                if raw.len() - start < 3 {
+                    return Err(err(line, format!("a face needs at least 3 vertices, found {}", raw.len() - start)));
                 }
-                faces.push((line, corners));
+                faces.push((line, start));
             }
             _ => {}
         }
@@ -188,20 +195,20 @@ fn check(text: &str) -> Result<Checked, ObjError> {
     };
     let mut has_vt = true;
     let mut has_vn = true;
-    let mut checked: Vec<Vec<Corner>> = Vec::with_capacity(faces.len());
-    for (line, corners) in &faces {
-        let mut out = Vec::with_capacity(corners.len());
-        for &(v, vt, vn) in corners {
-            let v = check(v, positions, *line, "vertex")?;
-            let vt = vt.map(|i| check(i, texcoords, *line, "texture coordinate")).transpose()?;
-            let vn = vn.map(|i| check(i, normals, *line, "normal")).transpose()?;
+    let mut corners: Vec<Corner> = Vec::with_capacity(raw.len());
+    let mut starts: Vec<usize> = faces.iter().map(|f| f.1).collect();
+    starts.push(raw.len());
+    for (f, &(line, _)) in faces.iter().enumerate() {
+        for &(v, vt, vn) in &raw[starts[f]..starts[f + 1]] {
+            let v = check(v, positions, line, "vertex")?;
+            let vt = vt.map(|i| check(i, texcoords, line, "texture coordinate")).transpose()?;
+            let vn = vn.map(|i| check(i, normals, line, "normal")).transpose()?;
             has_vt &= vt.is_some();
             has_vn &= vn.is_some();
-            out.push(Corner { v, vt, vn });
+            corners.push(Corner { v, vt, vn });
         }
-        checked.push(out);
     }
-    Ok(Checked { faces: checked, has_vt, has_vn, text: canonical })
+    Ok(Checked { corners, starts, has_vt, has_vn, text: canonical })
 }
 
 /// What `tobj` is asked for: faces as written (no triangulation), one index per
@@ -212,16 +219,17 @@ fn options() -> tobj::LoadOptions {
 
 /// Parses OBJ `text` into an object-space mesh.
 pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
-    let Checked { faces, has_vt, has_vn, text } = check(text)?;
+    let checked = check(text)?;
+    let (has_vt, has_vn) = (checked.has_vt, checked.has_vn);
     let internal = |what: &str| ObjError { line: None, message: format!("the OBJ reader disagrees with staa's check: {what}") };
-    let (models, _materials) = tobj::load_obj_buf(&mut text.as_bytes(), &options(), |_| {
+    let (models, _materials) = tobj::load_obj_buf(&mut checked.text.as_bytes(), &options(), |_| {
         Err(tobj::LoadError::OpenFileFailed)
     })
     .map_err(|e| internal(&e.to_string()))?;
 
     // Distinct corners with only the complete attributes, sorted by position index.
     let strip = |c: Corner| Corner { v: c.v, vt: c.vt.filter(|_| has_vt), vn: c.vn.filter(|_| has_vn) };
-    let mut distinct: Vec<Corner> = faces.iter().flat_map(|cs| cs.iter().map(|&c| strip(c))).collect();
+    let mut distinct: Vec<Corner> = checked.corners.iter().map(|&c| strip(c)).collect();
     distinct.sort_unstable();
     distinct.dedup();
     let index_of = |c: Corner| distinct.binary_search(&strip(c)).map(|i| i as u32).unwrap_or(0);
@@ -231,7 +239,7 @@ pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
     let mut positions = vec![DVec3::ZERO; distinct.len()];
     let mut uvs = vec![Vec2::ZERO; if has_vt { distinct.len() } else { 0 }];
     let mut normals = vec![DVec3::ZERO; if has_vn { distinct.len() } else { 0 }];
-    let mut corners = faces.iter().flatten();
+    let mut corners = checked.corners.iter();
     for model in &models {
         let m = &model.mesh;
         for (i, &p) in m.indices.iter().enumerate() {
@@ -256,11 +264,11 @@ pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
         return Err(internal("fewer face corners"));
     }
 
-    let mut triangles = Vec::new();
-    for cs in &faces {
-        let ids: Vec<u32> = cs.iter().map(|&c| index_of(c)).collect();
-        for k in 1..ids.len() - 1 {
-            triangles.push([ids[0], ids[k], ids[k + 1]]);
+    let mut triangles = Vec::with_capacity(checked.corners.len());
+    for cs in checked.faces() {
+        let first = index_of(cs[0]);
+        for k in 1..cs.len() - 1 {
+            triangles.push([first, index_of(cs[k]), index_of(cs[k + 1])]);
         }
     }
     Ok(LocalMesh { positions, uvs: has_vt.then_some(uvs), normals: has_vn.then_some(normals), triangles })
