@@ -68,6 +68,7 @@ fn scene_of(objects: Vec<Object>) -> Scene {
         background: Vec3::ZERO,
         settings: RenderSettings::default(),
         outputs: Outputs::default(),
+        inputs: Vec::new(),
     }
 }
 

@@ -54,6 +54,7 @@ fn scene(objects: Vec<Object>) -> Scene {
         background: Vec3::ZERO,
         settings: RenderSettings::default(),
         outputs: Outputs::default(),
+        inputs: Vec::new(),
     }
 }
 

@@ -15,11 +15,14 @@ mod bench;
 mod diff;
 pub mod frames;
 mod merge;
+mod outputs;
 mod progress;
 mod render;
 
-use staa::Result;
+use staa::{Error, Result};
 use clap::{Parser, Subcommand};
+use std::io::Write;
+use std::path::Path;
 
 #[derive(Debug, Parser)]
 #[command(name = "staa", version, about = "Spatial-temporal antialiasing motion-blur renderer")]
@@ -58,20 +61,53 @@ impl Command {
 /// the machine's memory before it renders anything).
 pub const MAX_THREADS: usize = 1024;
 
+/// Writes a line on stderr. A failure to write it is ignored: stderr is where it
+/// would be reported (`eprintln!` would panic instead).
+pub(crate) fn note(line: &str) {
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(err, "{line}");
+    let _ = err.flush();
+}
+
+/// Writes `text` on stdout, where a command's result goes (`staa diff`): a failure
+/// (a full disk, a closed pipe) is an [`Error::Write`], exit 1.
+pub(crate) fn print_stdout(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .map_err(|e| Error::write(Path::new("standard output"), e))
+}
+
 /// Runs the command line; returns the process exit code.
+///
+/// Output to stdout and stderr never panics: messages on stderr ignore write
+/// errors, results on stdout that cannot be written fail with exit 1. A panic
+/// (a bug) is an internal error: exit 1, like every other failure that is not the
+/// user's input.
 pub fn main() -> u8 {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
-            let _ = e.print();
-            return if e.use_stderr() { 2 } else { 0 };
+            // Help and version go to stdout: failing to print them is a failure.
+            let printed = e.print();
+            return if e.use_stderr() {
+                2
+            } else if printed.is_err() {
+                1
+            } else {
+                0
+            };
         }
     };
-    match cli.command.run() {
-        Ok(()) => 0,
-        Err(e) => {
-            eprintln!("staa: error: {e}");
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| cli.command.run())) {
+        Ok(Ok(())) => 0,
+        Ok(Err(e)) => {
+            note(&format!("staa: error: {e}"));
             e.exit_code()
+        }
+        Err(_) => {
+            note("staa: error: internal error (a panic, reported above)");
+            1
         }
     }
 }

@@ -476,3 +476,290 @@ fn textured_quad_has_the_texel_value() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------
+// Output paths (issue 14, items 1, 2, 13, 14): checked before rendering, never
+// replacing an input, a device, a FIFO or a link; a frame's outputs all or nothing.
+
+/// A scratch folder with copies of a scene that reads an OBJ and a texture.
+struct Scratch {
+    dir: tempfile::TempDir,
+}
+
+impl Scratch {
+    fn new() -> Scratch {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::copy(valid("grey.png"), d.join("grey.png")).unwrap();
+        std::fs::write(d.join("tri.obj"), "v -9 -9 -1\nv 9 -9 -1\nv 0 9 -1\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n").unwrap();
+        std::fs::write(
+            d.join("scene.toml"),
+            "[render]\nwidth = 6\nheight = 4\n\n[camera]\nposition = [0, 0, 4]\nlook_at = [0, 0, 0]\n\n\
+             [[objects]]\nshape = { mesh = \"tri.obj\" }\nmaterial = { albedo = { texture = \"grey.png\" } }\n\n\
+             [[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\nirradiance = 3.141592653589793\n",
+        )
+        .unwrap();
+        Scratch { dir }
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// Runs `staa ARGS` in the folder (without `--quiet`, so that a progress line
+    /// would show that rendering started).
+    fn staa(&self, args: &[&str]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_staa")).current_dir(self.dir.path()).args(args).output().expect("run staa")
+    }
+
+    /// Every entry of the folder with its bytes (symlinks as their target text).
+    fn snapshot(&self) -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(self.dir.path())
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                let p = e.path();
+                let ft = std::fs::symlink_metadata(&p).unwrap().file_type();
+                let bytes = if ft.is_symlink() {
+                    std::fs::read_link(&p).unwrap().to_string_lossy().as_bytes().to_vec()
+                } else if ft.is_file() {
+                    std::fs::read(&p).unwrap()
+                } else {
+                    Vec::new()
+                };
+                (e.file_name().to_string_lossy().into_owned(), bytes)
+            })
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// `staa ARGS` must fail with exit 2 before rendering (no progress line), with
+    /// one `staa: error:` message containing `words`, changing nothing in the folder.
+    fn refused(&self, args: &[&str], words: &[&str]) -> Option<String> {
+        let before = self.snapshot();
+        let o = self.staa(args);
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        let mut problems = Vec::new();
+        if o.status.code() != Some(2) {
+            problems.push(format!("exit code {:?}, expected 2", o.status.code()));
+        }
+        if !err.starts_with("staa: error: ") || err.trim_end().lines().count() != 1 {
+            problems.push("not one `staa: error:` line".to_string());
+        }
+        if err.contains("PROGRESS") {
+            problems.push("rendering started before the check".to_string());
+        }
+        for w in words {
+            if !err.contains(w) {
+                problems.push(format!("lacks `{w}`"));
+            }
+        }
+        if self.snapshot() != before {
+            problems.push("the folder changed".to_string());
+        }
+        (!problems.is_empty()).then(|| format!("{args:?}: {}\n    stderr: {err}", problems.join("; ")))
+    }
+}
+
+#[test]
+fn output_paths_are_checked_before_rendering() {
+    let s = Scratch::new();
+    std::fs::create_dir(s.path("sub")).unwrap();
+    let r = |args: &[&str], words: &[&str]| s.refused(args, words);
+    let mut failures: Vec<String> = [
+        // Missing folders, for every output (issue 14, item 13).
+        r(&["render", "scene.toml", "-o", "missing/dir/out.exr"], &["-o missing/dir/out.exr", "the folder missing/dir does not exist"]),
+        r(&["render", "scene.toml", "--stats", "missing/s.json"], &["--stats missing/s.json", "does not exist"]),
+        r(&["render", "scene.toml", "--preview", "missing/p.png"], &["--preview missing/p.png", "does not exist"]),
+        r(&["render", "scene.toml", "--heatmap", "missing/h.png"], &["--heatmap missing/h.png", "does not exist"]),
+        r(&["render", "scene.toml", "--frames", "1-3", "-o", "missing/f.#.exr"], &["-o missing/f.1.exr", "does not exist"]),
+        r(&["render", "scene.toml", "-o", "scene.toml/x.exr"], &["-o scene.toml/x.exr"]),
+        // Names that can only be folders.
+        r(&["render", "scene.toml", "-o", "sub/"], &["-o sub/", "ends in `/`"]),
+        r(&["render", "scene.toml", "-o", "sub"], &["-o sub", "is a folder"]),
+        r(&["render", "scene.toml", "-o", "."], &["-o .", "names a folder"]),
+        r(&["render", "scene.toml", "-o", "sub/.."], &["-o sub/..", "names a folder"]),
+        r(&["render", "scene.toml", "-o", "/"], &["-o /", "names a folder"]),
+        r(&["render", "scene.toml", "--preview", "sub/."], &["--preview sub/.", "names a folder"]),
+        // An output that is an input, compared as files (item 2).
+        r(&["render", "scene.toml", "-o", "scene.toml"], &["-o scene.toml", "overwrite an input", "the scene file"]),
+        r(&["render", "scene.toml", "--stats", "./sub/../scene.toml"], &["--stats", "overwrite an input"]),
+        r(&["render", "scene.toml", "-o", "tri.obj"], &["-o tri.obj", "overwrite an input", "tri.obj"]),
+        r(&["render", "scene.toml", "--preview", "grey.png"], &["--preview grey.png", "overwrite an input", "grey.png"]),
+        r(&["render", "scene.toml", "--heatmap", "./tri.obj"], &["--heatmap ./tri.obj", "overwrite an input"]),
+        // Two outputs that are one file.
+        r(&["render", "scene.toml", "-o", "x.exr", "--preview", "x.exr"], &["--preview x.exr", "the same file as -o x.exr"]),
+        r(&["render", "scene.toml", "-o", "./x.exr", "--stats", "sub/../x.exr"], &["--stats sub/../x.exr", "the same file as -o ./x.exr"]),
+        // Frame 10's EXR is frame 0's stats file.
+        r(&["render", "scene.toml", "--frames", "0,10", "-o", "f#.exr", "--stats", "f1#.exr"], &["the same file as", "frame 0's --stats f10.exr"]),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+
+    // Links: one to the scene is the scene; a loop is refused.
+    std::os::unix::fs::symlink("scene.toml", s.path("link.exr")).unwrap();
+    std::os::unix::fs::symlink("loop2", s.path("loop1")).unwrap();
+    std::os::unix::fs::symlink("loop1", s.path("loop2")).unwrap();
+    failures.extend(s.refused(&["render", "scene.toml", "-o", "link.exr"], &["-o link.exr", "overwrite an input", "the scene file"]));
+    failures.extend(s.refused(&["render", "scene.toml", "-o", "loop1"], &["-o loop1"]));
+    // merge: the output is checked before any input is read; crops compared as files.
+    failures.extend(s.refused(&["merge", "nothing.exr", "-o", "missing/m.exr"], &["-o missing/m.exr", "does not exist"]));
+    assert!(s.staa(&["render", "scene.toml", "-o", "top.exr", "--crop", "0,0,6,2", "--quiet"]).status.success());
+    assert!(s.staa(&["render", "scene.toml", "-o", "bottom.exr", "--crop", "0,2,6,4", "--quiet"]).status.success());
+    std::os::unix::fs::symlink("bottom.exr", s.path("to_bottom.exr")).unwrap();
+    failures.extend(s.refused(&["merge", "top.exr", "bottom.exr", "-o", "./top.exr"], &["-o ./top.exr", "overwrite an input", "the crop top.exr"]));
+    failures.extend(s.refused(&["merge", "top.exr", "bottom.exr", "-o", "to_bottom.exr"], &["-o to_bottom.exr", "the crop bottom.exr"]));
+    assert!(failures.is_empty(), "{} cases failed:\n{}", failures.len(), failures.join("\n"));
+}
+
+/// A scene's `[output] path` that cannot take a file is refused at its line,
+/// before rendering, as are the names that can only be folders.
+#[test]
+fn scene_output_paths_are_refused_at_their_line() {
+    let s = Scratch::new();
+    let scene = std::fs::read_to_string(s.path("scene.toml")).unwrap();
+    let mut failures = Vec::new();
+    for (value, words) in [
+        ("\"\"", &["the file name is empty"][..]),
+        ("\"/\"", &["names a folder"]),
+        ("\".\"", &["names a folder"]),
+        ("\"..\"", &["names a folder"]),
+        ("\"sub/\"", &["\"", "sub/\"", "ends in `/`"]),
+        ("\"missing/out.exr\"", &["missing/out.exr", "does not exist"]),
+        ("\"out.toml\"", &["overwrite an input", "the scene file"]),
+        ("\"tri.obj\"", &["overwrite an input", "tri.obj"]),
+    ] {
+        // Line 1 of the file is the key.
+        std::fs::write(s.path("out.toml"), format!("output.path = {value}\n{scene}")).unwrap();
+        let want = format!("staa: error: {}:1: output.path: ", s.path("out.toml").display());
+        let mut words = words.to_vec();
+        words.push(&want);
+        failures.extend(s.refused(&["render", &s.path("out.toml").display().to_string()], &words));
+        // Frames use the same name pattern: the same check, the same line.
+        failures.extend(s.refused(&["render", "out.toml", "--frames", "1"], &["out.toml:1: output.path: "]));
+    }
+    // A --set override is named instead of a line.
+    std::fs::write(s.path("out.toml"), &scene).unwrap();
+    failures.extend(s.refused(&["render", "out.toml", "--set", "output.path=\"sub/\""], &["--set output.path=\"sub/\": output.path"]));
+    assert!(failures.is_empty(), "{} cases failed:\n{}", failures.len(), failures.join("\n"));
+}
+
+#[test]
+fn outputs_write_through_devices_fifos_and_links_without_replacing_them() {
+    use std::os::unix::fs::FileTypeExt;
+    let s = Scratch::new();
+    let ok = |args: &[&str]| {
+        let o = s.staa(args);
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    // /dev/null takes every output and stays a device.
+    ok(&["render", "scene.toml", "-o", "/dev/null", "--preview", "/dev/null", "--stats", "/dev/null", "--heatmap", "/dev/null", "--quiet"]);
+    assert!(std::fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+    // A link is followed: the file it names is written, the link stays.
+    std::fs::write(s.path("old.exr"), b"old").unwrap();
+    std::os::unix::fs::symlink("old.exr", s.path("link.exr")).unwrap();
+    std::fs::create_dir(s.path("sub")).unwrap();
+    std::os::unix::fs::symlink("sub/new.png", s.path("dangling.png")).unwrap();
+    ok(&["render", "scene.toml", "-o", "link.exr", "--preview", "dangling.png", "--quiet"]);
+    assert!(std::fs::symlink_metadata(s.path("link.exr")).unwrap().file_type().is_symlink());
+    assert!(std::fs::symlink_metadata(s.path("dangling.png")).unwrap().file_type().is_symlink());
+    let img = staa::output::read_exr(&s.path("old.exr")).unwrap();
+    assert_eq!((img.width, img.height), (6, 4));
+    assert!(std::fs::read(s.path("sub/new.png")).unwrap().starts_with(b"\x89PNG"));
+    // A FIFO is written through: the reader gets the whole EXR, the FIFO stays.
+    let fifo = s.path("pipe.exr");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(fifo).unwrap())
+    };
+    ok(&["render", "scene.toml", "-o", "pipe.exr", "--quiet"]);
+    let bytes = reader.join().unwrap();
+    assert!(bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]), "not an EXR: {} bytes", bytes.len());
+    std::fs::write(s.path("piped.exr"), &bytes).unwrap();
+    assert_eq!(staa::output::read_exr(&s.path("piped.exr")).unwrap().width, 6);
+    assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+}
+
+/// A frame's outputs are written all or nothing: when one fails, none is left
+/// (the others' temporaries are removed, existing files keep their bytes).
+#[test]
+fn a_failing_output_leaves_none_of_the_frame() {
+    if !Path::new("/dev/full").exists() {
+        eprintln!("no /dev/full: nothing to test");
+        return;
+    }
+    let s = Scratch::new();
+    std::fs::write(s.path("keep.exr"), b"old").unwrap();
+    for args in [
+        &["-o", "/dev/full", "--heatmap", "h.png", "--preview", "p.png", "--stats", "s.json"][..],
+        &["-o", "keep.exr", "--stats", "/dev/full"],
+        &["-o", "keep.exr", "--preview", "/dev/full", "--heatmap", "h.png"],
+        &["-o", "keep.exr", "--heatmap", "/dev/full", "--stats", "s.json"],
+    ] {
+        let before = s.snapshot();
+        let o = s.staa(&[&["render", "scene.toml", "--quiet"][..], args].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("cannot write /dev/full") && err.contains("No space left"), "{args:?}: {err}");
+        assert_eq!(s.snapshot(), before, "{args:?}: the folder changed");
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Write errors on stdout and stderr (issue 14, item 10): no panic, exit 1 where
+// the command's result cannot be written, exit codes unchanged otherwise.
+
+#[test]
+fn write_errors_on_stdout_and_stderr_do_not_panic() {
+    use std::process::Stdio;
+    let s = Scratch::new();
+    assert!(s.staa(&["render", "scene.toml", "-o", "a.exr", "--quiet"]).status.success());
+    let run = |args: &[&str], stdout: Stdio, stderr: Stdio| {
+        Command::new(env!("CARGO_BIN_EXE_staa"))
+            .current_dir(s.dir.path())
+            .args(args)
+            .stdout(stdout)
+            .stderr(stderr)
+            .output()
+            .unwrap()
+    };
+    let full = || Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap());
+    if Path::new("/dev/full").exists() {
+        for args in [&["diff", "a.exr", "a.exr"][..], &["diff", "a.exr", "a.exr", "--json"], &["--help"], &["--version"]] {
+            let o = run(args, full(), Stdio::piped());
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(1), "{args:?} > /dev/full: {err}");
+            assert!(!err.contains("panicked"), "{err}");
+        }
+        let o = run(&["diff", "a.exr", "a.exr"], full(), Stdio::piped());
+        assert!(String::from_utf8_lossy(&o.stderr).contains("cannot write standard output: No space left"));
+        // Messages on a full stderr are dropped; the exit code is the command's own.
+        for (args, code) in [
+            (&["merge", "a.exr", "-o", "m.exr"][..], 0),
+            (&["render", "scene.toml", "-o", "r.exr"], 0),
+            (&["render", "scene.toml", "-o", "r.exr", "--frames", "1-2"], 2),
+            (&["merge", "a.exr", "-o", "a.exr"], 2),
+            (&["diff", "a.exr", "missing.exr"], 2),
+            (&["render", "no_such.toml"], 2),
+        ] {
+            let o = run(args, Stdio::null(), full());
+            assert_eq!(o.status.code(), Some(code), "{args:?} 2> /dev/full");
+        }
+    }
+    // A closed pipe on stdout.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_staa"))
+        .current_dir(s.dir.path())
+        .args(["diff", "a.exr", "a.exr"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "diff | (closed): {err}");
+    assert!(err.contains("cannot write standard output") && !err.contains("panicked"), "{err}");
+}

@@ -329,7 +329,7 @@ fn merge_refuses_crops_that_do_not_fit() {
     assert!(out.exists());
     // The output may not be an input.
     let e = fails_2(d, &["merge", "-o", p(&top), p(&top), p(&bottom)]);
-    assert!(e.contains("also one of the inputs"), "{e}");
+    assert!(e.contains("would overwrite an input"), "{e}");
 }
 
 // ---------------------------------------------------------------------------

@@ -77,7 +77,7 @@ pub(super) fn run(args: &BenchArgs) -> Result<()> {
         command,
     };
     let rows = crate::bench::run(&opts)?;
-    eprintln!("staa bench: {} configurations; wrote {}", rows.len(), opts.out_dir.join("BENCHMARKS.md").display());
+    super::note(&format!("staa bench: {} configurations; wrote {}", rows.len(), opts.out_dir.join("BENCHMARKS.md").display()));
     Ok(())
 }
 

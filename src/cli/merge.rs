@@ -1,10 +1,13 @@
 //! `staa merge CROP.exr... -o FULL.exr`: reads crop files written by
 //! `staa render --crop`, assembles them with [`staa::output::merge_crops`] (same
-//! display window and channels, no overlaps, no gaps) and writes the full frame
-//! atomically. Reads the inputs, writes only the output.
+//! display window and channels, same scene fingerprint, no overlaps, no gaps) and
+//! writes the full frame atomically. The output is checked before any input is read
+//! (it can take a file; it is none of the inputs, compared as files). Reads the
+//! inputs, writes only the output (and messages on stderr).
 
-use staa::output;
-use staa::{Error, Result};
+use super::outputs::{Inputs, Origin, Output};
+use staa::output::{self, OutputSet};
+use staa::Result;
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -24,28 +27,30 @@ pub(super) struct MergeArgs {
 
 pub(super) fn run(args: &MergeArgs) -> Result<()> {
     let start = Instant::now();
-    if args.inputs.iter().any(|p| p == &args.output) {
-        return Err(Error::invalid(format!(
-            "-o {}: the output is also one of the inputs",
-            args.output.display()
-        )));
+    let out = Output::resolve(&Origin::Flag("-o"), &args.output)?;
+    let mut inputs = Inputs::default();
+    for p in &args.inputs {
+        inputs.add(p, "the crop");
     }
+    inputs.check(&out)?;
     let mut parts = Vec::with_capacity(args.inputs.len());
     for path in &args.inputs {
         let im = output::read_exr(path)?;
         parts.push((path.clone(), im));
     }
     let merged = output::merge_crops(&parts)?;
-    output::write_exr(&args.output, &merged)?;
+    let mut set = OutputSet::new();
+    set.stage_exr(&out.target, &merged)?;
+    set.commit()?;
     if !args.quiet {
-        eprintln!(
+        super::note(&format!(
             "staa: merged {} crops into {} ({}x{}) in {:.2} s",
             parts.len(),
             args.output.display(),
             merged.width,
             merged.height,
             start.elapsed().as_secs_f64()
-        );
+        ));
     }
     Ok(())
 }

@@ -89,12 +89,8 @@ impl Progress {
     /// Prints a line on stderr without breaking the bar.
     pub(crate) fn message(&self, line: &str) {
         match &self.mode {
-            Mode::Bar(bar) => bar.suspend(|| eprintln!("{line}")),
-            _ => {
-                let mut err = std::io::stderr().lock();
-                let _ = writeln!(err, "{line}");
-                let _ = err.flush();
-            }
+            Mode::Bar(bar) => bar.suspend(|| super::note(line)),
+            _ => super::note(line),
         }
     }
 

@@ -12,9 +12,10 @@
 //! Touches: the scene file and what it references (reading), the output files, stderr.
 
 use super::frames::{check_pattern, frame_path, parse_frames};
+use super::outputs::{Distinct, Inputs, Origin, Output};
 use super::progress::Progress;
 use staa::accel;
-use staa::output::{self, AttrValue, Channel, Image, Window};
+use staa::output::{AttrValue, Channel, Image, OutputSet, Window};
 use staa::render::film::Rect;
 use staa::render::{self, Channel as FrameChannel, RenderOptions, RenderOutput};
 use staa::scene::{AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
@@ -215,16 +216,27 @@ pub(crate) fn parse_crop(s: &str) -> Result<Rect> {
     Ok(Rect::new(x0, y0, x1, y1))
 }
 
-/// The output name (pattern) when `-o` is not given.
-fn default_output(args: &RenderArgs, scene: &SceneDescription) -> PathBuf {
+/// The output name (pattern) when `-o` is not given, and where it came from.
+fn default_output(args: &RenderArgs, scene: &SceneDescription) -> (PathBuf, Origin) {
     if let Some(p) = &scene.outputs().path {
-        return p.clone();
+        return (p.clone(), Origin::Scene(scene.outputs().path_origin.clone()));
     }
     let stem = args.scene.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "staa".into());
-    if args.frames.is_some() {
-        PathBuf::from(format!("{stem}.####.exr"))
-    } else {
-        PathBuf::from(format!("{stem}.exr"))
+    let name = if args.frames.is_some() { format!("{stem}.####.exr") } else { format!("{stem}.exr") };
+    (PathBuf::from(name), Origin::Default)
+}
+
+/// The files one frame writes, checked (see `outputs.rs`).
+struct FrameOutputs {
+    exr: Output,
+    heatmap: Option<Output>,
+    preview: Option<Output>,
+    stats: Option<Output>,
+}
+
+impl FrameOutputs {
+    fn iter(&self) -> impl Iterator<Item = &Output> {
+        std::iter::once(&self.exr).chain(&self.heatmap).chain(&self.preview).chain(&self.stats)
     }
 }
 
@@ -250,9 +262,31 @@ struct Job<'a> {
     count: usize,
     /// Whether --frames was given (frame numbers appear in messages and headers).
     framed: bool,
+    /// Where the EXR's name (pattern) came from.
+    exr_origin: Origin,
 }
 
 impl Job<'_> {
+    /// The outputs of `frame`, whose EXR is `exr`, resolved and checked against
+    /// each other (not yet against the scene's inputs).
+    fn outputs(&self, frame: Option<u32>, exr: &Path) -> Result<FrameOutputs> {
+        let args = self.args;
+        let side = |flag: &'static str, pattern: &Option<PathBuf>| -> Result<Option<Output>> {
+            pattern.as_ref().map(|p| Output::resolve(&Origin::Flag(flag), &path_for(p, frame)?)).transpose()
+        };
+        let outs = FrameOutputs {
+            exr: Output::resolve(&self.exr_origin, exr)?,
+            heatmap: side("--heatmap", &args.heatmap)?,
+            preview: side("--preview", &args.preview)?,
+            stats: side("--stats", &args.stats)?,
+        };
+        let mut distinct = Distinct::default();
+        for o in outs.iter() {
+            distinct.add(o, "")?;
+        }
+        Ok(outs)
+    }
+
     fn frame_label(&self, frame: Option<u32>) -> String {
         frame.map(|f| format!(" of frame {f}")).unwrap_or_default()
     }
@@ -271,6 +305,15 @@ impl Job<'_> {
     /// and `load_seconds` how long getting its scene took.
     fn frame(&self, index: usize, frame: Option<u32>, scene: Scene, out_path: &Path, wall: Instant, load_seconds: f64) -> Result<()> {
         let args = self.args;
+        // Resolved again (the job checked them before its first frame): what is at
+        // the paths may have changed since.
+        let outs = self.outputs(frame, out_path)?;
+        let mut inputs = Inputs::default();
+        inputs.add(&args.scene, "the scene file");
+        inputs.add_scene(&scene.inputs);
+        for o in outs.iter() {
+            inputs.check(o)?;
+        }
         let s = &scene.settings;
         if let Some(c) = self.crop {
             if c.x1 > s.width || c.y1 > s.height {
@@ -312,27 +355,29 @@ impl Job<'_> {
             Err(e) => return Err(e),
         };
 
+        // Every output to its temporary first, then all renamed into place: a
+        // failure leaves none of this frame's files.
         let t = Instant::now();
         let mut image = to_image(&scene, accel.name(), &out, frame);
-        if let Some(p) = &args.heatmap {
-            write_heatmap(&path_for(p, frame)?, &image)?;
+        let mut set = OutputSet::new();
+        if let Some(h) = &outs.heatmap {
+            let (values, width, height) = heatmap_values(&image)?;
+            set.stage_heatmap_png(&h.target, &values, width, height)?;
         }
         if !write_samples {
             let counts = [FrameChannel::SamplesVisibility, FrameChannel::SamplesShading].map(FrameChannel::name);
             image.channels.retain(|c| !counts.contains(&c.name.as_str()));
         }
-        output::write_exr(out_path, &image)?;
-        let preview = args.preview.as_ref().map(|p| path_for(p, frame)).transpose()?;
-        if let Some(p) = &preview {
-            output::write_png_preview(p, &image)?;
+        set.stage_exr(&outs.exr.target, &image)?;
+        if let Some(p) = &outs.preview {
+            set.stage_png_preview(&p.target, &image)?;
         }
         let write_seconds = t.elapsed().as_secs_f64();
-
-        if let Some(stats) = &args.stats {
-            let stats = path_for(stats, frame)?;
+        if let Some(st) = &outs.stats {
             let json = stats_json(&scene, accel.as_ref(), &out, frame, wall.elapsed().as_secs_f64(), load_seconds, accel_seconds, write_seconds);
-            write_text_atomic(&stats, &json)?;
+            set.stage_text(&st.target, &json)?;
         }
+        set.commit()?;
         if !args.quiet {
             let w = out.frame.window;
             let crop = if self.crop.is_some() { format!(", crop {},{},{},{}", w.x0, w.y0, w.x1, w.y1) } else { String::new() };
@@ -396,6 +441,7 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         progress: Arc::new(Progress::new(true, 1)),
         count: 0,
         framed: frames.is_some(),
+        exr_origin: Origin::Flag("-o"),
     };
 
     // The scene, read and loaded once for every frame: here when the output name
@@ -406,9 +452,13 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         Some(o) => o.clone(),
         None => {
             let d = SceneDescription::load(&args.scene, &overrides)?;
-            let p = default_output(args, &d);
-            check_pattern("the output path", &p, n_frames)?;
+            let (p, origin) = default_output(args, &d);
+            check_pattern("the output path", &p, n_frames).map_err(|e| match (&origin, e) {
+                (Origin::Scene(o), Error::Invalid { message, .. }) => Error::Invalid { at: o.at.clone(), message },
+                (_, e) => e,
+            })?;
             description = Some(d);
+            job.exr_origin = origin;
             p
         }
     };
@@ -419,18 +469,39 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         if args.skip_existing && out.exists() {
             if !args.quiet {
                 let what = frame.map(|f| format!("frame {f}")).unwrap_or_else(|| "the render".into());
-                eprintln!("staa: skipping {what}: {} exists", out.display());
+                super::note(&format!("staa: skipping {what}: {} exists", out.display()));
             }
         } else {
             todo.push((frame, out));
         }
     }
     job.count = todo.len();
-    job.progress = Arc::new(Progress::new(args.quiet, todo.len()));
+
     if description.is_none() && !todo.is_empty() {
         loading = Instant::now();
         description = Some(SceneDescription::load(&args.scene, &overrides)?);
     }
+
+    // Every output of every frame checked before anything is rendered: each can
+    // take a file, none is an input (the scene file, the OBJ and PNG files it
+    // read), no two are one file.
+    let mut inputs = Inputs::default();
+    inputs.add(&args.scene, "the scene file");
+    if let Some(d) = &description {
+        inputs.add_scene(&d.inputs());
+    }
+    let mut distinct = Distinct::default();
+    for (frame, out) in &todo {
+        let label = match frame {
+            Some(f) if todo.len() > 1 => format!("frame {f}'s "),
+            _ => String::new(),
+        };
+        for o in job.outputs(*frame, out)?.iter() {
+            inputs.check(o)?;
+            distinct.add(o, &label)?;
+        }
+    }
+    job.progress = Arc::new(Progress::new(args.quiet, todo.len()));
     let mut load_seconds = loading.elapsed().as_secs_f64();
 
     for (index, (frame, out)) in todo.iter().enumerate() {
@@ -459,21 +530,21 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         if let Err(e) = result {
             job.progress.clear();
             if let (Some(f), false) = (frame, matches!(e, Error::Aborted(_))) {
-                eprintln!("staa: frame {f} failed ({index} of {} frames written before it)", job.count);
+                super::note(&format!("staa: frame {f} failed ({index} of {} frames written before it)", job.count));
             }
             return Err(e);
         }
     }
     job.progress.finish();
     if job.framed && !args.quiet && job.count > 1 {
-        eprintln!("staa: {} frames written in {:.2} s", job.count, start.elapsed().as_secs_f64());
+        super::note(&format!("staa: {} frames written in {:.2} s", job.count, start.elapsed().as_secs_f64()));
     }
     Ok(())
 }
 
 /// Visibility | shading sample counts side by side, each scaled to its maximum
-/// (a one-pixel magenta column between them).
-fn write_heatmap(path: &Path, image: &Image) -> Result<()> {
+/// (a one-pixel magenta column between them): the values, width and height.
+fn heatmap_values(image: &Image) -> Result<(Vec<f32>, usize, usize)> {
     let (w, h) = (image.width, image.height);
     let (Some(vis), Some(shade)) =
         (image.channel(FrameChannel::SamplesVisibility.name()), image.channel(FrameChannel::SamplesShading.name()))
@@ -492,7 +563,7 @@ fn write_heatmap(path: &Path, image: &Image) -> Result<()> {
         values.push(f32::NAN);
         values.extend_from_slice(&shade[y * w..(y + 1) * w]);
     }
-    output::write_heatmap_png(path, &values, width, h)
+    Ok((values, width, h))
 }
 
 fn to_image(scene: &Scene, accel_name: &str, out: &RenderOutput, frame: Option<u32>) -> Image {
@@ -562,21 +633,6 @@ fn stats_json(
         "counters": counters,
     });
     serde_json::to_string_pretty(&json).unwrap_or_default() + "\n"
-}
-
-/// Writes a small text file through a temporary name and a rename.
-fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "stats".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::write(path, e)
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::write(path, e)
-    })
 }
 
 #[cfg(test)]

@@ -4,15 +4,17 @@
 //! so a crash never leaves a truncated image where a good one, or none, was.
 //!
 //! Notes: the temporary file is `.<name>.<pid>.<n>.staa-tmp` beside the target (the
-//! same file system, so the rename is atomic on POSIX). A symlink at the target is
-//! replaced by the new file, not written through. After the rename the directory is
-//! fsynced so the rename itself survives a power loss; file systems that cannot
-//! fsync a directory are tolerated (that step is best-effort).
+//! same file system, so the rename is atomic on POSIX). This layer takes the target
+//! as a plain file path; what an output path really names (a symlink to follow, a
+//! device to write through, a folder to refuse) is decided before, in `target.rs`.
+//! Writing is split in two steps, [`StagedFile::write`] and [`StagedFile::commit`],
+//! so that several outputs can all be written before any is renamed into place.
+//! After the rename the directory is fsynced so the rename itself survives a power
+//! loss; file systems that cannot fsync a directory are tolerated (that step is
+//! best-effort).
 
 use std::fs::{self, File, OpenOptions};
-#[cfg(test)]
-use std::io::Write;
-use std::io::{BufWriter, ErrorKind};
+use std::io::{BufWriter, ErrorKind, Seek, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -37,43 +39,82 @@ impl Drop for TempGuard {
     }
 }
 
-/// Writes `path` atomically. `encode` writes the whole content into the buffered
-/// temporary file; its errors are returned as they are (after the cleanup). I/O
-/// failures of the surrounding steps are [`Error::Write`] naming `path`.
-pub(crate) fn write_atomically(
-    path: &Path,
-    encode: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
-) -> Result<()> {
-    let file_name = path.file_name().ok_or_else(|| {
-        Error::write(
-            path,
-            std::io::Error::new(ErrorKind::InvalidInput, "not a file path"),
-        )
-    })?;
-    let dir = match path.parent() {
+/// A writer the encoders accept: a buffered temporary file, or memory for an output
+/// that is streamed to a device (OpenEXR needs `Seek` to write its offset table).
+pub(crate) trait WriteSeek: Write + Seek {}
+impl<T: Write + Seek + ?Sized> WriteSeek for T {}
+
+/// A file written completely to a temporary name beside its target, flushed and
+/// fsynced, but not yet renamed over it. Dropped without [`StagedFile::commit`],
+/// the temporary is removed and the target is untouched.
+pub(crate) struct StagedFile {
+    guard: TempGuard,
+    target: PathBuf,
+    /// The path named in messages (what the user wrote).
+    shown: PathBuf,
+}
+
+impl StagedFile {
+    /// Writes the temporary for `target` (a file path; its folder must exist).
+    /// `encode` writes the whole content; its errors are returned as they are
+    /// (after the cleanup). I/O failures of the surrounding steps are
+    /// [`Error::Write`] naming `shown`.
+    pub(crate) fn write(
+        target: &Path,
+        shown: &Path,
+        encode: impl FnOnce(&mut dyn WriteSeek) -> Result<()>,
+    ) -> Result<StagedFile> {
+        let file_name = target.file_name().ok_or_else(|| {
+            Error::write(shown, std::io::Error::new(ErrorKind::InvalidInput, "not a file path"))
+        })?;
+        let dir = dir_of(target);
+        let (file, guard) =
+            create_temp(dir, &file_name.to_string_lossy()).map_err(|e| Error::write(shown, e))?;
+        let mut writer = BufWriter::new(file);
+        encode(&mut writer)?;
+        let file = writer
+            .into_inner()
+            .map_err(|e| Error::write(shown, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::write(shown, e))?;
+        drop(file);
+        Ok(StagedFile { guard, target: target.to_path_buf(), shown: shown.to_path_buf() })
+    }
+
+    /// Renames the temporary over the target and makes the rename durable (the
+    /// folder's fsync is best-effort: not every file system allows it).
+    pub(crate) fn commit(mut self) -> Result<()> {
+        fs::rename(&self.guard.path, &self.target).map_err(|e| Error::write(&self.shown, e))?;
+        self.guard.armed = false;
+        if let Ok(d) = File::open(dir_of(&self.target)) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+}
+
+/// The folder a file path is in (`.` for a bare name).
+fn dir_of(path: &Path) -> &Path {
+    match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
-    };
-
-    let (file, mut guard) =
-        create_temp(dir, &file_name.to_string_lossy()).map_err(|e| Error::write(path, e))?;
-
-    let mut writer = BufWriter::new(file);
-    encode(&mut writer)?;
-    let file = writer
-        .into_inner()
-        .map_err(|e| Error::write(path, e.into_error()))?;
-    file.sync_all().map_err(|e| Error::write(path, e))?;
-    drop(file);
-
-    fs::rename(&guard.path, path).map_err(|e| Error::write(path, e))?;
-    guard.armed = false;
-
-    // Make the rename durable. Best-effort: not every file system allows it.
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
     }
-    Ok(())
+}
+
+/// Writes `path` atomically: [`StagedFile::write`], then [`StagedFile::commit`].
+/// `path` is taken as a plain file path (a symlink there is replaced; see
+/// `target.rs` for what staa's outputs do with links and devices).
+#[cfg(test)]
+pub(crate) fn write_atomically(
+    path: &Path,
+    encode: impl FnOnce(&mut dyn WriteSeek) -> Result<()>,
+) -> Result<()> {
+    StagedFile::write(path, path, encode)?.commit()
+}
+
+/// Probes whether a temporary file can be created in `dir` (permissions, a
+/// read-only file system) by creating one and removing it at once.
+pub(crate) fn probe_dir(dir: &Path) -> std::io::Result<()> {
+    create_temp(dir, "probe").map(drop)
 }
 
 fn create_temp(dir: &Path, name: &str) -> std::io::Result<(File, TempGuard)> {

@@ -39,8 +39,9 @@ use ::exr::prelude::{
     ReadChannels, ReadLayers, SmallVec, Vec2, WritableImage,
 };
 
-use super::atomic::write_atomically;
+use super::atomic::WriteSeek;
 use super::image::{AttrValue, Channel, Image, Window};
+use super::target::{write_one, OutputSet, Target};
 use crate::{Error, Result};
 
 /// The encoding every staa EXR uses (see the module documentation).
@@ -61,11 +62,26 @@ fn untext(t: &ExrText) -> String {
 
 /// Writes `image` as a single-part scan-line OpenEXR file (see the module
 /// documentation for the exact layout), atomically: on any error no file, or the
-/// previous file, is left at `path`.
+/// previous file, is left at `path`. What `path` may be (a symlink is followed, a
+/// character device or FIFO written through) is `target.rs`'s rule.
 ///
-/// Errors: [`Error::Write`] for I/O failures, [`Error::Internal`] for an image that
-/// breaks [`Image::validate`], a reserved attribute name, or an encoder failure.
+/// Errors: [`Error::Write`] for I/O failures and paths that cannot be an output,
+/// [`Error::Internal`] for an image that breaks [`Image::validate`], a reserved
+/// attribute name, or an encoder failure.
 pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
+    write_one(path, |w| encode_exr(image, path, w))
+}
+
+impl OutputSet {
+    /// Stages `image` as an OpenEXR file at `target` (see [`write_exr`]).
+    pub fn stage_exr(&mut self, target: &Target, image: &Image) -> Result<()> {
+        let shown = target.shown().to_path_buf();
+        self.stage(target, |w| encode_exr(image, &shown, w))
+    }
+}
+
+/// Encodes `image` into `w`; `path` names the output in messages.
+fn encode_exr(image: &Image, path: &Path, w: &mut dyn WriteSeek) -> Result<()> {
     image.validate()?;
     if image.channels.is_empty() {
         return Err(Error::Internal(format!(
@@ -117,11 +133,9 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
         layer,
     );
 
-    write_atomically(path, |w| {
-        exr_image.write().to_buffered(&mut *w).map_err(|e| match e {
-            ::exr::error::Error::Io(io) => Error::write(path, io),
-            other => Error::Internal(format!("encoding {}: {other}", path.display())),
-        })
+    exr_image.write().to_buffered(w).map_err(|e| match e {
+        ::exr::error::Error::Io(io) => Error::write(path, io),
+        other => Error::Internal(format!("encoding {}: {other}", path.display())),
     })
 }
 

@@ -4,8 +4,8 @@
 //! that compositing tools must read, and the CLI and the tests compare renders
 //! against references. This module owns every byte staa writes to an image file.
 //!
-//! What it may touch: the file system (only the output path and a temporary file
-//! beside it), the `exr` and `png` crates. It knows nothing of scenes or rendering;
+//! What it may touch: the file system (only the output paths and temporary files
+//! beside them; the inputs it is asked to read), the `exr` and `png` crates. It knows nothing of scenes or rendering;
 //! the renderer hands it an [`Image`] of named `f32` channels.
 //!
 //! How the parts relate:
@@ -22,6 +22,10 @@
 //! * `atomic.rs` — every file is written to a temporary file in the target's
 //!   directory, fsynced and renamed over the target, so a crash or an error never
 //!   leaves a truncated image behind.
+//! * [`Target`] / [`OutputSet`] (in `target.rs`) — what an output path names (a
+//!   file, a symlink to follow, a device or FIFO to write through, something to
+//!   refuse), checked before rendering; files compared by device and inode; a
+//!   frame's outputs staged and committed together, all or nothing.
 
 mod atomic;
 mod diff;
@@ -29,6 +33,7 @@ mod exr_file;
 mod image;
 mod merge;
 mod png_file;
+mod target;
 
 pub use diff::{abs_diff_map, diff, DiffStats};
 pub use exr_file::{read_exr, write_exr};
@@ -37,3 +42,4 @@ pub use merge::{merge_crops, RENDER_SECONDS};
 pub use png_file::{
     heatmap_colour, linear_to_srgb, linear_to_srgb8, write_heatmap_png, write_png_preview,
 };
+pub use target::{check_name, file_id, FileId, OutputSet, Target};

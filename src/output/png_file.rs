@@ -15,12 +15,10 @@
 //!
 //! Both are written atomically (see `atomic.rs`).
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 
-use super::atomic::write_atomically;
 use super::image::Image;
+use super::target::{write_one, OutputSet, Target};
 use crate::{Error, Result};
 
 /// The sRGB transfer function (linear → encoded), on `[0, 1]` after clamping;
@@ -45,6 +43,35 @@ pub fn linear_to_srgb8(c: f32) -> u8 {
 /// Errors: [`Error::Invalid`] if a colour channel is missing, [`Error::Write`] on
 /// I/O failure, [`Error::Internal`] for an image that breaks [`Image::validate`].
 pub fn write_png_preview(path: &Path, image: &Image) -> Result<()> {
+    let png = preview_rgb8(image)?;
+    write_one(path, |w| png.encode(path, w))
+}
+
+/// Writes `values` (row-major, `width * height`, row 0 at the top) as a colour-ramp
+/// PNG, scaled by the largest finite value (see the module documentation). Meant for
+/// sample-count maps and [`super::abs_diff_map`].
+pub fn write_heatmap_png(path: &Path, values: &[f32], width: usize, height: usize) -> Result<()> {
+    let png = heatmap_rgb8(values, width, height)?;
+    write_one(path, |w| png.encode(path, w))
+}
+
+impl OutputSet {
+    /// Stages the preview of `image` at `target` (see [`write_png_preview`]).
+    pub fn stage_png_preview(&mut self, target: &Target, image: &Image) -> Result<()> {
+        let png = preview_rgb8(image)?;
+        let shown = target.shown().to_path_buf();
+        self.stage(target, |w| png.encode(&shown, w))
+    }
+
+    /// Stages a heat map at `target` (see [`write_heatmap_png`]).
+    pub fn stage_heatmap_png(&mut self, target: &Target, values: &[f32], width: usize, height: usize) -> Result<()> {
+        let png = heatmap_rgb8(values, width, height)?;
+        let shown = target.shown().to_path_buf();
+        self.stage(target, |w| png.encode(&shown, w))
+    }
+}
+
+fn preview_rgb8(image: &Image) -> Result<Rgb8> {
     image.validate()?;
     let get = |name: &str| {
         image.channel(name).ok_or_else(|| {
@@ -62,7 +89,7 @@ pub fn write_png_preview(path: &Path, image: &Image) -> Result<()> {
             linear_to_srgb8(b[i]),
         ]);
     }
-    write_rgb8(path, image.width, image.height, &rgb, &[])
+    Rgb8::new(image.width, image.height, rgb, Vec::new())
 }
 
 /// The viridis ramp, 9 stops at `t = 0, 1/8, ..., 1`, in sRGB 8-bit.
@@ -90,10 +117,7 @@ pub fn heatmap_colour(t: f32) -> [u8; 3] {
     [0, 1, 2].map(|k| (a[k] + (b[k] - a[k]) * f + 0.5).floor().clamp(0.0, 255.0) as u8)
 }
 
-/// Writes `values` (row-major, `width * height`, row 0 at the top) as a colour-ramp
-/// PNG, scaled by the largest finite value (see the module documentation). Meant for
-/// sample-count maps and [`super::abs_diff_map`].
-pub fn write_heatmap_png(path: &Path, values: &[f32], width: usize, height: usize) -> Result<()> {
+fn heatmap_rgb8(values: &[f32], width: usize, height: usize) -> Result<Rgb8> {
     if width.checked_mul(height) != Some(values.len()) {
         return Err(Error::Internal(format!(
             "heat map of {}x{} pixels given {} values",
@@ -119,50 +143,51 @@ pub fn write_heatmap_png(path: &Path, values: &[f32], width: usize, height: usiz
         };
         rgb.extend_from_slice(&heatmap_colour(t));
     }
-    write_rgb8(
-        path,
-        width,
-        height,
-        &rgb,
-        &[("staa:heatmap-max", format!("{max}"))],
-    )
+    Rgb8::new(width, height, rgb, vec![("staa:heatmap-max", format!("{max}"))])
 }
 
-fn write_rgb8(
-    path: &Path,
-    width: usize,
-    height: usize,
-    rgb: &[u8],
-    text: &[(&str, String)],
-) -> Result<()> {
-    let dims = (u32::try_from(width), u32::try_from(height));
-    let (Ok(w), Ok(h)) = dims else {
-        return Err(Error::Internal(format!(
-            "{width}x{height} is too large for a PNG"
-        )));
-    };
-    if w == 0 || h == 0 {
-        return Err(Error::Internal(format!(
-            "cannot write an empty {width}x{height} PNG"
-        )));
+/// An 8-bit RGB PNG ready to encode.
+struct Rgb8 {
+    width: u32,
+    height: u32,
+    rgb: Vec<u8>,
+    text: Vec<(&'static str, String)>,
+}
+
+impl Rgb8 {
+    fn new(width: usize, height: usize, rgb: Vec<u8>, text: Vec<(&'static str, String)>) -> Result<Rgb8> {
+        let dims = (u32::try_from(width), u32::try_from(height));
+        let (Ok(w), Ok(h)) = dims else {
+            return Err(Error::Internal(format!(
+                "{width}x{height} is too large for a PNG"
+            )));
+        };
+        if w == 0 || h == 0 {
+            return Err(Error::Internal(format!(
+                "cannot write an empty {width}x{height} PNG"
+            )));
+        }
+        Ok(Rgb8 { width: w, height: h, rgb, text })
     }
-    let encoding_error = |e: png::EncodingError| match e {
-        png::EncodingError::IoError(io) => Error::write(path, io),
-        other => Error::Internal(format!("encoding {}: {other}", path.display())),
-    };
-    write_atomically(path, |out: &mut BufWriter<File>| {
-        let mut enc = png::Encoder::new(&mut *out, w, h);
+
+    /// Encodes into `out`; `path` names the output in messages.
+    fn encode(&self, path: &Path, out: &mut dyn std::io::Write) -> Result<()> {
+        let encoding_error = |e: png::EncodingError| match e {
+            png::EncodingError::IoError(io) => Error::write(path, io),
+            other => Error::Internal(format!("encoding {}: {other}", path.display())),
+        };
+        let mut enc = png::Encoder::new(out, self.width, self.height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        for (k, v) in text {
+        for (k, v) in &self.text {
             enc.add_text_chunk((*k).to_string(), v.clone())
                 .map_err(encoding_error)?;
         }
         let mut writer = enc.write_header().map_err(encoding_error)?;
-        writer.write_image_data(rgb).map_err(encoding_error)?;
+        writer.write_image_data(&self.rgb).map_err(encoding_error)?;
         writer.finish().map_err(encoding_error)
-    })
+    }
 }
 
 #[cfg(test)]
@@ -238,7 +263,7 @@ mod tests {
     }
 
     fn decode(path: &Path) -> (png::OutputInfo, Vec<u8>, Vec<(String, String)>) {
-        let dec = png::Decoder::new(std::io::BufReader::new(File::open(path).unwrap()));
+        let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
         let mut reader = dec.read_info().unwrap();
         let mut buf = vec![0; reader.output_buffer_size().unwrap()];
         let info = reader.next_frame(&mut buf).unwrap();

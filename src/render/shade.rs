@@ -228,6 +228,7 @@ mod tests {
             background: Rgb::ZERO,
             settings: RenderSettings::default(),
             outputs: Outputs::default(),
+            inputs: Vec::new(),
         }
     }
 

@@ -381,7 +381,16 @@ impl SceneDescription {
             background: self.background,
             settings: self.settings.clone(),
             outputs: self.outputs.clone(),
+            inputs: self.inputs(),
         })
+    }
+
+    /// The files the scene read besides the scene file (OBJ meshes, textures),
+    /// sorted: an output must not replace one.
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        let mut inputs: Vec<PathBuf> = self.ld.objs.keys().chain(self.ld.textures.keys()).cloned().collect();
+        inputs.sort();
+        inputs
     }
 }
 

@@ -32,7 +32,9 @@ pub use load::{load_scene, load_scene_str, Overrides, SceneDescription};
 pub use material::{Albedo, Material, Specular};
 pub use object::Object;
 pub use parse::SceneFile;
-pub use settings::{AccelKind, Aov, Aovs, Method, Outputs, PixelFilter, PixelFilterKind, RenderSettings, TemporalFilter};
+pub use settings::{AccelKind, Aov, Aovs, Method, Outputs, PixelFilter, PixelFilterKind, RenderSettings, TemporalFilter,
+    ValueOrigin,
+};
 pub use texture::Texture;
 
 use crate::geometry::Shutter;
@@ -55,6 +57,9 @@ pub struct Scene {
     pub background: Rgb,
     pub settings: RenderSettings,
     pub outputs: Outputs,
+    /// The files the scene read besides the scene file (OBJ meshes, textures),
+    /// resolved against the scene's folder: an output must not replace one.
+    pub inputs: Vec<PathBuf>,
 }
 
 impl Scene {

@@ -5,6 +5,7 @@
 use super::load::{Loader, GIB};
 use super::parse::{Num, Splat3};
 use super::source::KeyPath;
+use crate::error::{Error, Location};
 use crate::Result;
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -235,9 +236,40 @@ impl Aovs {
 /// The `[output]` table.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Outputs {
-    /// Default EXR path (the command line's `-o` wins).
+    /// Default EXR path (the command line's `-o` wins), resolved against the
+    /// scene's folder.
     pub path: Option<PathBuf>,
+    /// Where `path` was written, for messages about it found after loading (the
+    /// CLI checks output paths before rendering).
+    pub path_origin: ValueOrigin,
     pub aovs: Aovs,
+}
+
+/// Where a value of the scene came from: the scene file and line, or the `--set`
+/// override that supplied it. For errors about a value that only the caller can
+/// check (an output path), in the loader's format.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ValueOrigin {
+    /// The scene file and the value's line (no line when a `--set` supplied it).
+    pub at: Option<Location>,
+    /// The dotted key, e.g. `output.path`.
+    pub key: String,
+    /// The command-line override that supplied it, as written (`--set key=value`),
+    /// if one did.
+    pub set: Option<String>,
+    /// The value as written (a string value's text), for quoting it.
+    pub text: String,
+}
+
+impl ValueOrigin {
+    /// An [`Error::Invalid`] about the value: at its line, or naming the override.
+    pub fn error(&self, message: impl std::fmt::Display) -> Error {
+        let message = match &self.set {
+            Some(o) => format!("{o}: {}: {message}", self.key),
+            None => format!("{}: {message}", self.key),
+        };
+        Error::Invalid { at: self.at.clone(), message }
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -487,7 +519,15 @@ pub(super) fn load_outputs(ld: &Loader, o: &OutputSpec) -> Outputs {
     for a in o.aovs.iter().flatten() {
         aovs.add(*a);
     }
-    Outputs { path: o.path.as_deref().map(|p| ld.src.resolve(p)), aovs }
+    let key = KeyPath::root().key("output").key("path");
+    let (at, set) = ld.src.location(&key);
+    let path_origin = ValueOrigin {
+        at: Some(at),
+        key: key.to_string(),
+        set: set.map(|o| o.origin.clone()),
+        text: o.path.clone().unwrap_or_default(),
+    };
+    Outputs { path: o.path.as_deref().map(|p| ld.src.resolve(p)), path_origin, aovs }
 }
 
 #[cfg(test)]

@@ -76,6 +76,7 @@ pub fn scene(objects: Vec<Object>) -> Scene {
         background: Vec3::ZERO,
         settings: RenderSettings::default(),
         outputs: Outputs::default(),
+        inputs: Vec::new(),
     }
 }
 

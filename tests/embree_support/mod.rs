@@ -65,6 +65,7 @@ pub fn scene_of(objects: Vec<Object>) -> Scene {
         background: Vec3::ZERO,
         settings: RenderSettings::default(),
         outputs: Outputs::default(),
+        inputs: Vec::new(),
     }
 }
 

@@ -7,6 +7,7 @@
 //! specific about devices lives here, so a move to Embree 4 changes this file, not
 //! its callers.
 
+use std::io::Write;
 use super::sys;
 use crate::{Error, Result};
 use std::ffi::{c_char, c_void, CStr};
@@ -80,8 +81,11 @@ impl Drop for DeviceInner {
         // Errors nobody checked (e.g. raised while releasing objects) are printed
         // rather than lost: there is no caller left to return them to.
         let errors = self.shared.errors.get_mut().map(std::mem::take).unwrap_or_default();
+        // Written without `eprintln!`, which panics when stderr fails (a panic
+        // in a destructor could abort).
+        let mut err = std::io::stderr().lock();
         for e in errors {
-            eprintln!("staa: embree: {e}");
+            let _ = writeln!(err, "staa: embree: {e}");
         }
     }
 }

@@ -269,6 +269,7 @@ mod tests {
             background: Vec3::ZERO,
             settings: RenderSettings::default(),
             outputs: Outputs::default(),
+            inputs: Vec::new(),
         }
     }
 
