@@ -763,3 +763,51 @@ fn write_errors_on_stdout_and_stderr_do_not_panic() {
     assert_eq!(o.status.code(), Some(1), "diff | (closed): {err}");
     assert!(err.contains("cannot write standard output") && !err.contains("panicked"), "{err}");
 }
+
+// ---------------------------------------------------------------------------
+// Crafted EXR headers (issue 14, item 7): merge and diff refuse what render could
+// not have written, before allocating it.
+
+/// Overwrites the `box2i` value of header attribute `name` in an EXR file's bytes.
+fn patch_box(bytes: &mut [u8], name: &str, b: [i32; 4]) {
+    let key = [name.as_bytes(), b"\0box2i\0"].concat();
+    let at = bytes.windows(key.len()).position(|w| w == key.as_slice()).expect("attribute") + key.len() + 4;
+    for (i, v) in b.iter().enumerate() {
+        bytes[at + 4 * i..at + 4 * i + 4].copy_from_slice(&v.to_le_bytes());
+    }
+}
+
+#[test]
+fn merge_and_diff_refuse_headers_larger_than_render_allows() {
+    let s = Scratch::new();
+    assert!(s.staa(&["render", "scene.toml", "-o", "small.exr", "--quiet"]).status.success());
+    let small = std::fs::read(s.path("small.exr")).unwrap();
+    let mut cases = Vec::new();
+    // A display window of 100000² around a 6 × 4 crop (merge would allocate 10 GB).
+    let mut b = small.clone();
+    patch_box(&mut b, "displayWindow", [0, 0, 99_999, 99_999]);
+    cases.push(("display.exr", b, "display window is 100000 × 100000"));
+    // A side over 32768 with few pixels.
+    let mut b = small.clone();
+    patch_box(&mut b, "displayWindow", [0, 0, 40_000, 0]);
+    cases.push(("side.exr", b, "40001 × 1"));
+    // A data window of 20000 × 20000 (more pixels than render writes) in a tiny file.
+    let mut b = small.clone();
+    patch_box(&mut b, "dataWindow", [0, 0, 19_999, 19_999]);
+    patch_box(&mut b, "displayWindow", [0, 0, 19_999, 19_999]);
+    cases.push(("data.exr", b, "data window is 20000 × 20000"));
+    let mut failures = Vec::new();
+    for (name, bytes, words) in &cases {
+        std::fs::write(s.path(name), bytes).unwrap();
+        for args in [vec!["merge", name, "-o", "m.exr"], vec!["diff", name, "small.exr"], vec!["diff", "small.exr", name]] {
+            let o = s.staa(&args);
+            let err = String::from_utf8_lossy(&o.stderr);
+            let want = format!("staa: error: {name}: its ");
+            if o.status.code() != Some(2) || !err.starts_with(&want) || !err.contains(words) || !err.contains("limits of staa render") {
+                failures.push(format!("{args:?}: exit {:?}: {err}", o.status.code()));
+            }
+        }
+    }
+    assert!(!s.path("m.exr").exists());
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -298,6 +298,9 @@ fn merge_refuses_crops_that_do_not_fit() {
     let short = part("short.exr", "0,10,30,20", &[]);
     let aovs = part("aovs.exr", "0,10,32,20", &["--set", ALL_AOVS]);
     let seed = part("seed.exr", "0,10,32,20", &["--seed", "7"]);
+    // Another scene with the same settings: only the fingerprint tells them apart.
+    let other_scene = d.join("other_scene.exr");
+    render(&scene("spot_sweep.toml"), &other_scene, "32x20", &["--crop", "0,10,32,20"]);
     let other_res = d.join("other.exr");
     render(&s, &other_res, "32x21", &["--crop", "0,10,32,21"]);
     let sub = tempfile::tempdir().unwrap();
@@ -318,6 +321,9 @@ fn merge_refuses_crops_that_do_not_fit() {
     assert!(e.contains("aovs.exr") && e.contains("channels"), "{e}");
     let e = merge(&[&top, &seed]);
     assert!(e.contains("seed.exr") && e.contains("staa.seed"), "{e}");
+    assert!(e.contains("= \"7\"") && !e.contains("Text("), "no debug text: {e}");
+    let e = merge(&[&top, &other_scene]);
+    assert!(e.contains("other_scene.exr") && e.contains("staa.fingerprint") && e.contains("different scenes or settings"), "{e}");
     let e = merge(&[&top, &other_res]);
     assert!(e.contains("other.exr") && e.contains("32x21"), "{e}");
     let e = merge(&[&top, &d.join("nope.exr")]);

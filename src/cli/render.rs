@@ -577,6 +577,8 @@ fn to_image(scene: &Scene, accel_name: &str, out: &RenderOutput, frame: Option<u
         ("staa.renderSeconds".into(), AttrValue::F32(out.stats.render_seconds as f32)),
         ("staa.accel".into(), AttrValue::Text(accel_name.into())),
         ("staa.version".into(), AttrValue::Text(env!("CARGO_PKG_VERSION").into())),
+        // What the pixels depend on: `staa merge` refuses crops that differ in it.
+        ("staa.fingerprint".into(), AttrValue::Text(scene.fingerprint())),
     ];
     if let Some(frame) = frame {
         // parse_frames keeps frames within i32.

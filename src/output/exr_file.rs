@@ -42,6 +42,7 @@ use ::exr::prelude::{
 use super::atomic::WriteSeek;
 use super::image::{AttrValue, Channel, Image, Window};
 use super::target::{write_one, OutputSet, Target};
+use crate::scene::settings::{MAX_PIXELS, MAX_RESOLUTION};
 use crate::{Error, Result};
 
 /// The encoding every staa EXR uses (see the module documentation).
@@ -150,10 +151,15 @@ fn encode_exr(image: &Image, path: &Path, w: &mut dyn WriteSeek) -> Result<()> {
 /// * Attributes: the custom (non-standard) header attributes of type string, float,
 ///   double and int, sorted by name. Other attribute types are skipped.
 ///
+/// * Size: the header is read first, and an image larger than `staa render` may
+///   write (see [`check_size`]) is refused before any pixel memory is allocated.
+///
 /// Errors: [`Error::Io`] when the file cannot be opened or read,
-/// [`Error::Invalid`] naming the file when it is not a valid OpenEXR file,
-/// [`Error::NotSupported`] for multi-part, deep or subsampled files.
+/// [`Error::Invalid`] naming the file when it is not a valid OpenEXR file or is
+/// too large, [`Error::NotSupported`] for multi-part, deep or subsampled files.
 pub fn read_exr(path: &Path) -> Result<Image> {
+    let meta = ::exr::meta::MetaData::read_from_file(path, false).map_err(|e| read_error(path, e))?;
+    check_size(path, &meta)?;
     let exr_image = ::exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -232,6 +238,50 @@ pub fn read_exr(path: &Path) -> Result<Image> {
     attributes.sort_by(|a, b| a.0.cmp(&b.0));
     image.attributes = attributes;
     Ok(image)
+}
+
+/// Most channels a staa render writes (R, G, B, A, Z and every AOV): with
+/// [`MAX_PIXELS`], the most pixel memory [`read_exr`] allocates.
+pub const MAX_READ_CHANNELS: u64 = 12;
+
+/// Refuses a header whose data or display window exceeds `staa render`'s limits
+/// ([`MAX_RESOLUTION`] per side, [`MAX_PIXELS`] in all) or whose channels would
+/// take more memory than the largest render's ([`MAX_READ_CHANNELS`] float
+/// channels of [`MAX_PIXELS`]): a crafted header must not make `merge` or `diff`
+/// allocate what it claims.
+fn check_size(path: &Path, meta: &::exr::meta::MetaData) -> Result<()> {
+    for h in meta.headers.iter() {
+        let dw = h.shared_attributes.display_window;
+        for (what, w, hh) in [("data window", h.layer_size.0, h.layer_size.1), ("display window", dw.size.0, dw.size.1)] {
+            let (w, hh) = (w as u64, hh as u64);
+            if w > MAX_RESOLUTION as u64 || hh > MAX_RESOLUTION as u64 || w * hh > MAX_PIXELS {
+                return Err(Error::invalid_at(
+                    path,
+                    None,
+                    format!(
+                        "its {what} is {w} × {hh} pixels; staa reads images of at most {MAX_RESOLUTION} pixels per \
+                         side and {MAX_PIXELS} pixels in all (the limits of staa render)"
+                    ),
+                ));
+            }
+        }
+        let (w, hh) = (h.layer_size.0 as u64, h.layer_size.1 as u64);
+        let bytes = h.channels.list.len() as u64 * w * hh * 4;
+        if bytes > MAX_READ_CHANNELS * MAX_PIXELS * 4 {
+            return Err(Error::invalid_at(
+                path,
+                None,
+                format!(
+                    "its {} channels of {w} × {hh} pixels would take {:.1} GiB; staa reads at most {:.0} GiB of pixels \
+                     ({MAX_READ_CHANNELS} float channels of {MAX_PIXELS} pixels, the largest image staa render writes)",
+                    h.channels.list.len(),
+                    bytes as f64 / (1u64 << 30) as f64,
+                    (MAX_READ_CHANNELS * MAX_PIXELS * 4) as f64 / (1u64 << 30) as f64
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// HALF to FLOAT as the OpenEXR library converts: exact for numbers; a NaN keeps

@@ -27,6 +27,19 @@ pub enum AttrValue {
     I32(i32),
 }
 
+/// As a user would write it: text in quotes (escaped like a Rust string), numbers
+/// as numbers (no Rust debug text such as `Text("stochastic")` in messages).
+impl std::fmt::Display for AttrValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AttrValue::Text(s) => write!(f, "{s:?}"),
+            AttrValue::F32(v) => write!(f, "{v}"),
+            AttrValue::F64(v) => write!(f, "{v}"),
+            AttrValue::I32(v) => write!(f, "{v}"),
+        }
+    }
+}
+
 /// A rectangle of pixels in OpenEXR's integer pixel space: the top-left pixel
 /// `(x, y)` (`y` grows downwards, as in the image) and the size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]

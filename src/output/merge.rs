@@ -10,9 +10,12 @@
 //!   an error naming the uncovered rectangle (the bounding box of what is missing)
 //!   and how many pixels are missing;
 //! * header attributes (checked first): every part must have the same custom attributes, except
-//!   `staa.renderSeconds` (parts that differ in a setting are not one render); the
-//!   merged image keeps them, with `staa.renderSeconds` the **sum** over the parts
-//!   (total render time spent on the frame), dropped if a part has none.
+//!   `staa.renderSeconds` (parts that differ in a setting are not one render; in
+//!   particular `staa.fingerprint`, the hash of the scene and settings `staa render`
+//!   records, so crops of different scenes are refused); the merged image keeps
+//!   them, with `staa.renderSeconds` the **sum** over the parts (total render time
+//!   spent on the frame), dropped if a part has none. Values are quoted as written
+//!   (`"stochastic"`), never as Rust debug text.
 //!
 //! Pixels are copied, never recomputed, so the merged image has exactly the bits
 //! of the parts. Errors are [`Error::Invalid`] (bad input to `staa merge`, exit 2).
@@ -25,6 +28,9 @@ use crate::{Error, Result};
 
 /// The attribute that is summed rather than required to agree.
 pub const RENDER_SECONDS: &str = "staa.renderSeconds";
+/// The attribute `staa render` writes with the fingerprint of the scene and
+/// settings (`Scene::fingerprint`): crops that differ in it are of different scenes.
+pub const FINGERPRINT: &str = "staa.fingerprint";
 
 fn window_text(w: &Window) -> String {
     format!("{}x{} at ({}, {})", w.width, w.height, w.x, w.y)
@@ -211,10 +217,15 @@ fn merged_attributes(parts: &[(PathBuf, Image)]) -> Result<Vec<(String, AttrValu
                 names_a.join(", ")
             )));
         }
-        for ((name, a), (_, b)) in reference.iter().zip(&own) {
+        // The fingerprint last: a differing setting with an attribute of its own
+        // (staa.seed) is the better message.
+        let pairs = || reference.iter().zip(&own);
+        let named = pairs().filter(|((n, _), _)| n != FINGERPRINT).chain(pairs().filter(|((n, _), _)| n == FINGERPRINT));
+        for ((name, a), (_, b)) in named {
             if !same_value(a, b) {
+                let what = if name == FINGERPRINT { "different scenes or settings" } else { "different renders" };
                 return Err(Error::invalid(format!(
-                    "{} has {name} = {b:?}, {} has {a:?}: crops of different renders cannot be merged",
+                    "{} has {name} = {b}, {} has {a}: crops of {what} cannot be merged",
                     path.display(),
                     first_path.display()
                 )));
@@ -348,6 +359,13 @@ mod tests {
         seed.set_attribute("staa.method", AttrValue::Text("stochastic".into()));
         let m = invalid_message(merge_crops(&named(vec![crop(&full, 0, 0, 5, 6), seed])));
         assert!(m.contains("staa.method") && m.contains("part1.exr"), "{m}");
+        assert!(m.contains("= \"stochastic\"") && !m.contains("Text("), "no debug text: {m}");
+        let mut print = crop(&full, 5, 0, 10, 6);
+        let mut first = crop(&full, 0, 0, 5, 6);
+        first.set_attribute(FINGERPRINT, AttrValue::Text("0123456789abcdef".into()));
+        print.set_attribute(FINGERPRINT, AttrValue::Text("fedcba9876543210".into()));
+        let m = invalid_message(merge_crops(&named(vec![first, print])));
+        assert!(m.contains("different scenes or settings") && m.contains("\"fedcba9876543210\""), "{m}");
 
         let mut outside = crop(&full, 5, 0, 10, 6);
         outside.origin = (6, 0);

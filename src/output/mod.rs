@@ -5,8 +5,10 @@
 //! against references. This module owns every byte staa writes to an image file.
 //!
 //! What it may touch: the file system (only the output paths and temporary files
-//! beside them; the inputs it is asked to read), the `exr` and `png` crates. It knows nothing of scenes or rendering;
-//! the renderer hands it an [`Image`] of named `f32` channels.
+//! beside them; the inputs it is asked to read), the `exr` and `png` crates. It
+//! knows nothing of scenes or rendering (except the image size limits of the scene
+//! loader, which [`read_exr`] applies to what it reads); the renderer hands it an
+//! [`Image`] of named `f32` channels.
 //!
 //! How the parts relate:
 //!
