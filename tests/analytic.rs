@@ -106,7 +106,8 @@ fn one_sample_per_pixel_equals_the_exact_coverage_fraction() {
     let mut covered = 0;
     for py in 0..n {
         for px in 0..n {
-            let (fx, fy) = visibility_position(scene.settings.seed, px, py, 0);
+            let filter = staa::math::filter::Spatial::new(scene.settings.pixel_filter);
+            let (fx, fy) = visibility_position(scene.settings.seed, &filter, px, py, 0);
             let x = fx / n as f64 * 4.0 - 2.0;
             let y = 2.0 - fy / n as f64 * 4.0;
             let expected = white_plane_coverage(x, y);

@@ -811,3 +811,64 @@ fn merge_and_diff_refuse_headers_larger_than_render_allows() {
     assert!(!s.path("m.exr").exists());
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+// ---------------------------------------------------------------------------
+// Pixel filters narrower than a pixel (issue 14, item 3): sharper, never holes.
+
+#[test]
+fn narrow_pixel_filters_leave_no_holes() {
+    for method in ["analytic", "stochastic"] {
+        for kind in ["box", "triangle", "gaussian", "mitchell"] {
+            for width in ["0.5", "0.01", "1e-4"] {
+                for spp in ["1", "3"] {
+                    let set_kind = format!("render.pixel_filter.type=\"{kind}\"");
+                    let set_width = format!("render.pixel_filter.width={width}");
+                    let args = ["--method", method, "--spp", spp, "--res", "32x32", "--set", &set_kind, "--set", &set_width];
+                    let img = render_ok(&valid("plane.toml"), &args);
+                    assert_plane(&img, &format!("{args:?}"));
+                }
+            }
+        }
+    }
+    // A position just inside a pixel's right or bottom edge rounds onto the edge in
+    // f32 and leaves the half-open box of width 1: with one position per pixel
+    // that pixel had no sample in its support (7 black pixels in checker_fall at
+    // 512², analytic). 512² with one sample is enough for several such pixels.
+    for method in ["analytic", "stochastic"] {
+        let img = render_ok(&valid("plane.toml"), &["--method", method, "--spp", "1", "--res", "512x512"]);
+        assert_plane(&img, &format!("{method} 512x512, 1 spp"));
+    }
+    // Far film coordinates: at x ~ 32767 the f32 spacing (1/256) exceeds a 0.005
+    // wide support; every pixel still takes the background.
+    let img = render_ok(&valid("empty.toml"), &["--res", "32768x1", "--set", "render.pixel_filter.width=0.005"]);
+    assert!(channel(&img, "G").iter().all(|&v| v == 0.5), "holes at far film coordinates");
+}
+
+/// A narrow filter is a sharper image: as its width tends to 0 each pixel is the
+/// scene at its centre. A static edge at x = 0.3 pixel columns off the pixel grid:
+/// with width 1e-3, every pixel whose centre is clear of the edge is 0 or 0.5.
+#[test]
+fn a_vanishing_filter_samples_the_pixel_centres() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("edge.toml");
+    // 16 columns over x in [-2, 2] at z = 0: a column is 0.25 wide; the quad's edge
+    // at x = 0.075 lies 0.3 columns into column 8.
+    std::fs::write(
+        &scene,
+        "[render]\nwidth = 16\nheight = 16\n[camera]\nposition = [0, 0, 4]\nlook_at = [0, 0, 0]\n\
+         [[objects]]\nshape = { quad = { size = [4.075, 8] } }\ntranslate = [-1.9625, 0, 0]\nmaterial = { albedo = 0.5 }\n\
+         [[lights]]\ntype = \"sun\"\ndirection = [0, 0, 1]\nirradiance = 3.141592653589793\n",
+    )
+    .unwrap();
+    for method in ["analytic", "stochastic"] {
+        let img = render_ok(&scene, &["--method", method, "--spp", "4", "--set", "render.pixel_filter.width=1e-3"]);
+        let r = channel(&img, "R");
+        for y in 0..16 {
+            for x in 0..16 {
+                // Centre x in scene units: -2 + (x + 0.5) 0.25; covered left of 0.075.
+                let want = if -2.0 + (x as f64 + 0.5) * 0.25 < 0.075 { 0.5 } else { 0.0 };
+                assert!((r[y * 16 + x] as f64 - want).abs() < 1e-6, "{method} ({x}, {y}): {} vs {want}", r[y * 16 + x]);
+            }
+        }
+    }
+}

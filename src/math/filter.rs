@@ -33,6 +33,26 @@ impl Spatial {
         (self.radius - 0.5).max(0.0).ceil() as u32
     }
 
+    /// Whether the support is narrower than a pixel (width < 1).
+    pub fn is_narrow(&self) -> bool {
+        self.radius < 0.5
+    }
+
+    /// The film coordinate of a sample of pixel `p` at unit position `u ∈ [0, 1)`:
+    /// `p + u` over the pixel square when the filter is at least a pixel wide
+    /// (exactly as before, bit for bit); inside the filter's support, centred on the
+    /// pixel centre, when it is narrower (`p + ½ + (u − ½) width`). So every pixel's
+    /// own samples lie in its support and estimate the same filtered integral a
+    /// wide sampling would, and a filter shrinking to nothing tends to point
+    /// sampling at the pixel centre instead of leaving pixels without samples.
+    pub fn place(&self, p: u32, u: f64) -> f64 {
+        if self.is_narrow() {
+            p as f64 + 0.5 + (u - 0.5) * (2.0 * self.radius as f64)
+        } else {
+            p as f64 + u
+        }
+    }
+
     /// One-dimensional filter value at offset `x` from the pixel centre.
     pub fn eval1(&self, x: f32) -> f32 {
         let r = self.radius;

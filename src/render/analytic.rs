@@ -65,7 +65,7 @@ use super::visibility::{Span, VisStats, Visibility, VisibleList};
 use super::counters::{AnalyticCounters, Merge};
 use super::RegionSampler;
 use crate::accel::Accel;
-use crate::math::filter::Temporal;
+use crate::math::filter::{Spatial, Temporal};
 use crate::math::sampling::PixelStream;
 use crate::scene::{Aovs, Rgb, Scene};
 use crate::Result;
@@ -89,6 +89,8 @@ pub struct Analytic<'a> {
     accel: &'a dyn Accel,
     proj: Projection,
     temporal: Temporal,
+    /// Where positions go in their pixel ([`Spatial::place`]).
+    filter: Spatial,
     aovs: Aovs,
     shortcuts: bool,
     /// Per object: whether its shading is constant over the shutter.
@@ -159,6 +161,7 @@ impl<'a> Analytic<'a> {
             accel,
             proj: Projection::new(&scene.camera, s.width, s.height),
             temporal: Temporal::new(&s.temporal_filter),
+            filter: Spatial::new(s.pixel_filter),
             aovs,
             shortcuts,
             constant_shading: scene
@@ -468,7 +471,7 @@ impl<'a> Analytic<'a> {
     /// Solves visibility positions `positions` of pixel `(px, py)`.
     fn visibility(&self, vis: &mut Visibility, stats: &mut VisStats, px: u32, py: u32, positions: Range<u32>, out: &mut Vec<VisPos>) {
         for j in positions {
-            let (x, y) = visibility_position(self.scene.settings.seed, px, py, j);
+            let (x, y) = visibility_position(self.scene.settings.seed, &self.filter, px, py, j);
             let mut list = VisibleList::default();
             vis.solve(self.proj.dir(x, y), &mut list, stats);
             let patch_tau = self.patch_tau(&list);
@@ -490,10 +493,12 @@ fn initial_jitter(stream: &PixelStream, index: u32, sub: (u32, u32), object: u32
 
 /// Film position of visibility position `j` of pixel `(px, py)` under `seed`: the
 /// `j`-th point of the pixel's Owen-scrambled Sobol stream (stratified for every
-/// power-of-two prefix; adaptive positions continue the stream).
-pub fn visibility_position(seed: u64, px: u32, py: u32, j: u32) -> (f64, f64) {
+/// power-of-two prefix; adaptive positions continue the stream), placed in the
+/// pixel by `filter` ([`Spatial::place`]: the pixel square unless the filter is
+/// narrower).
+pub fn visibility_position(seed: u64, filter: &Spatial, px: u32, py: u32, j: u32) -> (f64, f64) {
     let stream = PixelStream::new(seed, px, py, DOMAIN_VIS);
-    (px as f64 + stream.sobol_f64(j, 0), py as f64 + stream.sobol_f64(j, 1))
+    (filter.place(px, stream.sobol_f64(j, 0)), filter.place(py, stream.sobol_f64(j, 1)))
 }
 
 /// A random permutation of `0..n`, a pure function of the stream.
@@ -632,8 +637,8 @@ impl RegionSampler for Analytic<'_> {
                     let mut contrib = Vec::new();
                     let perm = permutation(&jitter, count);
                     for e in 0..count {
-                        let x = px as f64 + pos.sobol_f64(e, 0);
-                        let y = py as f64 + pos.sobol_f64(e, 1);
+                        let x = self.filter.place(px, pos.sobol_f64(e, 0));
+                        let y = self.filter.place(py, pos.sobol_f64(e, 1));
                         let nearest = w
                             .vis
                             .iter()

@@ -1,12 +1,14 @@
 //! Samples and their reconstruction into pixels (the paper's eq. 17 outer sum).
 //!
 //! A method produces, for every pixel of a region, a list of [`Sample`]s at film
-//! positions inside that pixel's square. A pixel's value is the spatial filter's
-//! weighted mean over the samples of all pixels its support reaches:
-//! `Σ h(x_s - c) v_s / Σ h(x_s - c)`, summed in a fixed order (row by row over the
-//! neighbouring pixels, then sample order), so the result depends only on the
-//! samples, never on tiling or threads. Samples of pixels outside the full image do
-//! not exist.
+//! positions inside that pixel's square (inside the filter's support, centred on
+//! the pixel, when the filter is narrower than a pixel: [`Spatial::place`]). A
+//! pixel's value is the spatial filter's weighted mean over the samples of all
+//! pixels its support reaches: `Σ h(x_s - c) v_s / Σ h(x_s - c)`, summed in a fixed
+//! order (row by row over the neighbouring pixels, then sample order), so the
+//! result depends only on the samples, never on tiling or threads. Samples of
+//! pixels outside the full image do not exist. A pixel whose support holds no
+//! weight but which has samples takes its sample nearest the centre (never a hole).
 //!
 //! AOVs come from the pixel's own samples only: `Z` is the front-most depth, `id`
 //! and `motion` belong to the sample with that depth, `coverage` is the mean alpha.
@@ -235,7 +237,22 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
             }
         }
     }
-    let (rgb, alpha) = if sum_w != 0.0 { (sum / sum_w, sum_alpha / sum_w) } else { (Rgb::ZERO, 0.0) };
+    let (rgb, alpha) = if sum_w != 0.0 {
+        (sum / sum_w, sum_alpha / sum_w)
+    } else {
+        // No weight in the support: the samples (placed inside it, see
+        // `Spatial::place`) fell on its zero edge, or a narrow support lost them to
+        // the f32 rounding of far film coordinates, or negative lobes cancelled.
+        // The limit of the filter shrinking to the pixel centre: the own sample
+        // nearest it (the first of equals). Black only with no sample at all.
+        let nearest = samples.get(px, py).and_then(|cell| {
+            cell.samples.iter().min_by(|a, b| {
+                let d = |s: &Sample| (s.x - cx).powi(2) + (s.y - cy).powi(2);
+                d(a).total_cmp(&d(b))
+            })
+        });
+        nearest.map_or((Rgb::ZERO, 0.0), |s| (s.rgb, s.alpha))
+    };
 
     let own = samples.get(px, py);
     let mut depth = f32::INFINITY;

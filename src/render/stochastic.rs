@@ -14,7 +14,7 @@ use super::shade::{self, surface_point};
 use super::counters::{Merge, StochasticCounters};
 use super::RegionSampler;
 use crate::accel::{Accel, Ray};
-use crate::math::filter::Temporal;
+use crate::math::filter::{Spatial, Temporal};
 use crate::math::sampling::PixelStream;
 use crate::scene::{Aovs, Method, Scene};
 use glam::{Vec2, Vec3};
@@ -32,6 +32,8 @@ pub struct Stochastic<'a> {
     instant: Option<f32>,
     spp: u32,
     seed: u64,
+    /// Where samples go in their pixel ([`Spatial::place`]).
+    filter: Spatial,
     aovs: Aovs,
     /// Nanoseconds spent on AOVs beyond `Z` (motion vectors), all threads.
     aov_nanos: std::sync::atomic::AtomicU64,
@@ -48,14 +50,15 @@ impl<'a> Stochastic<'a> {
             instant: (s.method == Method::Instantaneous).then_some(s.instant_time.clamp(0.0, 1.0)),
             spp: s.spp.max(1),
             seed: s.seed,
+            filter: Spatial::new(s.pixel_filter),
             aovs,
             aov_nanos: std::sync::atomic::AtomicU64::new(0),
         }
     }
 
     fn sample(&self, stream: &PixelStream, px: u32, py: u32, i: u32) -> Sample {
-        let fx = px as f64 + stream.sobol_f64(i, 0);
-        let fy = py as f64 + stream.sobol_f64(i, 1);
+        let fx = self.filter.place(px, stream.sobol_f64(i, 0));
+        let fy = self.filter.place(py, stream.sobol_f64(i, 1));
         let t = match self.instant {
             Some(t) => t,
             None => self.temporal.inverse(stream.sobol_f64(i, 2)) as f32,
