@@ -7,8 +7,9 @@
 
 use super::camera::Projection;
 use crate::accel::{Accel, Ray};
+use crate::geometry::triangle_at_f64;
 use crate::scene::{Albedo, LightKind, Material, Object, Rgb, Scene};
-use glam::{Vec2, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 use std::f32::consts::PI;
 
 /// A point on a surface at one time, with everything shading needs.
@@ -116,10 +117,96 @@ pub fn albedo(material: &Material, sp: &SurfacePoint) -> Rgb {
     }
 }
 
-/// Distance by which shadow rays start off the surface, relative to the
-/// magnitude of the position (covers `f32` interpolation error of the vertices).
-fn shadow_offset(p: Vec3) -> f32 {
-    2e-5 * (1.0 + p.abs().max_element())
+/// The unit roundoff of `f32`, `2⁻²⁴`.
+const U32: f64 = f32::EPSILON as f64 / 2.0;
+
+/// The next `f32` after `x` towards `+inf` (`up`) or `-inf`, for finite `x`
+/// (`f32::next_up` needs Rust 1.86).
+fn next_f32(x: f32, up: bool) -> f32 {
+    if x == 0.0 {
+        let tiny = f32::from_bits(1);
+        return if up { tiny } else { -tiny };
+    }
+    let b = x.to_bits();
+    f32::from_bits(if (x > 0.0) == up { b + 1 } else { b - 1 })
+}
+
+/// Where shadow rays from `sp` start at time `t`, on the side of the surface the
+/// light direction `wi` is on: an error-bounded spawn point after pbrt-v4
+/// (`OffsetRayOrigin`), scale-invariant and relative to the surface's own
+/// coordinates, never to the camera or to an absolute length.
+///
+/// 1. The surface is the triangle at `t` as the exact shadow test sees it
+///    (`triangle_at_f64`: the `f32` keys interpolated in `f64`). The shading
+///    position is projected onto its plane, so the base point's height above the
+///    plane is zero up to `f64` rounding, whatever error the position had (the
+///    analytic solver's `f32` rounding, the stochastic method's float hit distance).
+/// 2. The base is moved along the unit normal by `δ`, then rounded to `f32`
+///    **away from the surface** in each component, so the `f32` origin's height
+///    above the plane is at least `δ` (at most `δ` plus one `f32` spacing per
+///    component, ~1 ulp of the coordinates: 0.06 at 10⁶ units from the camera).
+/// 3. `δ` bounds what the shadow test itself may get wrong about which side of the
+///    plane the origin is on, with `r` the triangle's extent around the base and
+///    `a = r² / |2·area|` its thinness:
+///    * the exact `f64` predicate ([`Shadows::Exact`], and the BVH and brute-force
+///      backends): `2⁻³² (n̂·|p| + r (1 + a))`, a million times its rounding error;
+///    * Embree's `f32` test ([`Shadows::Backend`]) adds `16 u r (1 + a)` (its
+///      triangle test works on `f32` differences of vertices and origin; `u = 2⁻²⁴`)
+///      and, for a moving mesh, `4 u n̂·|v|` (Embree interpolates the keys in `f32`).
+///
+/// Everything scales with the scene: at any scale the offset is a fixed number of
+/// `f32` spacings of the surface's own coordinates. Only what `f32` cannot resolve
+/// (a caster closer to the receiver than ~1 ulp of their coordinates) is lost.
+pub fn shadow_origin(scene: &Scene, sp: &SurfacePoint, t: f32, wi: Vec3, shadows: Shadows) -> Vec3 {
+    let mesh = &scene.objects[sp.object as usize].mesh;
+    let tri = triangle_at_f64(mesh, sp.triangle, t as f64);
+    let p = sp.position.as_dvec3();
+    let wi = wi.as_dvec3();
+    let cross = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+    let twice_area = cross.length();
+    let (n, base) = if twice_area > 0.0 && twice_area.is_finite() {
+        let n = cross / twice_area;
+        let n = if n.dot(wi) < 0.0 { -n } else { n };
+        (n, p - n * (p - tri[0]).dot(n))
+    } else {
+        // No plane (a degenerate triangle, which the exact test never hits): along
+        // the shading frame's geometric normal, from the position itself.
+        let ng = sp.ng.as_dvec3();
+        (if ng.dot(wi) < 0.0 { -ng } else { ng }, p)
+    };
+    if !(base.is_finite() && n.is_finite()) {
+        return sp.position;
+    }
+    let r = tri.iter().map(|v| (*v - base).abs().max_element()).fold(0.0, f64::max);
+    let thin = if twice_area > 0.0 { (r * r / twice_area).min(1e12) } else { 1e12 };
+    let mut delta = 2f64.powi(-32) * (n.abs().dot(base.abs()) + r * (1.0 + thin));
+    if shadows == Shadows::Backend {
+        delta += 16.0 * U32 * r * (1.0 + thin);
+        if !mesh.is_static() {
+            let (seg, _) = mesh.segment_at(t);
+            let m = mesh
+                .segment_vertices(sp.triangle, seg)
+                .iter()
+                .flatten()
+                .fold(DVec3::ZERO, |m, v| m.max(v.as_dvec3().abs()));
+            delta += 4.0 * U32 * n.abs().dot(m);
+        }
+    }
+    let o = base + n * delta;
+    let mut out = o.as_vec3().to_array();
+    for (i, x) in out.iter_mut().enumerate() {
+        if n[i] > 0.0 && (*x as f64) < o[i] {
+            *x = next_f32(*x, true);
+        } else if n[i] < 0.0 && (*x as f64) > o[i] {
+            *x = next_f32(*x, false);
+        }
+    }
+    let out = Vec3::from_array(out);
+    if out.is_finite() {
+        out
+    } else {
+        sp.position
+    }
 }
 
 /// How shadow rays are answered.
@@ -172,7 +259,7 @@ pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoi
             continue;
         }
         if light.casts_shadows {
-            let origin = sp.position + sp.ng * shadow_offset(sp.position);
+            let origin = shadow_origin(scene, sp, t, wi, shadows);
             let ray = Ray { origin, dir: to_light, tmin: 0.0, tmax, time: t };
             let blocked = match shadows {
                 Shadows::Backend => accel.occluded(&ray),
@@ -256,6 +343,68 @@ mod tests {
         // Sun from behind the plane: dark.
         let scene = plane_scene(Albedo::Constant(Rgb::splat(0.8)), vec![sun(-Vec3::Z, PI)]);
         assert_eq!(shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5), Rgb::ZERO);
+    }
+
+    /// The spawn point is on the light's side of the exact plane, by at least its
+    /// bound and by at most a few `f32` spacings of the coordinates, at every scale
+    /// and distance, for static and moving triangles; and the exact shadow test from
+    /// it never hits the surface it starts on.
+    #[test]
+    fn shadow_origins_clear_their_surface_by_a_few_ulps_at_every_scale() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0.0f64;
+        for case in 0..4000 {
+            let scale = 10f64.powi((case % 13) as i32 - 6);
+            let far = [0.0, 1e2, 1e4, 1e6][case % 4] * scale.max(1.0);
+            let corner = |next: &mut dyn FnMut() -> f64| {
+                Vec3::new(
+                    ((next() - 0.5) * scale + far) as f32,
+                    ((next() - 0.5) * scale) as f32,
+                    ((next() - 0.5) * scale - far - 4.0 * scale) as f32,
+                )
+            };
+            let k0: Vec<Vec3> = (0..3).map(|_| corner(&mut next)).collect();
+            let moving = case % 3 == 0;
+            let keys = if moving { vec![k0.clone(), (0..3).map(|_| corner(&mut next)).collect()] } else { vec![k0.clone()] };
+            let mut scene = plane_scene(Albedo::Constant(Rgb::ONE), vec![]);
+            scene.objects[0].mesh = MotionMesh { keys, normals: None, rest: k0, uvs: None, triangles: vec![[0, 1, 2]] };
+            let t = next() as f32;
+            let (u, v) = (next(), next());
+            let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+            let b = [(1.0 - u - v) as f32, u as f32, v as f32];
+            let tri = triangle_at_f64(&scene.objects[0].mesh, 0, t as f64);
+            let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
+            if !n.is_finite() {
+                continue;
+            }
+            let sp = surface_point(&scene, 0, 0, t, b, None, n.as_vec3());
+            // A light direction on the normal's side, down to grazing.
+            let tangent = n.any_orthonormal_vector();
+            let elevation = 1e-3 + next() * 1.5;
+            let wi = (n * elevation.sin() + tangent * elevation.cos()).as_vec3();
+            for shadows in [Shadows::Exact, Shadows::Backend] {
+                let o = shadow_origin(&scene, &sp, t, wi, shadows).as_dvec3();
+                let height = (o - tri[0]).dot(n);
+                let m = tri.iter().fold(0.0f64, |m, p| m.max(p.abs().max_element())).max(o.abs().max_element());
+                let ulps = height / (m * f32::EPSILON as f64);
+                assert!(height > 0.0, "case {case} {shadows:?}: height {height:e}");
+                // The exact bound is below one ulp; Embree's adds ~16 u per extent.
+                let limit = if shadows == Shadows::Exact { 2.0 } else { 64.0 };
+                if shadows == Shadows::Exact {
+                    worst = worst.max(ulps);
+                }
+                assert!(ulps < limit, "case {case} {shadows:?}: {ulps} ulps (scale {scale:e}, far {far:e})");
+                let hit = crate::accel::brute::ray_triangle_f64(o, wi.as_dvec3(), tri);
+                assert!(hit.is_none(), "case {case} {shadows:?}: the shadow ray hits its own triangle at {hit:?}");
+            }
+        }
+        assert!(worst > 0.1, "the exact offset should be about an ulp, worst {worst}");
     }
 
     #[test]
