@@ -113,7 +113,7 @@ pub const MAX_INTERVALS: usize = 5;
 struct Edge {
     k: [DVec3; 3],
     /// `exact::ERR Σ |x|₁ |y|₁` over the cross products summed in each `k[i]`: times
-    /// `|d|₁`, it bounds the rounding of `d · k[i]`.
+    /// `|d|₁`, it bounds the rounding of `d · k[i]`. Zero where `zero[i]`.
     err_mag: [f64; 3],
     /// `k[i]` is exactly the zero vector (in exact arithmetic): `c_i = 0` for every
     /// direction, no per-ray exact evaluation (static edges, pure translation).
@@ -136,19 +136,20 @@ impl Edge {
         let [p0, q0, dp, dq] = edge_vectors(tri, p, q);
         let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
         let mag = [n(p0) * n(q0), n(p0) * n(dq) + n(dp) * n(q0), n(dp) * n(dq)];
+        // (Trivial cases first: a static or rigidly translating edge.)
+        let zero = [
+            exact::cross_sum_is_zero(&[(p0, q0)]),
+            (dp == DVec3::ZERO && dq == DVec3::ZERO) || exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
+            dp == DVec3::ZERO || dq == DVec3::ZERO || dp == dq || exact::cross_sum_is_zero(&[(dp, dq)]),
+        ];
         Self {
             k: [p0.cross(q0), p0.cross(dq) + dp.cross(q0), dp.cross(dq)],
-            err_mag: mag.map(|m| exact::ERR * m),
-            // (Trivial cases first: a static or rigidly translating edge.)
-            zero: [
-                exact::cross_sum_is_zero(&[(p0, q0)]),
-                (dp == DVec3::ZERO && dq == DVec3::ZERO)
-                    || exact::cross_sum_is_zero(&[(p0, dq), (dp, q0)]),
-                dp == DVec3::ZERO
-                    || dq == DVec3::ZERO
-                    || dp == dq
-                    || exact::cross_sum_is_zero(&[(dp, dq)]),
-            ],
+            // An exactly zero coefficient is certain: no noise. (Its bound would
+            // otherwise scale with the motion: vertices moving by 1e16 in parallel
+            // gave the zero u² coefficient a bound of 5e17, which let the noise rule
+            // snap the whole segment to one sign.)
+            err_mag: [0, 1, 2].map(|i| if zero[i] { 0.0 } else { exact::ERR * mag[i] }),
+            zero,
             orient,
             p: p as u8,
             q: q as u8,

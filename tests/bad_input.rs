@@ -192,6 +192,8 @@ fn value_cases() -> Vec<Case> {
         case("inf_translate.toml", At::Marked, &["finite", "inf"]),
         case("huge_coordinates.toml", At::Marked, &["object `far`", "not finite"]),
         case("huge_scale.toml", At::Marked, &["object `giant`", "not finite"]),
+        case("huge_extent.toml", At::Marked, &["object `giant_quad`", "2.5e18", "beyond ±1e18"]),
+        case("far_key.toml", At::Marked, &["object `runaway`", "3e18", "beyond ±1e18"]),
         case("zero_resolution.toml", At::Marked, &["render.width", "at least 1"]),
         case("negative_resolution.toml", At::Marked, &["invalid value", "-5"]),
         case("zero_spp.toml", At::Marked, &["render.spp", "at least 1"]),
@@ -870,5 +872,38 @@ fn a_vanishing_filter_samples_the_pixel_centres() {
                 assert!((r[y * 16 + x] as f64 - want).abs() < 1e-6, "{method} ({x}, {y}): {} vs {want}", r[y * 16 + x]);
             }
         }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Huge coordinates (issue 14, item 6): what f32 geometry can represent renders
+// right on every accelerator (beyond ±1e18 the loader refuses it, above).
+
+#[test]
+fn huge_quads_shade_right_on_every_accelerator() {
+    let accels: &[&str] = if cfg!(feature = "embree") { &["embree", "bvh", "brute"] } else { &["bvh", "brute"] };
+    for size in ["1e10", "1e14", "1.8e18"] {
+        let set = format!("objects.0.shape.quad.size=[{size}, {size}]");
+        for method in ["analytic", "stochastic"] {
+            for &accel in accels {
+                let img = render_ok(&valid("huge_quad.toml"), &["--method", method, "--accel", accel, "--set", &set]);
+                for name in ["R", "G", "B"] {
+                    let c = channel(&img, name);
+                    assert!(c.iter().all(|&v| (v - 0.5).abs() < 1e-6), "{size} {method} {accel} {name}: {c:?}");
+                }
+                assert!(channel(&img, "A").iter().all(|&a| a == 1.0), "{size} {method} {accel}: A");
+            }
+        }
+    }
+}
+
+#[test]
+fn motion_to_1e16_covers_what_it_covers() {
+    for (method, tolerance) in [("analytic", 1e-6), ("stochastic", 1.0 / 64.0)] {
+        let img = render_ok(&valid("far_motion.toml"), &["--method", method, "--spp", "64"]);
+        let a = channel(&img, "A");
+        assert!(a.iter().all(|&v| (v as f64 - 0.5).abs() <= tolerance), "{method}: A {a:?}");
+        let r = channel(&img, "R");
+        assert!(r.iter().all(|&v| (v as f64 - 0.25).abs() <= tolerance), "{method}: R {r:?}");
     }
 }

@@ -46,6 +46,13 @@ pub fn surface_point(scene: &Scene, object: u32, tri: u32, t: f32, b: Bary, posi
     let position = position.unwrap_or_else(|| interp3(p, b));
     let mut ng = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
     if ng == Vec3::ZERO {
+        // The f32 cross product overflows for edges beyond ~4e9 (its squared length
+        // passes f32::MAX): take it in f64. Only then, so that ordinary triangles
+        // keep their f32 normal bit for bit.
+        let [a, b, c] = p.map(|v| v.as_dvec3());
+        ng = (b - a).cross(c - a).normalize_or_zero().as_vec3();
+    }
+    if ng == Vec3::ZERO {
         ng = wo.normalize_or_zero();
     }
     let idx = mesh.triangles()[tri as usize];

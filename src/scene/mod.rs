@@ -31,7 +31,7 @@ pub use camera::Camera;
 pub use light::{Light, LightKey, LightKind};
 pub use load::{load_scene, load_scene_str, Overrides, SceneDescription};
 pub use material::{Albedo, Material, Specular};
-pub use object::Object;
+pub use object::{coordinate_error, Object, MAX_COORDINATE};
 pub use parse::SceneFile;
 pub use settings::{AccelKind, Aov, Aovs, Method, Outputs, PixelFilter, PixelFilterKind, RenderSettings, TemporalFilter,
     ValueOrigin,

@@ -44,6 +44,32 @@ pub struct Object {
     pub casts_shadows: bool,
 }
 
+/// Largest render-space coordinate magnitude accepted. Embree silently drops
+/// triangles with a vertex beyond `1.844e18` (its `FLT_LARGE`), and `f32` products
+/// of two coordinate differences (edge cross products, squared distances) overflow
+/// beyond about `1.3e19`: geometry past this bound cannot be traced right, so the
+/// loader refuses it, naming the object ([`coordinate_error`]).
+pub const MAX_COORDINATE: f32 = 1e18;
+
+/// Why render-space positions cannot be rendered, if they cannot: a coordinate
+/// that is not finite or beyond [`MAX_COORDINATE`].
+pub fn coordinate_error<'a>(positions: impl IntoIterator<Item = &'a Vec3>) -> Option<String> {
+    let mut largest = 0.0f32;
+    for p in positions {
+        if !p.is_finite() {
+            return Some("render-space positions are not finite (coordinates too large for f32)".into());
+        }
+        largest = largest.max(p.abs().max_element());
+    }
+    (largest > MAX_COORDINATE).then(|| {
+        format!(
+            "a render-space coordinate is {largest:e}, beyond ±{MAX_COORDINATE:e}, the largest staa can trace \
+             (Embree drops vertices beyond 1.8e18 and f32 products of coordinates overflow); scale the scene \
+             down or bring it nearer the camera"
+        )
+    })
+}
+
 // ---------------------------------------------------------------------------
 // The file format
 
@@ -506,11 +532,8 @@ impl ObjectMotion {
             }
         }
 
-        if keys.iter().flatten().any(|p| !p.is_finite()) {
-            return Err(bk.ld.err(
-                path,
-                format!("object `{name}`: render-space positions are not finite (coordinates too large for f32)"),
-            ));
+        if let Some(why) = coordinate_error(keys.iter().flatten()) {
+            return Err(bk.ld.err(path, format!("object `{name}`: {why}")));
         }
 
         // A mirroring transform flips the winding: restore counter-clockwise fronts.

@@ -215,37 +215,60 @@ impl SceneBuilder {
     }
 }
 
-/// Embree's ray layout for `ray`, or `None` for a ray that can hit nothing (NaN or
-/// infinite components, an empty or reversed interval). `tmin` is clamped to 0 and
-/// `time` to `[0, 1]`, as Embree requires.
-fn embree_ray(ray: &Ray) -> Option<sys::RTCRay> {
+/// Embree's largest valid ray coordinate (`FLT_LARGE`): a ray with an origin or
+/// direction component beyond it fails Embree's `ray.valid()` (an assertion that
+/// aborts the process in Debian's build).
+const EMBREE_LARGE: f32 = 1.844e18;
+
+/// Embree's ray layout for `ray`, and the factor that turns its `tfar` back into
+/// `ray`'s units; `None` for a ray that can hit nothing (NaN or infinite
+/// components, an empty or reversed interval) or that Embree cannot trace (an
+/// origin beyond [`EMBREE_LARGE`]: the loader keeps geometry within 1e18, so no
+/// surface point is there). `tmin` is clamped to 0 and `time` to `[0, 1]`, as
+/// Embree requires. A direction beyond [`EMBREE_LARGE`] (a shadow ray towards a
+/// point light 1e30 away) is scaled down by a power of two, which is exact, and
+/// its interval up by the same power: the same ray.
+fn embree_ray(ray: &Ray) -> Option<(sys::RTCRay, f32)> {
     let finite = ray.origin.is_finite() && ray.dir.is_finite() && ray.dir != Vec3::ZERO;
     let tnear = ray.tmin.max(0.0);
     if !finite || ray.tmax.is_nan() || ray.tmin.is_nan() || tnear > ray.tmax {
         return None;
     }
+    if ray.origin.abs().max_element() > EMBREE_LARGE {
+        return None;
+    }
+    let (mut dir, mut tnear, mut tfar, mut back) = (ray.dir, tnear, ray.tmax, 1.0f32);
+    while dir.abs().max_element() > EMBREE_LARGE {
+        dir *= 2f32.powi(-64);
+        tnear *= 2f32.powi(64);
+        tfar *= 2f32.powi(64);
+        back *= 2f32.powi(-64);
+    }
     let time = if ray.time >= 0.0 { ray.time.min(1.0) } else { 0.0 };
-    Some(sys::RTCRay {
-        org_x: ray.origin.x,
-        org_y: ray.origin.y,
-        org_z: ray.origin.z,
-        tnear,
-        dir_x: ray.dir.x,
-        dir_y: ray.dir.y,
-        dir_z: ray.dir.z,
-        time,
-        tfar: ray.tmax,
-        mask: u32::MAX,
-        id: 0,
-        flags: 0,
-    })
+    Some((
+        sys::RTCRay {
+            org_x: ray.origin.x,
+            org_y: ray.origin.y,
+            org_z: ray.origin.z,
+            tnear,
+            dir_x: dir.x,
+            dir_y: dir.y,
+            dir_z: dir.z,
+            time,
+            tfar,
+            mask: u32::MAX,
+            id: 0,
+            flags: 0,
+        },
+        back,
+    ))
 }
 
 impl CommittedScene {
     /// Closest hit (`rtcIntersect1`): `object` is the geometry ID, `triangle` the
     /// primitive ID, `distance` the hit's `tfar`, `u`/`v` Embree's barycentrics.
     pub(super) fn intersect1(&self, ray: &Ray) -> Option<Hit> {
-        let ray = embree_ray(ray)?;
+        let (ray, back) = embree_ray(ray)?;
         let mut context = sys::RTCIntersectContext::initialised();
         let mut rayhit = sys::RTCRayHit {
             ray,
@@ -270,7 +293,7 @@ impl CommittedScene {
         (hit.geomID != sys::RTC_INVALID_GEOMETRY_ID).then_some(Hit {
             object: hit.geomID,
             triangle: hit.primID,
-            distance: rayhit.ray.tfar,
+            distance: rayhit.ray.tfar * back,
             u: hit.u,
             v: hit.v,
         })
@@ -278,7 +301,7 @@ impl CommittedScene {
 
     /// Any hit (`rtcOccluded1`): Embree sets `tfar` to `-inf` when it finds one.
     pub(super) fn occluded1(&self, ray: &Ray) -> bool {
-        let Some(mut ray) = embree_ray(ray) else { return false };
+        let Some((mut ray, _)) = embree_ray(ray) else { return false };
         let mut context = sys::RTCIntersectContext::initialised();
         // SAFETY: as in `intersect1`, with a 16-byte aligned `RTCRay`.
         unsafe { sys::rtcOccluded1(self.raw, &mut context, &mut ray) };
@@ -388,7 +411,7 @@ impl<P: UserPrimitives> UserScene<P> {
     /// asks to stop. A panic in `visit` resumes here.
     pub(super) fn query(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32, query: P::Query) -> P::Query {
         let mut context = QueryContext { base: sys::RTCIntersectContext::initialised(), query, panic: None };
-        let Some(ray) = embree_ray(&Ray { origin, dir, tmin: 0.0, tmax, time }) else {
+        let Some((ray, _)) = embree_ray(&Ray { origin, dir, tmin: 0.0, tmax, time }) else {
             return context.query;
         };
         let mut rayhit = sys::RTCRayHit {
