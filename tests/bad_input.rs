@@ -907,3 +907,57 @@ fn motion_to_1e16_covers_what_it_covers() {
         assert!(r.iter().all(|&v| (v as f64 - 0.25).abs() <= tolerance), "{method}: R {r:?}");
     }
 }
+
+// ---------------------------------------------------------------------------
+// No accepted scene makes a non-finite pixel (issue 14, item 4).
+
+/// Every scene of the corpus (bad and valid fixtures) that staa accepts renders,
+/// with both methods and every AOV, only finite values: no inf, no NaN in any
+/// channel (`Z` may be `+inf`, the background's depth, never NaN or `-inf`).
+/// `valid/extreme_materials.toml` holds the overflowing materials and lights the
+/// loader accepts (an exponent and an albedo beyond f32, products of huge albedo
+/// and irradiance, a point light 1e-30 from a surface, a background of 1e308).
+#[test]
+fn every_accepted_scene_of_the_corpus_renders_finite_pixels() {
+    let mut scenes: Vec<PathBuf> = ["bad", "valid"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(root().join("tests/fixtures").join(d)).unwrap())
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    scenes.sort();
+    let mut accepted = Vec::new();
+    let mut failures = Vec::new();
+    for scene in &scenes {
+        for method in ["analytic", "stochastic"] {
+            let dir = tempfile::tempdir().unwrap();
+            let out = dir.path().join("out.exr");
+            let mut cmd = Command::new(env!("CARGO_BIN_EXE_staa"));
+            cmd.arg("render").arg(scene).arg("-o").arg(&out).args(["--quiet", "--method", method, "--aov", "Z,motion,id,coverage,samples"]);
+            if !cfg!(feature = "embree") {
+                cmd.args(["--accel", "brute"]);
+            }
+            let o = cmd.output().unwrap();
+            let what = format!("{} ({method})", scene.display());
+            match o.status.code() {
+                Some(0) => {}
+                Some(2) => continue,
+                code => {
+                    failures.push(format!("{what}: exit {code:?}: {}", String::from_utf8_lossy(&o.stderr)));
+                    continue;
+                }
+            }
+            accepted.push(what.clone());
+            let img = staa::output::read_exr(&out).unwrap();
+            for c in &img.channels {
+                let bad = c.data.iter().position(|&v| if c.name == "Z" { v.is_nan() || v == f32::NEG_INFINITY } else { !v.is_finite() });
+                if let Some(i) = bad {
+                    failures.push(format!("{what}: channel {} pixel {i} is {}", c.name, c.data[i]));
+                }
+            }
+        }
+    }
+    assert!(accepted.iter().any(|a| a.contains("extreme_materials")), "extreme_materials.toml was not accepted");
+    assert!(accepted.len() >= 14, "only {} accepted renders: {accepted:?}", accepted.len());
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -60,7 +60,7 @@ use super::adaptive::{completion_measures, shading_refine, temporal_split, visib
 use super::camera::Projection;
 use super::closest::pull_to_triangle;
 use super::film::{Rect, RegionSamples, Sample};
-use super::shade::{self, surface_point};
+use super::shade::{self, saturate, surface_point};
 use super::visibility::{Span, VisStats, Visibility, VisibleList};
 use super::counters::{AnalyticCounters, Merge};
 use super::RegionSampler;
@@ -224,11 +224,11 @@ impl<'a> Analytic<'a> {
             });
             let c = self.shade_object(list, object, tau, at, wo, times);
             evaluations += c.n;
-            rgb += c.value;
+            rgb = saturate(rgb + c.value);
             contrib.push(c);
         }
         let alpha = list.coverage().clamp(0.0, 1.0);
-        rgb += self.scene.background * (1.0 - alpha) as f32;
+        rgb = saturate(rgb + saturate(self.scene.background) * (1.0 - alpha) as f32);
         let (depth, id, motion, aov_seconds) = self.front_aovs(list);
         Shaded { rgb, alpha: alpha as f32, depth, id, motion, evaluations, aov_seconds }
     }
@@ -262,7 +262,7 @@ impl<'a> Analytic<'a> {
             let l = self.shade_at(list, &span, t, at, wo);
             lo = lo.min(l);
             hi = hi.max(l);
-            sum += l;
+            sum = saturate(sum + l);
             n += 1;
         }
         let value = sum * (tau / n.max(1) as f64) as f32;
@@ -325,13 +325,15 @@ impl<'a> Analytic<'a> {
     fn merge(&self, initial: &[Contribution], new: &[Contribution], alpha: f32, replace: bool) -> Rgb {
         let mut rgb = Rgb::ZERO;
         for c in initial {
-            rgb += match new.iter().find(|o| o.object == c.object) {
-                Some(o) if replace => o.value,
-                Some(o) => (c.value * c.n as f32 + o.value * o.n as f32) / (c.n + o.n) as f32,
-                None => c.value,
-            };
+            rgb = saturate(
+                rgb + match new.iter().find(|o| o.object == c.object) {
+                    Some(o) if replace => o.value,
+                    Some(o) => saturate(saturate(c.value * c.n as f32) + saturate(o.value * o.n as f32)) / (c.n + o.n) as f32,
+                    None => c.value,
+                },
+            );
         }
-        rgb + self.scene.background * (1.0 - alpha)
+        saturate(rgb + saturate(self.scene.background) * (1.0 - alpha))
     }
 
     /// The span of `object` and the time at which the cumulative measure of its

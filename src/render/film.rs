@@ -13,6 +13,7 @@
 //! AOVs come from the pixel's own samples only: `Z` is the front-most depth, `id`
 //! and `motion` belong to the sample with that depth, `coverage` is the mean alpha.
 
+use super::shade::saturate;
 use crate::math::filter::Spatial;
 use crate::scene::{Aovs, Rgb};
 use glam::Vec2;
@@ -230,7 +231,9 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
             for s in &cell.samples {
                 let w = filter.eval(s.x - cx, s.y - cy);
                 if w != 0.0 {
-                    sum += s.rgb * w;
+                    // Saturating (the identity on finite values): radiance near
+                    // f32::MAX must not sum to inf.
+                    sum = saturate(sum + s.rgb * w);
                     sum_alpha += s.alpha * w;
                     sum_w += w;
                 }
@@ -238,7 +241,7 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
         }
     }
     let (rgb, alpha) = if sum_w != 0.0 {
-        (sum / sum_w, sum_alpha / sum_w)
+        (saturate(sum / sum_w), sum_alpha / sum_w)
     } else {
         // No weight in the support: the samples (placed inside it, see
         // `Spatial::place`) fell on its zero edge, or a narrow support lost them to

@@ -84,7 +84,7 @@ pub fn surface_point(scene: &Scene, object: u32, tri: u32, t: f32, b: Bary, posi
 /// `b` on `object`'s triangle `tri`: its film position at `t = 1` minus that at
 /// `t = 0`, in pixels, `x` to the right and `y` **up** (the convention of
 /// compositing vector-blur tools such as Nuke's). Zero when either end is behind
-/// the eye.
+/// the eye; finite always (saturated where an end projects beyond `f32`).
 pub fn motion_vector(scene: &Scene, proj: &Projection, object: u32, tri: u32, b: Bary) -> Vec2 {
     let mesh = &scene.objects[object as usize].mesh;
     if mesh.is_static() {
@@ -93,7 +93,16 @@ pub fn motion_vector(scene: &Scene, proj: &Projection, object: u32, tri: u32, b:
     let p0 = interp3(mesh.triangle_at(tri, 0.0), b).as_dvec3();
     let p1 = interp3(mesh.triangle_at(tri, 1.0), b).as_dvec3();
     match (proj.project(p0), proj.project(p1)) {
-        (Some(a), Some(c)) => Vec2::new((c.0 - a.0) as f32, -(c.1 - a.1) as f32),
+        (Some(a), Some(c)) => {
+            let m = Vec2::new((c.0 - a.0) as f32, -(c.1 - a.1) as f32);
+            if m.is_finite() {
+                m
+            } else {
+                // An end a hair in front of the eye projects to ±inf: saturated,
+                // and inf - inf (both ends there) is no motion.
+                Vec2::new(m.x, m.y).map(|v| if v.is_nan() { 0.0 } else { saturate1(v) })
+            }
+        }
         _ => Vec2::ZERO,
     }
 }
@@ -225,12 +234,41 @@ pub enum Shadows {
     Exact,
 }
 
+/// `v` with every component clamped to the finite range: the saturating step of
+/// the shading arithmetic (see [`shade`]). The identity on finite values.
+pub fn saturate(v: Rgb) -> Rgb {
+    v.clamp(Rgb::splat(-f32::MAX), Rgb::splat(f32::MAX))
+}
+
+fn saturate1(x: f32) -> f32 {
+    x.clamp(-f32::MAX, f32::MAX)
+}
+
+/// The energy-normalised Blinn-Phong lobe `(e + 8)/(8π) · (n·h)^e`, as `f32`
+/// computes it where that is finite (so ordinary lobes keep their bits); where the
+/// normalisation overflows (an exponent beyond `f32`, which the scene's `f64`
+/// value becomes as `inf`) it saturates, and `(n·h)^e = 0` then gives the lobe's
+/// limit 0 off the peak instead of `inf · 0 = NaN`.
+pub fn blinn_phong_lobe(exponent: f32, nh: f32) -> f32 {
+    let lobe = (exponent + 8.0) / (8.0 * PI) * nh.powf(exponent);
+    if lobe.is_finite() {
+        return lobe;
+    }
+    saturate1(saturate1((exponent + 8.0) / (8.0 * PI)) * nh.powf(exponent))
+}
+
 /// Outgoing radiance towards the viewer at `sp`, time `t`: the sum over all
 /// lights of Lambert plus normalised Blinn-Phong, each light tested for shadow
 /// with a ray at `t` when it casts shadows. `wo` points towards the viewer.
+///
+/// The arithmetic cannot overflow into `inf` or `NaN`: every factor and partial
+/// result is saturated to the finite range ([`saturate`], the identity on finite
+/// values, so ordinary scenes keep their bits). An albedo, irradiance or lobe
+/// beyond `f32` (or their product) gives the largest finite radiance, and a zero
+/// factor then still gives zero, not `inf · 0 = NaN`.
 pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoint, wo: Vec3, t: f32) -> Rgb {
     let obj: &Object = &scene.objects[sp.object as usize];
-    let kd = albedo(&obj.material, sp) * (1.0 / PI);
+    let kd = saturate(albedo(&obj.material, sp)) * (1.0 / PI);
     let wo = wo.normalize_or_zero();
     let mut radiance = Rgb::ZERO;
     for light in &scene.lights {
@@ -254,7 +292,7 @@ pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoi
                         continue;
                     }
                 }
-                (wi, state.intensity / r2, d, 1.0 - 1e-4)
+                (wi, saturate(state.intensity / r2), d, 1.0 - 1e-4)
             }
         };
         // Light from behind the geometric surface does not reach it.
@@ -280,9 +318,9 @@ pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoi
         if let Some(spec) = obj.material.specular {
             let h = (wi + wo).normalize_or_zero();
             let nh = sp.n.dot(h).max(0.0);
-            brdf += spec.color * ((spec.exponent + 8.0) / (8.0 * PI) * nh.powf(spec.exponent));
+            brdf = saturate(brdf + saturate(spec.color * blinn_phong_lobe(spec.exponent, nh)));
         }
-        radiance += brdf * e * cos;
+        radiance = saturate(radiance + saturate(saturate(brdf * e) * cos));
     }
     radiance
 }
@@ -412,6 +450,42 @@ mod tests {
             }
         }
         assert!(worst > 0.1, "the exact offset should be about an ulp, worst {worst}");
+    }
+
+    #[test]
+    fn blinn_phong_lobe_is_finite_for_every_exponent() {
+        for e in [1.0f32, 64.0, 1e6, 1e30, f32::MAX, f32::INFINITY] {
+            for nh in [0.0f32, 0.5, 0.999_999, 1.0] {
+                let l = blinn_phong_lobe(e, nh);
+                assert!(l.is_finite() && l >= 0.0, "exponent {e}, n·h {nh}: {l}");
+                let plain = (e + 8.0) / (8.0 * PI) * nh.powf(e);
+                if plain.is_finite() {
+                    assert_eq!(l.to_bits(), plain.to_bits(), "ordinary lobes keep their bits");
+                }
+            }
+        }
+        assert_eq!(blinn_phong_lobe(f32::INFINITY, 0.5), 0.0);
+        assert_eq!(blinn_phong_lobe(f32::INFINITY, 1.0), f32::MAX);
+        assert_eq!(saturate(Rgb::new(f32::INFINITY, -f32::INFINITY, 0.25)), Rgb::new(f32::MAX, -f32::MAX, 0.25));
+    }
+
+    #[test]
+    fn overflowing_inputs_shade_finite() {
+        // Albedo inf under irradiance 3e38, a sun's zero channel: MAX where lit, 0
+        // where the light has no energy (not inf · 0 = NaN).
+        let sun = Light {
+            name: "sun".into(),
+            kind: LightKind::Sun,
+            keys: vec![LightKey { position: Vec3::ZERO, direction: Vec3::Z, intensity: Rgb::new(3e38, 0.0, 1.0) }],
+            casts_shadows: true,
+        };
+        let scene = plane_scene(Albedo::Constant(Rgb::splat(f32::INFINITY)), vec![sun.clone(), sun]);
+        let accel = BruteForce::new(&scene);
+        let sp = surface_point(&scene, 0, 0, 0.5, [0.2, 0.3, 0.5], None, Vec3::Z);
+        let l = shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5);
+        // B: two lights of 1 on an albedo saturated to f32::MAX: 2 MAX / π.
+        let b = f32::MAX * (1.0 / PI);
+        assert_eq!(l, Rgb::new(f32::MAX, 0.0, b + b), "{l}");
     }
 
     #[test]

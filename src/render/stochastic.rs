@@ -67,7 +67,7 @@ impl<'a> Stochastic<'a> {
         let ray = Ray { origin: Vec3::ZERO, dir, tmin: 0.0, tmax: f32::INFINITY, time: t };
         let (x, y) = (fx as f32, fy as f32);
         match self.accel.intersect(&ray) {
-            None => Sample { x, y, rgb: self.scene.background, alpha: 0.0, depth: f32::INFINITY, id: -1, motion: Vec2::ZERO },
+            None => Sample { x, y, rgb: shade::saturate(self.scene.background), alpha: 0.0, depth: f32::INFINITY, id: -1, motion: Vec2::ZERO },
             Some(hit) => {
                 let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
                 let position = dir * hit.distance;
