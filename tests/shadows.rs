@@ -141,7 +141,7 @@ fn shadow_area_does_not_depend_on_camera_distance() {
 #[test]
 fn embree_shadow_rays_do_not_hit_their_own_surface() {
     use glam::{DVec3, Vec3};
-    use staa::accel::{Accel, Ray};
+    use staa::accel::Ray;
     use staa::render::shade::{shadow_origin, surface_point, Shadows};
     use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
 
