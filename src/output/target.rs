@@ -7,7 +7,8 @@
 //! left with half of a frame's outputs. The rules, per kind of thing at the path:
 //!
 //! * **nothing yet**: a new regular file; its folder must exist and accept new files
-//!   (probed by creating and removing a temporary there).
+//!   (probed by creating and removing a temporary there, once per folder and
+//!   process: a job checks every frame's outputs before the first frame).
 //! * **a regular file**: replaced atomically (temporary beside it, fsync, rename).
 //! * **a symlink**: followed (every level) to the file it names, which is then
 //!   replaced or created as above; the link itself stays. A dangling link names the
@@ -30,12 +31,14 @@
 //!
 //! Touches: the file system at the output paths and their folders only.
 
+use std::collections::HashSet;
 use std::ffi::OsStr;
 use std::fs;
 use std::io::{Cursor, ErrorKind, Write};
 use std::os::unix::ffi::OsStrExt;
 use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use super::atomic::{probe_dir, StagedFile, WriteSeek};
 use crate::{Error, Result};
@@ -174,10 +177,20 @@ impl Target {
     }
 }
 
+/// Probes `folder` once per process (a job checks every frame's outputs, up to a
+/// million frames, mostly in one folder); failures are not remembered.
 fn probe_folder(folder: &Path) -> std::io::Result<()> {
+    static PROBED: Mutex<Option<HashSet<PathBuf>>> = Mutex::new(None);
+    let key = fs::canonicalize(folder).unwrap_or_else(|_| folder.to_path_buf());
+    let mut probed = PROBED.lock().unwrap_or_else(|p| p.into_inner());
+    if probed.as_ref().is_some_and(|set| set.contains(&key)) {
+        return Ok(());
+    }
     probe_dir(folder).map_err(|e| {
         std::io::Error::new(e.kind(), format!("cannot create a file in the folder {}: {e}", folder.display()))
-    })
+    })?;
+    probed.get_or_insert_with(HashSet::new).insert(key);
+    Ok(())
 }
 
 /// `path` when nothing is there; when a dangling symlink is there, the path it
