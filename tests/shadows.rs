@@ -143,7 +143,8 @@ fn embree_shadow_rays_do_not_hit_their_own_surface() {
     use glam::{DVec3, Vec3};
     use staa::accel::Ray;
     use staa::render::shade::{shadow_origin, surface_point, Shadows};
-    use staa::scene::{Albedo, Camera, Material, MotionMesh, Object, Outputs, RenderSettings, Scene, Shutter};
+    use staa::geometry::{triangle_at_f64, MotionMesh, Shutter};
+    use staa::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings, Scene};
 
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let mut next = move || {
@@ -171,7 +172,7 @@ fn embree_shadow_rays_do_not_hit_their_own_surface() {
             shutter: Shutter { open: 0.0, close: 1.0 },
             objects: vec![Object {
                 name: "t".into(),
-                mesh: MotionMesh { keys, normals: None, rest: k0, uvs: None, triangles: vec![[0, 1, 2]] },
+                mesh: std::sync::Arc::new(MotionMesh::new(keys, vec![[0, 1, 2]]).unwrap()),
                 material: Material { albedo: Albedo::Constant(Vec3::ONE), specular: None },
                 casts_shadows: true,
             }],
@@ -183,7 +184,7 @@ fn embree_shadow_rays_do_not_hit_their_own_surface() {
         };
         let accel = accel::build(&scene, AccelKind::Embree).unwrap();
         let t = next() as f32;
-        let tri = staa::accel::brute::triangle_at_f64(&scene.objects[0].mesh, 0, t as f64);
+        let tri = triangle_at_f64(&scene.objects[0].mesh, 0, t as f64);
         let (u, v) = (next(), next());
         let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
         let target = tri[0] * (1.0 - u - v) + tri[1] * u + tri[2] * v;

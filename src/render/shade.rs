@@ -418,7 +418,7 @@ mod tests {
             let moving = case % 3 == 0;
             let keys = if moving { vec![k0.clone(), (0..3).map(|_| corner(&mut next)).collect()] } else { vec![k0.clone()] };
             let mut scene = plane_scene(Albedo::Constant(Rgb::ONE), vec![]);
-            scene.objects[0].mesh = MotionMesh { keys, normals: None, rest: k0, uvs: None, triangles: vec![[0, 1, 2]] };
+            scene.objects[0].mesh = std::sync::Arc::new(MotionMesh::new(keys, vec![[0, 1, 2]]).unwrap());
             let t = next() as f32;
             let (u, v) = (next(), next());
             let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
@@ -445,7 +445,7 @@ mod tests {
                     worst = worst.max(ulps);
                 }
                 assert!(ulps < limit, "case {case} {shadows:?}: {ulps} ulps (scale {scale:e}, far {far:e})");
-                let hit = crate::accel::brute::ray_triangle_f64(o, wi.as_dvec3(), tri);
+                let hit = crate::geometry::ray_triangle_f64(o, wi.as_dvec3(), tri);
                 assert!(hit.is_none(), "case {case} {shadows:?}: the shadow ray hits its own triangle at {hit:?}");
             }
         }
