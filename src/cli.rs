@@ -63,9 +63,11 @@ pub const MAX_THREADS: usize = 1024;
 
 /// Writes a line on stderr. A failure to write it is ignored: stderr is where it
 /// would be reported (`eprintln!` would panic instead).
+/// Control characters in it (from a file name or a scene's name) are escaped, as
+/// in every error message.
 pub(crate) fn note(line: &str) {
     let mut err = std::io::stderr().lock();
-    let _ = writeln!(err, "{line}");
+    let _ = writeln!(err, "{}", staa::error::printable_text(line));
     let _ = err.flush();
 }
 

@@ -214,6 +214,14 @@ fn value_cases() -> Vec<Case> {
         case("topology_triangles.toml", At::Marked, &["deformation key 1", "topo_b.obj", "triangle 0"]),
         case("topology_vertices.toml", At::Marked, &["deformation key 2", "topo_c.obj", "5 vertices instead of 4"]),
         case("topology_attributes.toml", At::Marked, &["deformation key 1", "no normals, key 0 has"]),
+        // Material values beyond f32 (issue 14, item 4): refused like the lights.
+        case("albedo_beyond_f32.toml", At::Marked, &["materials.white_hot.albedo", "[1e308, 1e308, 1e308]", "beyond the largest f32"]),
+        case("exponent_beyond_f32.toml", At::Marked, &["materials.mirror.specular.exponent", "exponent 3.5e38 is inf in f32"]),
+        case("specular_colour_beyond_f32.toml", At::Marked, &["specular.color", "[0, 1e39, 0]", "beyond the largest f32"]),
+        case("background_beyond_f32.toml", At::Marked, &["background", "[0, 0, 1e300]", "beyond the largest f32"]),
+        case("checker_beyond_f32.toml", At::Marked, &["albedo.checker.odd", "[4e38, 4e38, 4e38]", "beyond the largest f32"]),
+        case("checker_cell_underflow.toml", At::Marked, &["albedo.checker.cell", "cell size 1e-50 is 0 in f32"]),
+        case("checker_offset_beyond_f32.toml", At::Marked, &["albedo.checker.offset", "[0, -1e39]", "beyond the largest f32"]),
     ]
 }
 
@@ -960,4 +968,213 @@ fn every_accepted_scene_of_the_corpus_renders_finite_pixels() {
     assert!(accepted.iter().any(|a| a.contains("extreme_materials")), "extreme_materials.toml was not accepted");
     assert!(accepted.len() >= 14, "only {} accepted renders: {accepted:?}", accepted.len());
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+// ---------------------------------------------------------------------------
+// Seeds, huge vectors, names and long lines in messages (issue 14, item 15).
+
+/// `plane.toml` with `edit` applied to its text, written as `name` in `dir`.
+fn plane_variant(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, edit(std::fs::read_to_string(valid("plane.toml")).unwrap())).unwrap();
+    p
+}
+
+fn attribute(img: &staa::output::Image, name: &str) -> String {
+    match img.attributes.iter().find(|(n, _)| n == name) {
+        Some((_, staa::output::AttrValue::Text(t))) => t.clone(),
+        other => panic!("attribute {name}: {other:?}"),
+    }
+}
+
+#[test]
+fn seeds_take_every_unsigned_64_bit_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let with_seed = |name: &str, seed: &str| {
+        let seed = seed.to_string();
+        plane_variant(dir.path(), name, move |t| t.replace("[render]\n", &format!("[render]\nseed = {seed}\n")))
+    };
+    // The largest seed, as the string form TOML needs, as --seed and as a --set:
+    // one image, recorded as the number.
+    let stochastic = ["--method", "stochastic", "--spp", "3"];
+    let from_toml = render_ok(&with_seed("max.toml", "\"18446744073709551615\""), &stochastic);
+    assert_eq!(attribute(&from_toml, "staa.seed"), "18446744073709551615");
+    let from_flag = render_ok(&valid("plane.toml"), &[&stochastic[..], &["--seed", "18446744073709551615"]].concat());
+    assert_same(&from_toml, &from_flag, "seed 2^64 - 1: scene against --seed");
+    let from_set = render_ok(&valid("plane.toml"), &[&stochastic[..], &["--set", "render.seed=\"18446744073709551615\""]].concat());
+    assert_same(&from_toml, &from_set, "seed 2^64 - 1: scene against --set");
+    // 2^63, the first seed beyond a TOML integer.
+    let img = render_ok(&with_seed("2_63.toml", "\"9223372036854775808\""), &[]);
+    assert_eq!(attribute(&img, "staa.seed"), "9223372036854775808");
+    // What is not a u64 is refused at its line (line 4: `seed` follows `[render]`).
+    let refused = |name: &str, seed: &str, words: &[&'static str]| Case {
+        scene: with_seed(name, seed),
+        args: Vec::new(),
+        at: At::Line(4),
+        words: words.to_vec(),
+    };
+    run_all(&[
+        refused("int_2_63.toml", "9223372036854775808", &["signed 64-bit", "seed = \"18446744073709551615\""]),
+        refused("int_2_64.toml", "18446744073709551616", &["signed 64-bit", "seed = \"18446744073709551615\""]),
+        Case { args: vec!["--set".into(), "render.width=4".into()], ..refused("int_set.toml", "9223372036854775808", &["signed 64-bit"]) },
+        refused("str_2_64.toml", "\"18446744073709551616\"", &["beyond the largest unsigned 64-bit integer"]),
+        refused("negative.toml", "-1", &["invalid value", "-1", "unsigned 64-bit"]),
+        refused("negative_str.toml", "\"-1\"", &["invalid value", "\"-1\""]),
+        refused("spaces.toml", "\" 7\"", &["invalid value"]),
+        refused("float.toml", "1.5", &["invalid type", "1.5"]),
+    ]);
+}
+
+/// A direction is its direction whatever its length: `[1e308, 1e308, 0]` is
+/// `[1, 1, 0]` (its squared length overflows), `1e-320` (subnormal) is 1.
+#[test]
+fn huge_and_tiny_finite_vectors_keep_their_direction() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = |name: &str, up: &str, axis: &str, sun: &str| {
+        let (up, axis, sun) = (up.to_string(), axis.to_string(), sun.to_string());
+        plane_variant(dir.path(), name, move |t| {
+            t.replace("look_at = [0, 0, 0]\n", &format!("look_at = [0, 0, 0]\nup = {up}\n"))
+                .replace("material =", &format!("rotate = {{ axis = {axis}, angle = 30 }}\nmaterial ="))
+                .replace("direction = [0, 0, 1]", &format!("direction = {sun}"))
+        })
+    };
+    // Every ratio of components is exact (1 or 0), so the three scenes are one.
+    let unit = scene("unit.toml", "[1, 1, 0]", "[0, 1, 1]", "[0, 1, 1]");
+    let huge = scene("huge.toml", "[1e308, 1e308, 0]", "[0, 1e308, 1e308]", "[0, 1e308, 1e308]");
+    let tiny = scene("tiny.toml", "[1e-320, 1e-320, 0]", "[0, 1e-320, 1e-320]", "[0, 1e-300, 1e-300]");
+    for method in ["analytic", "stochastic"] {
+        let want = render_ok(&unit, &["--method", method]);
+        assert!(channel(&want, "R").iter().all(|&r| (r - 0.5).abs() > 0.01), "the rotation and the sun must show");
+        assert_same(&want, &render_ok(&huge, &["--method", method]), &format!("huge vectors, {method}"));
+        assert_same(&want, &render_ok(&tiny, &["--method", method]), &format!("tiny vectors, {method}"));
+    }
+    // Messages write huge numbers as numbers (1e308, not 309 digits), and only the
+    // zero vector has no direction.
+    let case = |name: &str, edit: fn(String) -> String, line: usize, words: &[&'static str]| Case {
+        scene: plane_variant(dir.path(), name, edit),
+        args: Vec::new(),
+        at: At::Line(line),
+        words: words.to_vec(),
+    };
+    let failures: Vec<String> = [
+        case("negative.toml", |t| t.replace("albedo = 0.5", "albedo = [-1e308, 0, 2e-300]"), 15, &["found [-1e308, 0, 2e-300]"]),
+        case("zero_sun.toml", |t| t.replace("direction = [0, 0, 1]", "direction = [0, 0, 0]"), 19, &["must be a non-zero vector, found [0, 0, 0]"]),
+        case("parallel.toml", |t| t.replace("look_at = [0, 0, 0]\n", "look_at = [0, 0, 0]\nup = [0, 0, 1e308]\n"), 10, &["parallel to the viewing direction"]),
+    ]
+    .iter()
+    .filter_map(check)
+    .collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Nothing from the input reaches the terminal raw: control characters in names
+/// and paths are escaped (`\u{1b}`, `\n`) in every message.
+#[test]
+fn control_characters_in_names_and_paths_are_escaped() {
+    let dir = tempfile::tempdir().unwrap();
+    let no_controls = |what: &str, err: &[u8]| {
+        let bad: Vec<u8> = err.iter().copied().filter(|&b| (b < 0x20 && b != b'\n') || b == 0x7f).collect();
+        assert!(bad.is_empty(), "{what}: raw control bytes {bad:?} in {}", String::from_utf8_lossy(err));
+        // An error: the message, and at most the quoted line of input below it.
+        let lines = String::from_utf8_lossy(err).trim_end().lines().filter(|l| !l.starts_with("PROGRESS: ")).count();
+        assert!(lines <= 2, "{what}: a forged line");
+    };
+    let run = |scene: &Path, args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_staa")).current_dir(dir.path()).arg("render").arg(scene).args(args).output().unwrap()
+    };
+    // A name (an object's, a light's) in a message.
+    let dup = plane_variant(dir.path(), "dup.toml", |t| {
+        t.replace("name = \"plane\"", "name = \"a\\u001b[2J\\nb\"") + "\n[[objects]]\nname = \"a\\u001b[2J\\nb\"\nshape = { sphere = { radius = 1 } }\n"
+    });
+    let o = run(&dup, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    no_controls("duplicate name", &o.stderr);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("object name `a\\u{1b}[2J\\nb` is already used"), "{}", String::from_utf8_lossy(&o.stderr));
+    // A path the scene names, and the scene's own path.
+    let obj = plane_variant(dir.path(), "obj.toml", |t| t.replace("quad = { size = [8, 8] }", "mesh = \"no\\u0007\\rsuch.obj\""));
+    let o = run(&obj, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    no_controls("OBJ path", &o.stderr);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no\\u{7}\\rsuch.obj"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(Path::new("e\u{1b}]0;x\u{7}.toml"), &[]);
+    assert_eq!(o.status.code(), Some(2));
+    no_controls("scene path", &o.stderr);
+    assert!(String::from_utf8_lossy(&o.stderr).starts_with("staa: error: e\\u{1b}]0;x\\u{7}.toml: "));
+    // Lines that are not errors: the written output's name.
+    let o = run(&valid("plane.toml"), &["-o", "out\u{1b}[1m.exr", "--res", "2x2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("out\\u{1b}[1m.exr"), "{}", String::from_utf8_lossy(&o.stderr));
+    no_controls("wrote line", &o.stderr);
+}
+
+/// An error quotes a short excerpt of a long line, never the line: a 4 MB line
+/// (generated TOML, an OBJ) gives a message of at most a few hundred characters.
+#[test]
+fn messages_quote_a_short_excerpt_of_a_long_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let long = "x".repeat(4 << 20);
+    let mut cases = Vec::new();
+    let toml = |name: &str, text: String| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    // A syntax error on the long line, and a value of the wrong type quoted by serde.
+    cases.push((toml("unterminated.toml", format!("[render]\nwidth = 4\nheight = \"{long}\n")), "TOML syntax error"));
+    cases.push((toml("syntax.toml", format!("[render]\nwidth = 4 {long}\n")), "TOML syntax error"));
+    cases.push((toml("type.toml", format!("[render]\nwidth = \"{long}\"\n")), "invalid type"));
+    // An OBJ word.
+    std::fs::write(dir.path().join("long.obj"), format!("v 0 0 0\nv 1 {long} 0\n")).unwrap();
+    cases.push((toml("obj.toml", "[[objects]]\nshape = { mesh = \"long.obj\" }\n".into()), "is not a number"));
+    std::fs::write(dir.path().join("long_face.obj"), format!("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 {long}\n")).unwrap();
+    cases.push((toml("face.toml", "[[objects]]\nshape = { mesh = \"long_face.obj\" }\n".into()), "is not an integer"));
+    for (scene, words) in &cases {
+        let out = tempfile::tempdir().unwrap();
+        let o = render(scene, out.path(), &[]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", scene.display(), &err[..err.len().min(2000)]);
+        assert!(err.len() < 1500, "{}: a message of {} bytes", scene.display(), err.len());
+        assert!(err.contains(words) && err.contains("xxxx …"), "{}: {err}", scene.display());
+    }
+}
+
+// ---------------------------------------------------------------------------
+// A UTF-8 byte order mark (issue 14, item 11): not part of the first line of any
+// text input (OBJ, scene TOML; staa reads no MTL, and textures are PNG).
+
+#[test]
+fn a_byte_order_mark_is_not_part_of_the_first_line() {
+    let s = Scratch::new();
+    let obj = std::fs::read_to_string(s.path("tri.obj")).unwrap();
+    let scene = std::fs::read_to_string(s.path("scene.toml")).unwrap();
+    let want = {
+        assert!(s.staa(&["render", "scene.toml", "-o", "plain.exr", "--quiet"]).status.success());
+        staa::output::read_exr(&s.path("plain.exr")).unwrap()
+    };
+    // The OBJ's first line is a vertex (its loss made face 1 2 3 out of range),
+    // then the scene's first line is a table header (a key for TOML without it).
+    std::fs::write(s.path("bom.obj"), format!("\u{feff}{obj}")).unwrap();
+    std::fs::write(s.path("bom.toml"), format!("\u{feff}{}", scene.replace("tri.obj", "bom.obj"))).unwrap();
+    let o = s.staa(&["render", "bom.toml", "-o", "bom.exr", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same(&want, &staa::output::read_exr(&s.path("bom.exr")).unwrap(), "BOM in the OBJ and the scene");
+    // The faces first, then the vertices.
+    let faces_first: String = obj.lines().rev().map(|l| format!("{l}\n")).collect();
+    std::fs::write(s.path("bom.obj"), format!("\u{feff}{faces_first}")).unwrap();
+    let o = s.staa(&["render", "bom.toml", "-o", "bom2.exr", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same(&want, &staa::output::read_exr(&s.path("bom2.exr")).unwrap(), "BOM before a face");
+    // Errors on the first line keep their line numbers; a mark elsewhere is text.
+    std::fs::write(s.path("bom.obj"), "\u{feff}v 0 q 0\n").unwrap();
+    let o = s.staa(&["render", "bom.toml", "-o", "bom3.exr"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("bom.obj:1: ") && err.contains("`q` is not a number"), "{err}");
+    std::fs::write(s.path("bom.toml"), "\u{feff}[render]\nwidth = 0\n").unwrap();
+    let err = String::from_utf8_lossy(&s.staa(&["render", "bom.toml", "-o", "bom3.exr"]).stderr).into_owned();
+    assert!(err.starts_with("staa: error: bom.toml:2: render.width"), "{err}");
+    std::fs::write(s.path("mid.toml"), "[render]\nwidth = 4\n\u{feff}height = 4\n").unwrap();
+    let o = s.staa(&["render", "mid.toml", "-o", "bom3.exr"]);
+    assert_eq!(o.status.code(), Some(2), "a mark inside the text is not whitespace");
+    assert!(!s.path("bom3.exr").exists());
 }

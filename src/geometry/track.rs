@@ -206,17 +206,16 @@ pub struct CameraKey {
 impl CameraKey {
     /// `camera_from_world`: eye at the origin, looking down `-Z`, `+Y` up, `+X` right.
     pub fn camera_from_world(&self) -> Result<DAffine3, String> {
-        let forward = self.look_at - self.position;
-        let len = forward.length();
-        if len == 0.0 || !len.is_finite() {
+        if self.look_at == self.position {
             return Err("`look_at` equals `position`: the camera looks nowhere".into());
         }
-        let forward = forward / len;
-        let up_len = self.up.length();
-        if up_len == 0.0 {
-            return Err("`up` is the zero vector".into());
-        }
-        let right = forward.cross(self.up / up_len);
+        // The difference of two finite points overflows only beyond ~1e308: halve
+        // both then (the direction is the same).
+        let d = self.look_at - self.position;
+        let d = if d.is_finite() { d } else { self.look_at * 0.5 - self.position * 0.5 };
+        let forward = crate::math::unit_vector(d).ok_or("`look_at` equals `position`: the camera looks nowhere")?;
+        let up = crate::math::unit_vector(self.up).ok_or("`up` is the zero vector")?;
+        let right = forward.cross(up);
         let rl = right.length();
         if rl < 1e-9 {
             return Err("`up` is parallel to the viewing direction".into());

@@ -114,7 +114,8 @@ pub fn albedo(material: &Material, sp: &SurfacePoint) -> Rgb {
         Albedo::Checker { cell, offset, even, odd } => {
             let i = ((sp.rest.x + offset.x) / cell).floor() as i64;
             let j = ((sp.rest.y + offset.y) / cell).floor() as i64;
-            if (i + j).rem_euclid(2) == 0 {
+            // Wrapping keeps the parity (2 divides 2⁶⁴); `as i64` saturates far out.
+            if i.wrapping_add(j).rem_euclid(2) == 0 {
                 *even
             } else {
                 *odd

@@ -8,6 +8,7 @@ use super::parse::{v3, Num, Splat3, Vec3Spec};
 use super::source::KeyPath;
 use super::Rgb;
 use crate::geometry::{collapse_static, lerp3, value_at, Bake, Keyframe, TooManyKeys, Track, MAX_TIME_STEPS};
+use crate::error::printable;
 use crate::{Error, Result};
 use glam::{DVec3, Vec3};
 use serde::Deserialize;
@@ -357,6 +358,7 @@ impl LightMotion {
     /// The render-space light over `bk`'s shutter, seen by its camera.
     pub(super) fn bake(&self, bk: &Baker<'_>) -> Result<Light> {
         let (path, name) = (&self.path, &self.name);
+        let shown = printable(name);
         let kp = path.key("keys");
         let mut samples = Vec::with_capacity(self.segments as usize + 1);
         for s in bk.shutter.key_times(self.segments) {
@@ -379,7 +381,7 @@ impl LightMotion {
             bk.ld.err(
                 &path.key("motion_segments"),
                 format!(
-                    "light `{name}`: {own} light segments seen by a camera with {camera} segments need \
+                    "light `{shown}`: {own} light segments seen by a camera with {camera} segments need \
                      lcm = {k} segments, {} keys; at most {MAX_TIME_STEPS}",
                     k as u64 + 1
                 ),
@@ -398,7 +400,7 @@ impl LightMotion {
             })
             .collect();
         if keys.iter().any(|k| !(k.position.is_finite() && k.direction.is_finite() && k.intensity.is_finite())) {
-            return Err(bk.ld.err(path, format!("light `{name}`: values are not finite (too large for f32)")));
+            return Err(bk.ld.err(path, format!("light `{shown}`: values are not finite (too large for f32)")));
         }
         collapse_static(&mut keys);
         Ok(Light { name: name.clone(), kind: self.kind, keys, casts_shadows: self.casts_shadows })

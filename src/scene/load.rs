@@ -25,12 +25,13 @@ use super::object::{load_object, ObjectMotion};
 use super::parse::{read_document, Num, SceneFile};
 use super::settings::{load_outputs, load_settings, AccelKind, Method, Outputs, RenderSettings};
 use super::shapes::LocalMesh;
-use super::source::{KeyPath, Override, Source};
+use super::source::{fmt3, fmt_num, KeyPath, Override, Source};
 use super::texture::{load_png, Texture};
 use super::{obj, Rgb, Scene};
 use crate::geometry::{CameraKeys, Shutter, MAX_TIME_STEPS};
+use crate::math::unit_vector;
 use crate::{Error, Result};
-use glam::DVec3;
+use glam::{DVec3, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -93,7 +94,7 @@ impl Overrides {
             flag("height", format!("--res {w}x{h}"), &mut |d| d.render.height = Some(h));
         }
         if let Some(s) = self.seed {
-            flag("seed", format!("--seed {s}"), &mut |d| d.render.seed = Some(s));
+            flag("seed", format!("--seed {s}"), &mut |d| d.render.seed = Some(super::settings::Seed(s)));
         }
         if let Some(a) = self.accel {
             flag("accel", format!("--accel {}", a.name()), &mut |d| d.render.accel = Some(a));
@@ -183,19 +184,52 @@ impl Loader {
 
     pub(super) fn non_negative3(&self, v: DVec3, path: &KeyPath) -> Result<DVec3> {
         if v.min_element() < 0.0 {
-            Err(self.err(path, format!("must not be negative, found [{}, {}, {}]", v.x, v.y, v.z)))
+            Err(self.err(path, format!("must not be negative, found {}", fmt3(v))))
         } else {
             Ok(v)
         }
     }
 
-    pub(super) fn unit(&self, v: DVec3, path: &KeyPath) -> Result<DVec3> {
-        let l = v.length();
-        if l == 0.0 || !l.is_finite() {
-            Err(self.err(path, format!("must be a non-zero vector, found [{}, {}, {}]", v.x, v.y, v.z)))
-        } else {
-            Ok(v / l)
+    /// A colour the renderer shades with in `f32` (an albedo, a specular colour, the
+    /// background radiance): not negative, and within `f32` (a value beyond
+    /// `f32::MAX` would be `inf` in every pixel it reaches), like the lights.
+    pub(super) fn colour(&self, v: DVec3, path: &KeyPath) -> Result<Vec3> {
+        let v = self.non_negative3(v, path)?;
+        if !v.as_vec3().is_finite() {
+            return Err(self.err(
+                path,
+                format!("{} is beyond the largest f32 ({:e}): staa shades in f32", fmt3(v), f32::MAX),
+            ));
         }
+        Ok(v.as_vec3())
+    }
+
+    /// A positive number the renderer uses in `f32` (a specular exponent, a checker
+    /// cell): above zero and within `f32` after rounding (`what` names it).
+    pub(super) fn positive_f32(&self, v: f64, what: &str, path: &KeyPath) -> Result<f32> {
+        let x = v as f32;
+        if !(v > 0.0) {
+            return Err(self.err(path, format!("{what} {} must be positive", fmt_num(v))));
+        }
+        if !(x > 0.0 && x.is_finite()) {
+            return Err(self.err(
+                path,
+                format!(
+                    "{what} {} is {} in f32: it must be within [{:e}, {:e}]",
+                    fmt_num(v),
+                    if x == 0.0 { "0" } else { "inf" },
+                    f32::from_bits(1),
+                    f32::MAX
+                ),
+            ));
+        }
+        Ok(x)
+    }
+
+    /// `v` as a unit vector; refused (at `path`) only when it is the zero vector.
+    /// Huge or tiny finite vectors are normalised without overflow or underflow.
+    pub(super) fn unit(&self, v: DVec3, path: &KeyPath) -> Result<DVec3> {
+        unit_vector(v).ok_or_else(|| self.err(path, format!("must be a non-zero vector, found {}", fmt3(v))))
     }
 
     /// Key times must increase strictly.
@@ -293,8 +327,10 @@ impl SceneDescription {
     }
 
     /// Loads scene `text` as if read from `path` (which names it in messages and
-    /// anchors relative OBJ/PNG paths).
+    /// anchors relative OBJ/PNG paths). A leading byte order mark is not part of the
+    /// text.
     pub fn from_str(path: &Path, text: &str, overrides: &Overrides) -> Result<SceneDescription> {
+        let text = super::source::strip_bom(text);
         let (mut doc, mut src) = read_document(path, text, &overrides.set)?;
         overrides.apply(&mut doc, &mut src);
         let mut ld = Loader { src, textures: HashMap::new(), objs: HashMap::new() };
@@ -315,7 +351,7 @@ impl SceneDescription {
             if let Some(first) = names.insert(obj.name().to_string(), i) {
                 return Err(ld.err(
                     &root.key("objects").index(i).key("name"),
-                    format!("object name `{}` is already used by object {first}", obj.name()),
+                    format!("object name `{}` is already used by object {first}", crate::error::printable(obj.name())),
                 ));
             }
             objects.push(obj);
@@ -327,8 +363,8 @@ impl SceneDescription {
         }
 
         let background = match &doc.background {
-            Some(b) => ld.non_negative3(b.dvec3(), &root.key("background"))?,
-            None => DVec3::ZERO,
+            Some(b) => ld.colour(b.dvec3(), &root.key("background"))?,
+            None => Vec3::ZERO,
         };
         let outputs = load_outputs(&ld, &doc.output);
         let frame = doc.render.frame.map_or(0.0, |n| n.0);
@@ -342,7 +378,7 @@ impl SceneDescription {
             camera_motion,
             objects,
             lights,
-            background: background.as_vec3(),
+            background,
         })
     }
 

@@ -3,7 +3,7 @@
 
 use super::load::Loader;
 use super::parse::{first_key, no_second_key, Num, Splat3};
-use super::source::KeyPath;
+use super::source::{fmt_num, KeyPath};
 use super::texture::Texture;
 use super::Rgb;
 use crate::Result;
@@ -174,21 +174,33 @@ pub(super) fn load_material(
     let apath = path.key("albedo");
     let albedo = match &spec.albedo {
         None => Albedo::Constant(Vec3::splat(0.5)),
-        Some(AlbedoSpec::Constant(c)) => Albedo::Constant(ld.non_negative3(c.dvec3(), &apath)?.as_vec3()),
+        Some(AlbedoSpec::Constant(c)) => Albedo::Constant(ld.colour(c.dvec3(), &apath)?),
         Some(AlbedoSpec::Checker(ch)) => {
             let cpath = apath.key("checker");
-            if ch.cell.0 <= 0.0 {
-                return Err(ld.err(&cpath.key("cell"), format!("cell size {} must be positive", ch.cell.0)));
-            }
+            let cell = ld.positive_f32(ch.cell.0, "cell size", &cpath.key("cell"))?;
             let offset = match &ch.offset {
-                Some(o) => [o[0].0, o[1].0],
+                Some(o) => {
+                    let o = [o[0].0, o[1].0];
+                    if !Vec2::new(o[0] as f32, o[1] as f32).is_finite() {
+                        return Err(ld.err(
+                            &cpath.key("offset"),
+                            format!(
+                                "[{}, {}] is beyond the largest f32 ({:e}): staa shades in f32",
+                                fmt_num(o[0]),
+                                fmt_num(o[1]),
+                                f32::MAX
+                            ),
+                        ));
+                    }
+                    o
+                }
                 None => quad_half.unwrap_or([0.0, 0.0]),
             };
             Albedo::Checker {
-                cell: ch.cell.0 as f32,
+                cell,
                 offset: Vec2::new(offset[0] as f32, offset[1] as f32),
-                even: ld.non_negative3(ch.even.dvec3(), &cpath.key("even"))?.as_vec3(),
-                odd: ld.non_negative3(ch.odd.dvec3(), &cpath.key("odd"))?.as_vec3(),
+                even: ld.colour(ch.even.dvec3(), &cpath.key("even"))?,
+                odd: ld.colour(ch.odd.dvec3(), &cpath.key("odd"))?,
             }
         }
         Some(AlbedoSpec::Texture(name)) => {
@@ -197,8 +209,9 @@ pub(super) fn load_material(
                 return Err(ld.err(
                     &opath.key("material"),
                     format!(
-                        "object `{oname}` has no texture coordinates for its texture \
-                         (a box needs `face_uvs = true`, an OBJ needs `vt`)"
+                        "object `{}` has no texture coordinates for its texture \
+                         (a box needs `face_uvs = true`, an OBJ needs `vt`)",
+                        crate::error::printable(oname)
                     ),
                 ));
             }
@@ -209,11 +222,9 @@ pub(super) fn load_material(
         None => None,
         Some(s) => {
             let spath = path.key("specular");
-            let color = ld.non_negative3(s.color.dvec3(), &spath.key("color"))?;
-            if s.exponent.0 <= 0.0 {
-                return Err(ld.err(&spath.key("exponent"), format!("exponent {} must be positive", s.exponent.0)));
-            }
-            Some(Specular { color: color.as_vec3(), exponent: s.exponent.0 as f32 })
+            let color = ld.colour(s.color.dvec3(), &spath.key("color"))?;
+            let exponent = ld.positive_f32(s.exponent.0, "exponent", &spath.key("exponent"))?;
+            Some(Specular { color, exponent })
         }
     };
     Ok(Material { albedo, specular })

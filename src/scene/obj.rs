@@ -37,6 +37,11 @@ pub struct ObjError {
     pub message: String,
 }
 
+/// An OBJ word for a message, cut (a word may be megabytes long).
+fn quoted(w: &str) -> std::borrow::Cow<'_, str> {
+    super::source::cut(w, 40)
+}
+
 fn err(line: usize, message: impl Into<String>) -> ObjError {
     ObjError { line: Some(line), message: message.into() }
 }
@@ -65,9 +70,9 @@ fn numbers(
     for i in 0..n {
         match words.next() {
             Some(w) => {
-                let x: f64 = w.parse().map_err(|_| err(line, format!("{what}: `{w}` is not a number")))?;
+                let x: f64 = w.parse().map_err(|_| err(line, format!("{what}: `{}` is not a number", quoted(w))))?;
                 if !x.is_finite() {
-                    return Err(err(line, format!("{what}: `{w}` is not a finite number")));
+                    return Err(err(line, format!("{what}: `{}` is not a finite number", quoted(w))));
                 }
                 out.push(' ');
                 out.push_str(w);
@@ -85,7 +90,7 @@ fn numbers(
 /// defined so far) to a 0-based index. Positive indices are checked later, against
 /// the final count (some exporters write faces before their vertices).
 fn resolve(word: &str, count: usize, line: usize, what: &str) -> Result<i64, ObjError> {
-    let i: i64 = word.parse().map_err(|_| err(line, format!("face {what} index `{word}` is not an integer")))?;
+    let i: i64 = word.parse().map_err(|_| err(line, format!("face {what} index `{}` is not an integer", quoted(word))))?;
     match i {
         0 => Err(err(line, format!("face {what} index 0 is invalid (OBJ indices start at 1)"))),
         i if i > 0 => Ok(i - 1),
@@ -162,7 +167,7 @@ fn check(text: &str) -> Result<Checked, ObjError> {
                         Some(s) => Some(resolve(s, normals, line, "normal")?),
                     };
                     if parts.next().is_some() {
-                        return Err(err(line, format!("face corner `{w}` has more than 3 indices")));
+                        return Err(err(line, format!("face corner `{}` has more than 3 indices", quoted(w))));
                     }
                     canonical.push(' ');
                     canonical.push_str(w);
@@ -217,9 +222,10 @@ fn options() -> tobj::LoadOptions {
     tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: true, ignore_lines: true }
 }
 
-/// Parses OBJ `text` into an object-space mesh.
+/// Parses OBJ `text` into an object-space mesh. A leading UTF-8 byte order mark
+/// (some Windows exporters write one) is not part of the first line.
 pub fn parse_obj(text: &str) -> Result<LocalMesh, ObjError> {
-    let checked = check(text)?;
+    let checked = check(super::source::strip_bom(text))?;
     let (has_vt, has_vn) = (checked.has_vt, checked.has_vn);
     let internal = |what: &str| ObjError { line: None, message: format!("the OBJ reader disagrees with staa's check: {what}") };
     let (models, _materials) = tobj::load_obj_buf(&mut checked.text.as_bytes(), &options(), |_| {
@@ -352,6 +358,22 @@ mod tests {
         assert_eq!(e.line, Some(5));
         assert!(parse_obj("v 0 0 0\n").unwrap_err().line.is_none());
         assert!(parse_obj("").is_err());
+    }
+
+    /// A byte order mark is not part of the first line's tag (it was read as an
+    /// unknown tag `\u{feff}v` and the line dropped), whatever the first line is.
+    #[test]
+    fn a_byte_order_mark_keeps_the_first_line() {
+        let plain = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        let m = parse_obj(&format!("\u{feff}{plain}")).unwrap();
+        assert_eq!(m.positions, parse_obj(plain).unwrap().positions);
+        let faces_first = "f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n";
+        assert_eq!(parse_obj(&format!("\u{feff}{faces_first}")).unwrap().triangles, vec![[0, 1, 2]]);
+        // Errors keep their lines.
+        let e = parse_obj("\u{feff}v 0 x 0\n").unwrap_err();
+        assert_eq!(e.line, Some(1), "{}", e.message);
+        // Only a leading mark is one: elsewhere it is text.
+        assert!(parse_obj(&format!("{plain}\u{feff}")).is_ok());
     }
 
     #[test]

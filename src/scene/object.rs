@@ -14,11 +14,12 @@ use super::load::{Baker, Loader, GIB};
 use super::material::{load_material, ForObject, Material, MaterialRef};
 use super::parse::{first_key, no_second_key, v3, Num, Splat3, Vec3Spec};
 use super::shapes::{self, LocalMesh};
-use super::source::KeyPath;
+use super::source::{fmt3, KeyPath};
 use super::SceneFile;
 use crate::geometry::{
     lerp3, locate, normal_matrix, AxisAngle, Bake, MotionMesh, TooManyKeys, Track, TransformKey, MAX_TIME_STEPS,
 };
+use crate::error::printable;
 use crate::{Error, Result};
 use glam::{DAffine3, DVec3, Vec3};
 use serde::de::{self, Deserializer, MapAccess, Visitor};
@@ -249,10 +250,6 @@ struct Geometry {
     quad_half: Option<[f64; 2]>,
 }
 
-fn fmt3(v: DVec3) -> String {
-    format!("[{}, {}, {}]", v.x, v.y, v.z)
-}
-
 /// A built-in shape or OBJ; also the quad's half extents.
 fn shape(ld: &mut Loader, shape: &ShapeSpec, path: &KeyPath) -> Result<(Arc<LocalMesh>, Option<[f64; 2]>)> {
     Ok(match shape {
@@ -417,6 +414,7 @@ impl ObjectMotion {
     /// geometry against the scene's budget.
     pub(super) fn bake(&self, bk: &mut Baker<'_>) -> Result<Object> {
         let (path, name, meshes, segments) = (&self.path, &self.name, &self.meshes, self.segments);
+        let shown = printable(name);
         let shutter = bk.shutter;
         let first = meshes[0].clone();
 
@@ -462,7 +460,7 @@ impl ObjectMotion {
             bk.ld.err(
                 &path.key("motion_segments"),
                 format!(
-                    "object `{name}`: {own} object segments seen by a camera with {camera} segments need \
+                    "object `{shown}`: {own} object segments seen by a camera with {camera} segments need \
                      lcm = {k} render-space segments, {} keys; Embree takes at most {MAX_TIME_STEPS} \
                      (make one count divide the other)",
                     k as u64 + 1
@@ -487,7 +485,7 @@ impl ObjectMotion {
             return Err(bk.ld.err(
                 path,
                 format!(
-                    "object `{name}`: {nv} vertices × {} motion keys and {} triangles need {:.2} GiB of render-space \
+                    "object `{shown}`: {nv} vertices × {} motion keys and {} triangles need {:.2} GiB of render-space \
                      geometry{others}; at most {:.0} GiB per scene",
                     k + 1,
                     first.triangles.len(),
@@ -533,7 +531,7 @@ impl ObjectMotion {
         }
 
         if let Some(why) = coordinate_error(keys.iter().flatten()) {
-            return Err(bk.ld.err(path, format!("object `{name}`: {why}")));
+            return Err(bk.ld.err(path, format!("object `{shown}`: {why}")));
         }
 
         // A mirroring transform flips the winding: restore counter-clockwise fronts.

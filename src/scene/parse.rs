@@ -16,7 +16,7 @@ use super::light::{LightSpec, LIGHT_TYPES};
 use super::material::MaterialSpec;
 use super::object::ObjectSpec;
 use super::settings::{OutputSpec, RenderSpec};
-use super::source::{line_of_offset, line_text, KeyPath, Override, Seg, Source, SourceMap};
+use super::source::{cut, line_of_offset, line_text, KeyPath, Override, Seg, Source, SourceMap};
 use crate::error::{Error, Location};
 use glam::DVec3;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
@@ -362,8 +362,10 @@ pub fn read_document(file: &Path, text: &str, overrides: &[(String, String)]) ->
         };
     }
 
-    let mut doc =
-        text.parse::<toml_edit::DocumentMut>().map_err(|e| Error::invalid_at(file, None, e.message().to_string()))?;
+    let mut doc = text.parse::<toml_edit::DocumentMut>().map_err(|e| {
+        let line = e.span().map(|s| line_of_offset(text, s.start));
+        syntax_error(file, text, line, e.message())
+    })?;
     for (o, (_, v)) in parsed.iter().zip(overrides) {
         apply_override(&mut doc, o, v).map_err(|m| Error::Invalid {
             at: Some(Location { file: file.to_path_buf(), line: None }),
@@ -429,6 +431,14 @@ fn tag_externally(item: &mut Spanned<DeValue<'_>>, what: &str, kinds: &[&str]) -
 }
 
 fn syntax_error(file: &Path, text: &str, line: Option<usize>, message: &str) -> Error {
+    // `toml`'s words for an integer beyond i64 (it names the wrong type).
+    let message = if message.contains("u64 value was too large") || message.contains("integer number overflowed") {
+        super::settings::INTEGER_RANGE
+    } else {
+        message
+    };
+    // The parser's message may quote the input: cut like the excerpt.
+    let message = cut(message, 2 * super::source::EXCERPT_CHARS);
     let quoted = line.and_then(|l| line_text(text, l)).filter(|s| !s.is_empty());
     let message = match quoted {
         Some(q) => format!("TOML syntax error: {}\n    {q}", message.trim()),
@@ -440,7 +450,8 @@ fn syntax_error(file: &Path, text: &str, line: Option<usize>, message: &str) -> 
 /// Maps a failure on the effective text (the file, or the file with `--set` edits)
 /// back to the original file.
 fn deserialize_error(source: &Source, effective: &str, e: &Failure) -> Error {
-    let message = e.message.trim().to_string();
+    // serde's message quotes the value (`invalid type: string "..."`): cut it.
+    let message = cut(e.message.trim(), 2 * super::source::EXCERPT_CHARS).into_owned();
     let Some(span) = e.span.clone() else {
         return Error::invalid_at(&source.file, None, message);
     };

@@ -295,6 +295,56 @@ pub enum TemporalFilterSpec {
     Curve(Vec<[Num; 2]>),
 }
 
+/// The message for an integer beyond TOML's `i64`, which names the string form of
+/// a larger seed.
+pub(super) const INTEGER_RANGE: &str = "an integer beyond TOML's signed 64-bit range (at most 9223372036854775807); \
+     a larger `seed` is written as a string of its digits, e.g. seed = \"18446744073709551615\"";
+
+/// `render.seed`: any unsigned 64-bit integer. TOML integers are signed 64-bit, so a
+/// seed of 2⁶³ or more is written as a string of its decimal digits
+/// (`seed = "18446744073709551615"`); `--seed` takes any as a number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Seed(pub u64);
+
+impl<'de> Deserialize<'de> for Seed {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Seed, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Seed;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an unsigned 64-bit integer (a number, or its decimal digits as a string beyond 2^63 - 1)")
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Seed, E> {
+                // `toml` reads integers up to u64::MAX, toml_edit (the `--set` path)
+                // only TOML's i64: one rule for both, the string form beyond.
+                if i64::try_from(v).is_err() {
+                    return Err(E::custom(INTEGER_RANGE));
+                }
+                Ok(Seed(v))
+            }
+            fn visit_u128<E: serde::de::Error>(self, _: u128) -> std::result::Result<Seed, E> {
+                Err(E::custom(INTEGER_RANGE))
+            }
+            fn visit_i128<E: serde::de::Error>(self, _: i128) -> std::result::Result<Seed, E> {
+                Err(E::custom(INTEGER_RANGE))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Seed, E> {
+                u64::try_from(v).map(Seed).map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Seed, E> {
+                // Digits only (no sign, no spaces): what u64's FromStr takes but `+`.
+                if v.is_empty() || !v.bytes().all(|b| b.is_ascii_digit()) {
+                    return Err(E::invalid_value(serde::de::Unexpected::Str(v), &self));
+                }
+                v.parse().map(Seed).map_err(|_| {
+                    E::custom(format!("seed {v} is beyond the largest unsigned 64-bit integer, {}", u64::MAX))
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// The `[render]` table; every key optional.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -310,7 +360,7 @@ pub struct RenderSpec {
     pub shading_adaptive: Option<u32>,
     pub shading_samples_adaptive: Option<u32>,
     pub shading_contrast: Option<Splat3>,
-    pub seed: Option<u64>,
+    pub seed: Option<Seed>,
     pub pixel_filter: Option<PixelFilterSpec>,
     pub temporal_filter: Option<TemporalFilterSpec>,
     pub instant_time: Option<Num>,
@@ -438,7 +488,7 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
         shading_adaptive,
         shading_samples_adaptive,
         shading_contrast,
-        seed: r.seed.unwrap_or(d.seed),
+        seed: r.seed.map_or(d.seed, |s| s.0),
         pixel_filter,
         temporal_filter,
         instant_time,

@@ -85,6 +85,31 @@ pub struct Override {
     pub origin: String,
 }
 
+/// A number for a message: as written for ordinary magnitudes, in exponent form
+/// beyond them (`1e308`, not 309 digits).
+pub fn fmt_num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e16).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A vector for a message: `[x, y, z]`, each number as [`fmt_num`] writes it.
+pub fn fmt3(v: glam::DVec3) -> String {
+    format!("[{}, {}, {}]", fmt_num(v.x), fmt_num(v.y), fmt_num(v.z))
+}
+
+/// The UTF-8 byte order mark, which some editors and exporters put before the text.
+pub const BOM: char = '\u{feff}';
+
+/// `text` without a leading byte order mark: it is not part of the first line (an
+/// OBJ tag, a TOML key). Every text input (the scene file, OBJ files) goes through
+/// this before it is read.
+pub fn strip_bom(text: &str) -> &str {
+    text.strip_prefix(BOM).unwrap_or(text)
+}
+
 /// 1-based line of byte `offset` in `text`.
 pub fn line_of_offset(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
@@ -92,9 +117,23 @@ pub fn line_of_offset(text: &str, offset: usize) -> usize {
     text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count() + 1
 }
 
-/// The text of 1-based `line`, trimmed (for quoting bad input in messages).
-pub fn line_text(text: &str, line: usize) -> Option<&str> {
-    text.lines().nth(line.checked_sub(1)?).map(str::trim)
+/// Most characters of a line a message quotes: a longer line (a 30 MB line of
+/// generated TOML) is cut to its first [`EXCERPT_CHARS`], marked with `…`.
+pub const EXCERPT_CHARS: usize = 160;
+
+/// `s` cut to its first `n` characters, marked with `…` where it was cut: for
+/// input quoted in a message (a value, an OBJ word), which may be megabytes long.
+pub fn cut(s: &str, n: usize) -> std::borrow::Cow<'_, str> {
+    match s.char_indices().nth(n) {
+        None => s.into(),
+        Some((end, _)) => format!("{} …", &s[..end]).into(),
+    }
+}
+
+/// The text of 1-based `line`, trimmed and cut to [`EXCERPT_CHARS`] (for quoting
+/// bad input in messages).
+pub fn line_text(text: &str, line: usize) -> Option<std::borrow::Cow<'_, str>> {
+    Some(cut(text.lines().nth(line.checked_sub(1)?)?.trim(), EXCERPT_CHARS))
 }
 
 /// Spans of the keys and values of a parsed TOML text.

@@ -192,7 +192,7 @@ fn validate(scene: &Scene) -> Result<()> {
     }
     for object in &scene.objects {
         let mesh = &object.mesh;
-        let bad = |message: String| Error::invalid_at(&scene.source, None, format!("object `{}`: {message}", object.name));
+        let bad = |message: String| Error::invalid_at(&scene.source, None, format!("object `{}`: {message}", crate::error::printable(&object.name)));
         // (Key lengths and indices are consistent by construction.)
         if mesh.keys().len() > MAX_TIME_STEPS {
             return Err(bad(format!("{} motion keys; Embree takes at most {MAX_TIME_STEPS}", mesh.keys().len())));
