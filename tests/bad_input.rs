@@ -1178,3 +1178,48 @@ fn a_byte_order_mark_is_not_part_of_the_first_line() {
     assert_eq!(o.status.code(), Some(2), "a mark inside the text is not whitespace");
     assert!(!s.path("bom3.exr").exists());
 }
+
+// ---------------------------------------------------------------------------
+// One budget for all of a scene's textures (issue 14, item 8), checked from each
+// PNG's header before it is decoded.
+
+#[test]
+fn all_textures_of_a_scene_share_one_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 16384 × 16384 RGBA16 header (the most one texture may have) in a file long
+    // enough for its compressed data: alone it passes the header checks and would
+    // be decoded (and fail on its junk data), after a 4 × 4 texture it is refused
+    // by the scene's budget before decoding.
+    let mut huge = std::fs::read(bad("truncated_huge.png")).unwrap();
+    huge.resize(2_200_000, 0);
+    std::fs::write(dir.path().join("huge.png"), &huge).unwrap();
+    std::fs::copy(valid("grey.png"), dir.path().join("grey.png")).unwrap();
+    let scene = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let budget = scene(
+        "budget.toml",
+        "# Neither material is used: each is read all the same.\n\
+         [materials.first]\nalbedo = { texture = \"grey.png\" }\n\
+         [materials.second]\nalbedo = { texture = \"huge.png\" }\n",
+    );
+    let alone = scene("alone.toml", "[materials.large]\nalbedo = { texture = \"huge.png\" }\n");
+    // The same file twice is one texture.
+    let twice = scene(
+        "twice.toml",
+        "[materials.a]\nalbedo = { texture = \"grey.png\" }\n[materials.b]\nalbedo = { texture = \"./grey.png\" }\n",
+    );
+    run_all(&[
+        Case {
+            scene: budget,
+            args: Vec::new(),
+            at: At::Line(5),
+            words: vec!["materials.second.albedo", "huge.png", "16384 × 16384 texels (3.00 GiB decoded)", "other textures' 16 texels", "268435456 texels (3 GiB) all textures of a scene"],
+        },
+        Case { scene: alone, args: Vec::new(), at: At::Line(2), words: vec!["huge.png", "not a readable PNG"] },
+    ]);
+    let o = render(&twice, dir.path(), &["--res".into(), "2x2".into()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

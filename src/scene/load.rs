@@ -255,8 +255,9 @@ impl Loader {
         if let Some(t) = self.textures.get(&file) {
             return Ok(t.clone());
         }
+        let others: u64 = self.textures.values().map(|t| t.width as u64 * t.height as u64).sum();
         let t = Arc::new(
-            load_png(&file).map_err(|reason| self.err(path, format!("texture {}: {reason}", file.display())))?,
+            load_png(&file, others).map_err(|reason| self.err(path, format!("texture {}: {reason}", file.display())))?,
         );
         self.textures.insert(file, t.clone());
         Ok(t)

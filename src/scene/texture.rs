@@ -20,6 +20,14 @@ pub struct Texture {
 /// Largest texture accepted, in texels (a 16k × 16k image).
 pub const MAX_TEXELS: u64 = 1 << 28;
 
+/// Most texels all of a scene's textures may have together (each distinct file
+/// counted once): [`MAX_TEXELS`], 3 GiB of decoded texels. Checked from each PNG's
+/// header before it is decoded.
+pub const MAX_SCENE_TEXELS: u64 = MAX_TEXELS;
+
+/// Bytes of one decoded texel.
+pub const TEXEL_BYTES: u64 = std::mem::size_of::<Vec3>() as u64;
+
 /// The largest compression ratio of deflate (a 258-byte match in two 1-bit codes).
 const MAX_DEFLATE_RATIO: u64 = 1032;
 
@@ -32,8 +40,9 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
-/// Decodes the PNG at `path`. The error is a sentence without the path.
-pub fn load_png(path: &Path) -> Result<Texture, String> {
+/// Decodes the PNG at `path`, the scene's other textures having `others` texels.
+/// The error is a sentence without the path.
+pub fn load_png(path: &Path, others: u64) -> Result<Texture, String> {
     let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
     let meta = file.metadata().map_err(|e| format!("cannot open: {e}"))?;
     if !meta.is_file() {
@@ -48,6 +57,17 @@ pub fn load_png(path: &Path) -> Result<Texture, String> {
     let (w, h) = reader.info().size();
     if w == 0 || h == 0 || w as u64 * h as u64 > MAX_TEXELS {
         return Err(format!("{w} × {h} texels: textures may have at most {MAX_TEXELS} texels"));
+    }
+    let texels = w as u64 * h as u64;
+    if texels + others > MAX_SCENE_TEXELS {
+        let gib = |t: u64| (t * TEXEL_BYTES) as f64 / (1u64 << 30) as f64;
+        return Err(format!(
+            "{w} × {h} texels ({:.2} GiB decoded) and the scene's other textures' {others} texels ({:.2} GiB) \
+             are more than the {MAX_SCENE_TEXELS} texels ({:.0} GiB) all textures of a scene may have",
+            gib(texels),
+            gib(others),
+            gib(MAX_SCENE_TEXELS)
+        ));
     }
     // A file too small to hold its image (deflate compresses at most 1032 : 1) is
     // refused before its declared size is allocated.
@@ -121,7 +141,7 @@ mod tests {
             let mut w = enc.write_header().unwrap();
             w.write_image_data(&[255, 0, 0, 0, 255, 255]).unwrap();
         }
-        let t = load_png(&p).unwrap();
+        let t = load_png(&p, 0).unwrap();
         assert_eq!((t.width, t.height), (2, 1));
         assert_eq!(t.texels[0], Vec3::new(1.0, 0.0, 0.0));
         assert!((t.texels[1] - Vec3::new(0.0, 1.0, 1.0)).abs().max_element() < 1e-6);
@@ -135,13 +155,16 @@ mod tests {
             let mut w = enc.write_header().unwrap();
             w.write_image_data(&[0xff, 0xff, 0, 0]).unwrap();
         }
-        let t = load_png(&g).unwrap();
+        let t = load_png(&g, 0).unwrap();
         assert!((t.texels[0] - Vec3::ONE).abs().max_element() < 1e-6);
         assert_eq!(t.texels[1], Vec3::ZERO);
 
         let junk = dir.path().join("j.png");
         std::fs::write(&junk, b"not a png").unwrap();
-        assert!(load_png(&junk).is_err());
-        assert!(load_png(&dir.path().join("missing.png")).is_err());
+        assert!(load_png(&junk, 0).is_err());
+        assert!(load_png(&dir.path().join("missing.png"), 0).is_err());
+        // The scene's budget counts the other textures.
+        assert!(load_png(&p, MAX_SCENE_TEXELS - 2).is_ok());
+        assert!(load_png(&p, MAX_SCENE_TEXELS - 1).unwrap_err().contains("all textures of a scene"));
     }
 }
