@@ -105,21 +105,6 @@ pub enum Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn control_characters_never_reach_the_terminal_raw() {
-        assert_eq!(printable("a\u{1b}[2Jb\n\r\t\u{7f}\u{9b}\u{202e}"), "a\\u{1b}[2Jb\\n\\r\\t\\u{7f}\\u{9b}\\u{202e}");
-        assert_eq!(printable("plain ü ✓"), "plain ü ✓");
-        let e = Error::invalid_at(Path::new("s\u{7}.toml"), Some(3), "object `x\u{1b}y`: bad\n    quoted \u{8}line");
-        assert_eq!(e.to_string(), "s\\u{7}.toml:3: object `x\\u{1b}y`: bad\n    quoted \\u{8}line");
-        let e = Error::io(Path::new("a\nb"), std::io::Error::other("x"));
-        assert_eq!(e.to_string(), "a\\nb: x");
-    }
-}
-
 impl Error {
     /// Bad input without a file location (command line, `--set`).
     pub fn invalid(message: impl Into<String>) -> Self {
@@ -149,5 +134,20 @@ impl Error {
             Error::Invalid { .. } | Error::NotSupported(_) | Error::Io { .. } => 2,
             Error::Write { .. } | Error::Aborted(_) | Error::Internal(_) => 1,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn control_characters_never_reach_the_terminal_raw() {
+        assert_eq!(printable("a\u{1b}[2Jb\n\r\t\u{7f}\u{9b}\u{202e}"), "a\\u{1b}[2Jb\\n\\r\\t\\u{7f}\\u{9b}\\u{202e}");
+        assert_eq!(printable("plain ü ✓"), "plain ü ✓");
+        let e = Error::invalid_at(Path::new("s\u{7}.toml"), Some(3), "object `x\u{1b}y`: bad\n    quoted \u{8}line");
+        assert_eq!(e.to_string(), "s\\u{7}.toml:3: object `x\\u{1b}y`: bad\n    quoted \\u{8}line");
+        let e = Error::io(Path::new("a\nb"), std::io::Error::other("x"));
+        assert_eq!(e.to_string(), "a\\nb: x");
     }
 }
