@@ -342,6 +342,13 @@ fn orientation_cubic(tri: &MovingTriangle) -> (Poly<4>, [f64; 4]) {
     (poly, noise)
 }
 
+/// `D(u) = a(u) · (b(u) × c(u))` of a moving triangle, as the solver computes it
+/// (coefficients within rounding of zero recomputed exactly). Its sign tells front
+/// (`D < 0`) from back faces independently of the ray.
+pub fn orientation_poly(tri: &MovingTriangle) -> Poly<4> {
+    orientation_cubic(tri).0
+}
+
 /// The direction-independent part of the solver for one triangle on one segment:
 /// canonical edge cross-product coefficients and the sign description of `D`.
 /// Build it once per (triangle, segment) and reuse it for every sample ray.
@@ -779,4 +786,83 @@ pub fn static_covers(dir: DVec3, tri: [DVec3; 3], ids: [u32; 3]) -> bool {
         }
         s * orient == sd
     })
+}
+
+/// A cheap, conservative test that a ray misses a moving triangle during a
+/// sub-interval of its segment, before any preparation or root solve: the edge
+/// functions `e_ab(u) = d · (a(u) × b(u))` and `D(u)` are bounded on `[u0, u1]`
+/// by their Bernstein coefficients, with margins for every rounding of the plain
+/// `f64` evaluation; when two of them have opposite fixed signs there (or `D` is
+/// fixed at zero), no `u` of the sub-interval has all four of one sign, so the
+/// exact solver finds nothing there either. It never says "misses" for a covered
+/// `u`; it may fail to say it for an uncovered one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuickReject {
+    /// Per edge (bc, ca, ab, in triangle order): `a(u) × b(u) = k0 + u k1 + u² k2`.
+    k: [[DVec3; 3]; 3],
+    /// Per edge: a bound on the rounding of `d · k_i`, divided by `|d|₁`.
+    err: [f64; 3],
+    d_poly: Poly<4>,
+    /// A bound on the rounding of `D`'s coefficients.
+    d_err: f64,
+}
+
+impl QuickReject {
+    pub fn new(tri: &MovingTriangle) -> Self {
+        let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
+        let edge = |i: usize, j: usize| {
+            let (p0, q0) = (tri.start[i], tri.start[j]);
+            let (dp, dq) = (tri.end[i] - p0, tri.end[j] - q0);
+            let k = [p0.cross(q0), p0.cross(dq) + dp.cross(q0), dp.cross(dq)];
+            // As the solver's `err_mag`, summed over the three coefficients, plus
+            // the rounding of `end - start` (one ulp of each).
+            let m = n(p0) * n(q0) + n(p0) * n(dq) + n(dp) * n(q0) + n(dp) * n(dq);
+            let m = m + 4.0 * f64::EPSILON * (n(tri.end[i]) + n(p0)) * (n(tri.end[j]) + n(q0));
+            (k, exact::ERR * m)
+        };
+        let (k0, e0) = edge(1, 2);
+        let (k1, e1) = edge(2, 0);
+        let (k2, e2) = edge(0, 1);
+        let (d_poly, noise) = orientation_cubic(tri);
+        let d_err = noise.iter().sum::<f64>() + 4.0 * exact::ERR * d_poly.c.iter().map(|c| c.abs()).sum::<f64>();
+        QuickReject { k: [k0, k1, k2], err: [e0, e1, e2], d_poly, d_err }
+    }
+
+    /// Whether the ray `s dir`, `s > 0`, certainly meets the triangle at no `u` of
+    /// `[u0, u1] ⊂ [0, 1]`.
+    #[inline]
+    pub fn misses(&self, dir: DVec3, u0: f64, u1: f64) -> bool {
+        if !dir.is_finite() {
+            return false;
+        }
+        let w = u1 - u0;
+        let nd = dir.x.abs() + dir.y.abs() + dir.z.abs();
+        let (mut pos, mut neg) = (false, false);
+        for e in 0..3 {
+            let c = [dir.dot(self.k[e][0]), dir.dot(self.k[e][1]), dir.dot(self.k[e][2])];
+            // On [u0, u1] as v ∈ [0, 1]: p(u0 + w v).
+            let a0 = c[0] + u0 * (c[1] + u0 * c[2]);
+            let a1 = w * (c[1] + 2.0 * u0 * c[2]);
+            let a2 = w * w * c[2];
+            // Bernstein coefficients of the quadratic on [0, 1].
+            let (b0, b1, b2) = (a0, a0 + 0.5 * a1, a0 + a1 + a2);
+            let err = 2.0 * (nd * self.err[e] + 8.0 * f64::EPSILON * (c[0].abs() + c[1].abs() + c[2].abs()));
+            let lo = b0.min(b1).min(b2);
+            let hi = b0.max(b1).max(b2);
+            if !(lo.is_finite() && hi.is_finite()) {
+                return false;
+            }
+            pos |= lo > err;
+            neg |= hi < -err;
+        }
+        if pos && neg {
+            return true;
+        }
+        let local = self.d_poly.compose_affine(u0, w);
+        let (lo, hi) = local.bounds_unit();
+        let err = 2.0 * self.d_err;
+        pos |= lo > err;
+        neg |= hi < -err;
+        pos && neg
+    }
 }

@@ -1,12 +1,14 @@
 //! The brute-force reference accelerator: every (triangle, segment) is a candidate
-//! and rays test every triangle exactly in `f64` ([`crate::geometry::exact`]).
-//! Quadratic cost; it exists to validate the real backends (the Mitsuba pattern) and
-//! for tiny test scenes. It holds shared references to the scene's meshes.
+//! and rays test every triangle exactly in `f64`. Quadratic cost; it exists to
+//! validate the real backends (the Mitsuba pattern) and for tiny test scenes.
+//! Its candidate slabs are [`Slabs::trivial`]: every (triangle, segment) is a
+//! candidate of every sample, so the analytic method on it checks the real
+//! backends' slabs instead of sharing them.
 
-use super::{Accel, BuildStats, Candidate, Hit, Ray};
+use super::slabs::{Rect2, Slabs};
+use super::{Accel, BuildStats, Hit, Ray};
 use crate::geometry::{ray_triangle_f64, triangle_at_f64, MotionMesh};
 use crate::scene::Scene;
-use glam::Vec3;
 use std::sync::Arc;
 
 struct MeshRef {
@@ -16,6 +18,7 @@ struct MeshRef {
 
 pub struct BruteForce {
     meshes: Vec<MeshRef>,
+    slabs: Slabs,
 }
 
 impl BruteForce {
@@ -26,6 +29,7 @@ impl BruteForce {
                 .iter()
                 .map(|o| MeshRef { mesh: Arc::clone(&o.mesh), casts_shadows: o.casts_shadows })
                 .collect(),
+            slabs: Slabs::trivial(scene, super::slabs::view_window(scene)),
         }
     }
 
@@ -56,16 +60,6 @@ impl BruteForce {
 }
 
 impl Accel for BruteForce {
-    fn candidates(&self, _origin: Vec3, _dir: Vec3, out: &mut Vec<Candidate>) {
-        for (oi, m) in self.meshes.iter().enumerate() {
-            let segs = m.mesh.segments().max(1);
-            for ti in 0..m.mesh.triangle_count() as u32 {
-                for s in 0..segs {
-                    out.push(Candidate { object: oi as u32, triangle: ti, segment: s });
-                }
-            }
-        }
-    }
 
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         self.closest(ray, false)
@@ -77,6 +71,15 @@ impl Accel for BruteForce {
 
     fn occluded_exact(&self, ray: &Ray) -> bool {
         self.closest(ray, true).is_some()
+    }
+
+    fn slabs(&self) -> &Slabs {
+        &self.slabs
+    }
+
+    /// Every slab meeting `rect`, by a linear scan.
+    fn slabs_in_rect(&self, rect: Rect2, out: &mut Vec<u32>) {
+        self.slabs.in_rect_linear(rect, out);
     }
 
     fn name(&self) -> &'static str {

@@ -22,6 +22,7 @@
 
 pub mod brute;
 pub mod bvh;
+pub mod slabs;
 // The one place `unsafe` is allowed (the crate denies it everywhere else).
 #[cfg(feature = "embree")]
 #[allow(unsafe_code)]
@@ -76,9 +77,6 @@ pub struct BuildStats {
 /// The questions the renderer asks about geometry. Implementations are immutable
 /// after construction and shared by all render threads.
 pub trait Accel: Send + Sync {
-    /// Appends to `out` every candidate whose swept box over its segment the ray
-    /// `origin + s · dir`, `s > 0`, crosses. Order is unspecified.
-    fn candidates(&self, origin: Vec3, dir: Vec3, out: &mut Vec<Candidate>);
 
     /// The closest hit with `tmin < distance < tmax` at `ray.time`.
     fn intersect(&self, ray: &Ray) -> Option<Hit>;
@@ -91,6 +89,15 @@ pub trait Accel: Send + Sync {
     /// conservatively: the same answer on every backend, bit for bit. The analytic
     /// method uses it so that its images do not depend on the accelerator.
     fn occluded_exact(&self, ray: &Ray) -> bool;
+
+    /// The scene's candidate slabs (built for the analytic method only; empty
+    /// otherwise), which [`Accel::slabs_in_rect`] indexes.
+    fn slabs(&self) -> &slabs::Slabs;
+
+    /// Appends the index (into [`Accel::slabs`]) of every slab whose image-plane box
+    /// meets the closed rectangle `rect`, in any order, each once: the broad phase
+    /// of the analytic method's candidates. Every backend returns the same set.
+    fn slabs_in_rect(&self, rect: slabs::Rect2, out: &mut Vec<u32>);
 
     /// The backend's name, for stats and EXR headers.
     fn name(&self) -> &'static str;

@@ -18,8 +18,9 @@
 //! nearest is kept (the ones behind it can never be visible). Both shortcuts are
 //! exact; [`Visibility::shortcuts`] turns them off for tests and benchmarks.
 
+use crate::accel::slabs::Rect2;
 use crate::accel::{Accel, Candidate};
-use crate::coverage::{self, MovingTriangle, PreparedTriangle, TrianglePolys};
+use crate::coverage::{self, MovingTriangle, PreparedTriangle, QuickReject, TrianglePolys};
 use crate::math::filter::Temporal;
 use crate::math::poly::Poly;
 use crate::geometry::SegmentIndex;
@@ -99,6 +100,10 @@ pub struct VisStats {
     pub static_tests: u64,
     /// Candidates of moving meshes decided by the root-finding solver.
     pub moving_solves: u64,
+    /// Moving solves that found no coverage at all.
+    pub empty_solves: u64,
+    /// Moving candidates the quick test rejected before any solve.
+    pub quick_rejects: u64,
     /// Candidates skipped as back faces of closed meshes seen from outside.
     pub back_faces_skipped: u64,
     /// Candidates not solved because something nearer covers the whole shutter.
@@ -128,6 +133,107 @@ struct LocalDepth {
     hi: f64,
 }
 
+/// Edge of a candidate cell in film pixels: the samples of a cell share one
+/// broad-phase query and the candidates' prepared solver state.
+pub const CELL_PIXELS: f64 = 8.0;
+
+/// How many cells a [`Visibility`] keeps (least recently used goes first).
+const CELL_CACHE: usize = 8;
+
+/// One (object, triangle, segment) of a cell, with the slabs of it that meet the
+/// cell (their boxes and depth ranges at `first..first + count` of the cell's
+/// entry-major arrays).
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    cand: Candidate,
+    first: u32,
+    count: u32,
+}
+
+/// The candidates of one cell of the image plane: every slab whose box meets the
+/// cell, grouped per (object, triangle, segment) in candidate order, and the same
+/// slabs sorted by their near depth as flat arrays for the per-sample scan.
+struct Cell {
+    key: (i64, i64),
+    /// Last use (for the cache).
+    stamp: u64,
+    entries: Vec<Entry>,
+    /// Entry-major boxes and depth ranges.
+    boxes: Vec<Rect2>,
+    depth: Vec<[f32; 2]>,
+    /// Entry-major: each slab's sub-interval in shutter time and of its segment's
+    /// parameter.
+    times: Vec<[f64; 2]>,
+    urange: Vec<[f64; 2]>,
+    /// The slabs sorted by near depth (ties: candidate order): box corners, near
+    /// depth and entry, one array each.
+    x0: Vec<f32>,
+    y0: Vec<f32>,
+    x1: Vec<f32>,
+    y1: Vec<f32>,
+    near: Vec<f32>,
+    entry: Vec<u32>,
+    /// Per entry: the sample that last met it (no entry is solved twice).
+    seen: Vec<u32>,
+    /// Per entry: index into `prepared` and `quick` (`u32::MAX`: not yet), the
+    /// direction-independent solver state and the quick-reject bounds, made on
+    /// first use.
+    prepared_at: Vec<u32>,
+    prepared: Vec<PreparedTriangle>,
+    quick_at: Vec<u32>,
+    quick: Vec<QuickReject>,
+    /// Every (object, triangle, segment) of the scene, no boxes: the fallback for
+    /// directions outside the view window.
+    everything: bool,
+}
+
+/// The image-plane grid of candidate cells (the view window cut into squares of
+/// [`CELL_PIXELS`] film pixels).
+#[derive(Debug, Clone, Copy)]
+struct CellGrid {
+    window: [f64; 4],
+    cell: [f64; 2],
+}
+
+impl CellGrid {
+    fn new(scene: &Scene, window: Rect2) -> Self {
+        let s = &scene.settings;
+        let w = [window[0] as f64, window[1] as f64, window[2] as f64, window[3] as f64];
+        let cx = (w[2] - w[0]) / s.width.max(1) as f64 * CELL_PIXELS;
+        let cy = (w[3] - w[1]) / s.height.max(1) as f64 * CELL_PIXELS;
+        CellGrid { window: w, cell: [cx.max(f64::MIN_POSITIVE), cy.max(f64::MIN_POSITIVE)] }
+    }
+
+    /// The cell of image-plane point `(x, y)`, or `None` outside the window.
+    fn cell_of(&self, x: f64, y: f64) -> Option<(i64, i64)> {
+        let w = &self.window;
+        if !(x >= w[0] && x <= w[2] && y >= w[1] && y <= w[3]) {
+            return None;
+        }
+        Some((((x - w[0]) / self.cell[0]).floor() as i64, ((y - w[1]) / self.cell[1]).floor() as i64))
+    }
+
+    /// The rectangle of cell `key`, widened by a relative `1e-6` (every point the
+    /// cell is assigned, after rounding, lies inside), rounded outwards to `f32`.
+    fn rect(&self, key: (i64, i64)) -> Rect2 {
+        let x0 = self.window[0] + key.0 as f64 * self.cell[0];
+        let y0 = self.window[1] + key.1 as f64 * self.cell[1];
+        let (x1, y1) = (x0 + self.cell[0], y0 + self.cell[1]);
+        let pad = 1e-6 * (x0.abs().max(x1.abs()).max(y0.abs()).max(y1.abs()) + self.cell[0] + self.cell[1]);
+        let f = |v: f64, up: bool| {
+            let r = v as f32;
+            if up && (r as f64) < v {
+                r.next_up()
+            } else if !up && (r as f64) > v {
+                r.next_down()
+            } else {
+                r
+            }
+        };
+        [f(x0 - pad, false), f(y0 - pad, false), f(x1 + pad, true), f(y1 + pad, true)]
+    }
+}
+
 /// Per-thread scratch and the settings of the visibility stage.
 pub struct Visibility<'a> {
     scene: &'a Scene,
@@ -137,33 +243,38 @@ pub struct Visibility<'a> {
     pub shortcuts: bool,
     /// Per object: only front faces can be visible (see [`front_faces_only`]).
     front_only: &'a [bool],
-    cands: Vec<Candidate>,
+    grid: CellGrid,
+    cells: Vec<Cell>,
+    clock: u64,
+    slab_ids: Vec<u32>,
+    /// Per entry of the current cell: its span geometry for this sample.
     geo: Vec<Option<SpanGeometry>>,
+    /// Entries of the current cell touched by this sample (to reset `geo`).
+    touched: Vec<u32>,
+    /// Per entry: index into the visible list's polys (`u32::MAX`: none yet).
+    poly_slot: Vec<u32>,
+    /// Per entry of the current cell touched by this sample: its candidate key
+    /// (for depth resolution).
     meta: Vec<Candidate>,
     pieces: Vec<Piece>,
     intervals: Vec<(f64, f64)>,
     events: Vec<(f64, bool, u32)>,
     /// Per piece: its depth range over its covering interval, NaN until needed.
     ranges: Vec<(f64, f64)>,
-    /// Solving order: `(box entry distance, box exit distance, candidate)`.
-    order: Vec<(f64, f64, u32)>,
-    /// Union of the covering pieces found so far (sorted, disjoint).
-    covered: Vec<(f64, f64)>,
-    /// Direct-mapped cache of the direction-independent part of the solver
-    /// (`D(u)` and its sign runs, edge set-up) per (object, triangle, segment):
-    /// neighbouring samples of a tile meet the same candidates.
-    prepared: Vec<Option<(Candidate, PreparedTriangle)>>,
+    /// The occlusion bound of the sample being solved.
+    occ: Occluders,
+    /// The current candidate's slabs that contain the point: (shutter-time
+    /// range, near, far) as ray parameters.
+    hit_slabs: Vec<([f64; 2], f64, f64, [f64; 2])>,
+    /// Counts the samples (the `seen` marks of the cells).
+    sample_id: u32,
+    candidates: u64,
     static_tests: u64,
     moving_solves: u64,
+    empty_solves: u64,
+    quick_rejects: u64,
     back_faces: u64,
     occluded: u64,
-}
-
-const PREPARED_CACHE: usize = 1 << 12;
-
-fn cache_slot(c: &Candidate) -> usize {
-    let h = crate::math::sampling::mix64(((c.object as u64) << 40) ^ ((c.segment as u64) << 32) ^ c.triangle as u64);
-    (h as usize) & (PREPARED_CACHE - 1)
 }
 
 impl<'a> Visibility<'a> {
@@ -176,18 +287,26 @@ impl<'a> Visibility<'a> {
             temporal,
             shortcuts,
             front_only,
-            cands: Vec::new(),
+            grid: CellGrid::new(scene, accel.slabs().window()),
+            cells: Vec::new(),
+            clock: 0,
+            slab_ids: Vec::new(),
             geo: Vec::new(),
+            touched: Vec::new(),
+            poly_slot: Vec::new(),
             meta: Vec::new(),
             pieces: Vec::new(),
             intervals: Vec::new(),
             events: Vec::new(),
             ranges: Vec::new(),
-            order: Vec::new(),
-            covered: Vec::new(),
-            prepared: vec![None; PREPARED_CACHE],
+            occ: Occluders::default(),
+            hit_slabs: Vec::new(),
+            sample_id: 0,
+            candidates: 0,
             static_tests: 0,
             moving_solves: 0,
+            empty_solves: 0,
+            quick_rejects: 0,
             back_faces: 0,
             occluded: 0,
         }
@@ -203,78 +322,231 @@ impl<'a> Visibility<'a> {
         stats.samples += 1;
 
         let t_start = Instant::now();
-        self.cands.clear();
-        self.accel.candidates(glam::Vec3::ZERO, dir, &mut self.cands);
-        // Backends return candidates in their own order; sort so that every backend
-        // produces bit-identical results.
-        self.cands.sort_unstable();
-        self.cands.dedup();
-        stats.candidates += self.cands.len() as u64;
+        // The ray's point on the image plane z = -1 (exactly (x, y) for the
+        // camera's rays, whose d.z = -1).
+        let key = if d.z < 0.0 && d.is_finite() { self.grid.cell_of(d.x / -d.z, d.y / -d.z) } else { None };
+        let ci = self.cell(key);
         let t_cov = Instant::now();
         stats.seconds_candidates += (t_cov - t_start).as_secs_f64();
 
+        self.candidates = 0;
         self.static_tests = 0;
         self.moving_solves = 0;
+        self.empty_solves = 0;
+        self.quick_rejects = 0;
         self.back_faces = 0;
         self.occluded = 0;
-        self.coverage(d);
+        let mut cell = std::mem::replace(&mut self.cells[ci], Cell::empty());
+        self.coverage(d, &mut cell);
+        stats.candidates += self.candidates;
         stats.static_tests += self.static_tests;
         stats.moving_solves += self.moving_solves;
+        stats.empty_solves += self.empty_solves;
+        stats.quick_rejects += self.quick_rejects;
         stats.back_faces_skipped += self.back_faces;
         stats.occluded_skipped += self.occluded;
         let t_depth = Instant::now();
         stats.seconds_coverage += (t_depth - t_cov).as_secs_f64();
 
         self.resolve_depth(out, stats);
+        self.cells[ci] = cell;
+        for &e in &self.touched {
+            self.geo[e as usize] = None;
+            self.poly_slot[e as usize] = u32::MAX;
+        }
+        self.touched.clear();
         stats.spans += out.spans.len() as u64;
         stats.seconds_depth += t_depth.elapsed().as_secs_f64();
     }
 
-    /// Exact coverage of every candidate; fills `pieces`, `geo`, `meta` (slot `i`
-    /// is candidate `i` of the sorted candidate list).
-    ///
-    /// With the shortcuts on, candidates are solved front to back by the entry
-    /// distance of the ray into their segment's box, and once the covering pieces
-    /// found so far cover the whole shutter with every one of them nearer than
-    /// some depth `T` (their boxes' exit distances), every candidate whose box
-    /// starts beyond `T` is hidden at every time and is not solved (counted as
-    /// `occluded_skipped`). A static covering triangle hides everything beyond
-    /// its distance on its own. The visible lists are the same; the order of
-    /// the pieces (and with it every tie-break downstream) is the candidate
-    /// order either way.
-    fn coverage(&mut self, d: DVec3) {
-        self.pieces.clear();
-        self.geo.clear();
-        self.meta.clear();
-        let n = self.cands.len();
-        self.geo.resize(n, None);
-        self.meta.extend_from_slice(&self.cands);
-        self.order.clear();
-        self.covered.clear();
-        if self.shortcuts {
-            for (ci, c) in self.cands.iter().enumerate() {
-                let mesh = &self.scene.objects[c.object as usize].mesh;
-                let (near, far) = box_span(d, &mesh.segment_vertices(c.triangle, c.segment));
-                self.order.push((near, far, ci as u32));
+    /// The cache slot of cell `key` (`None`: everything), gathered if not cached.
+    #[inline(never)]
+    fn cell(&mut self, key: Option<(i64, i64)>) -> usize {
+        self.clock += 1;
+        let want = key.unwrap_or((i64::MIN, i64::MIN));
+        let ci = match self.cells.iter().position(|c| c.key == want) {
+            Some(i) => i,
+            None => {
+                let cell = self.gather(key);
+                if self.cells.len() < CELL_CACHE {
+                    self.cells.push(cell);
+                    self.cells.len() - 1
+                } else {
+                    let (i, _) = self.cells.iter().enumerate().min_by_key(|c| c.1.stamp).unwrap_or((0, &self.cells[0]));
+                    self.cells[i] = cell;
+                    i
+                }
             }
-            self.order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.2.cmp(&y.2)));
-        } else {
-            self.order.extend((0..n as u32).map(|ci| (0.0, f64::INFINITY, ci)));
+        };
+        self.cells[ci].stamp = self.clock;
+        let n = self.cells[ci].entries.len();
+        if self.geo.len() < n {
+            self.geo.resize(n, None);
+            self.poly_slot.resize(n, u32::MAX);
+            self.meta.resize(n, Candidate { object: 0, triangle: 0, segment: 0 });
         }
+        ci
+    }
+
+    /// The candidates of cell `key` from the accelerator's broad phase; `None`:
+    /// every (object, triangle, segment) of the scene.
+    #[inline(never)]
+    fn gather(&mut self, key: Option<(i64, i64)>) -> Cell {
+        let mut cell = Cell::empty();
+        match key {
+            Some(k) => {
+                cell.key = k;
+                self.slab_ids.clear();
+                self.accel.slabs_in_rect(self.grid.rect(k), &mut self.slab_ids);
+                // Slabs are stored in candidate order: sorting their indices groups
+                // each (object, triangle, segment) and orders the entries.
+                self.slab_ids.sort_unstable();
+                let slabs = self.accel.slabs();
+                for &i in &self.slab_ids {
+                    let k = slabs.key_of(i);
+                    let cand = Candidate { object: k.object, triangle: k.triangle, segment: k.segment as u32 };
+                    match cell.entries.last_mut() {
+                        Some(e) if e.cand == cand => e.count += 1,
+                        _ => cell.entries.push(Entry { cand, first: cell.boxes.len() as u32, count: 1 }),
+                    }
+                    cell.boxes.push(slabs.box_of(i));
+                    cell.depth.push(slabs.depth_of(i));
+                    // The slab's sub-interval in shutter time.
+                    let segs = self.scene.objects[k.object as usize].mesh.segments();
+                    let (u0, u1) = k.interval();
+                    cell.urange.push([u0, u1]);
+                    cell.times.push(if segs == 0 {
+                        [0.0, 1.0]
+                    } else {
+                        let kk = k.segment as f64;
+                        [(kk + u0) / segs as f64, (kk + u1) / segs as f64]
+                    });
+                }
+                // The scan order: slabs by near depth, ties by candidate order.
+                let mut order: Vec<(f32, u32, u32)> = Vec::with_capacity(cell.boxes.len());
+                for (ei, e) in cell.entries.iter().enumerate() {
+                    for s in e.first..e.first + e.count {
+                        order.push((cell.depth[s as usize][0], ei as u32, s));
+                    }
+                }
+                if self.shortcuts {
+                    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+                }
+                for &(near, ei, s) in &order {
+                    let b = cell.boxes[s as usize];
+                    cell.x0.push(b[0]);
+                    cell.y0.push(b[1]);
+                    cell.x1.push(b[2]);
+                    cell.y1.push(b[3]);
+                    cell.near.push(near);
+                    cell.entry.push(ei);
+                }
+            }
+            None => {
+                cell.key = (i64::MIN, i64::MIN);
+                cell.everything = true;
+                for (oi, o) in self.scene.objects.iter().enumerate() {
+                    let segs = o.mesh.segments().max(1);
+                    for tri in 0..o.mesh.triangles().len() as u32 {
+                        for segment in 0..segs {
+                            cell.entries.push(Entry { cand: Candidate { object: oi as u32, triangle: tri, segment }, first: 0, count: 0 });
+                        }
+                    }
+                }
+            }
+        }
+        cell.seen = vec![u32::MAX; cell.entries.len()];
+        cell.prepared_at = vec![u32::MAX; cell.entries.len()];
+        cell.quick_at = vec![u32::MAX; cell.entries.len()];
+        cell
+    }
+
+    /// Exact coverage of every candidate of `cell` the ray's point lies in; fills
+    /// `pieces` and `geo` (slot = entry index in the cell, i.e. candidate order).
+    ///
+    /// With the shortcuts on, candidates are solved front to back by the nearest
+    /// depth of their slabs, and once the covering pieces found so far cover the
+    /// whole shutter with every one of them nearer than some depth `T` (the far
+    /// depth of their slabs at the ray's point), every candidate whose slabs start
+    /// beyond `T` is hidden at every time and is not solved (counted as
+    /// `occluded_skipped`). A static covering triangle hides everything beyond its
+    /// distance on its own. The visible lists are the same; the order of the
+    /// pieces (and with it every tie-break downstream) is the candidate order
+    /// either way.
+    #[inline(never)]
+    fn coverage(&mut self, d: DVec3, cell: &mut Cell) {
+        self.pieces.clear();
+        let (qx, qy) = (d.x / -d.z, d.y / -d.z);
         // Nearest static covering triangle (distance, candidate slot).
         let mut best_static: Option<(f64, usize)> = None;
-        // Everything beyond this distance is hidden at every time.
-        let mut hidden_beyond = f64::INFINITY;
-        // Farthest exit distance of the candidates that gave covering pieces.
-        let mut cover_far = 0.0f64;
-        for oi in 0..self.order.len() {
-            let (near, far, ci) = self.order[oi];
-            if near > hidden_beyond {
-                self.occluded += (self.order.len() - oi) as u64;
-                break;
-            }
-            let slot = ci as usize;
-            let c = self.cands[slot];
+        // What is hidden when: everything farther than the nearest covering
+        // surface's far bound at each time.
+        self.occ.reset();
+        // The ray parameter is the depth scaled by 1 / -d.z.
+        let scale = 1.0 / -d.z;
+        // The point as an f32 interval (exact for the camera's rays).
+        let (qx0, qx1) = (round_f32(qx, false), round_f32(qx, true));
+        let (qy0, qy1) = (round_f32(qy, false), round_f32(qy, true));
+        self.sample_id = self.sample_id.wrapping_add(1);
+        if self.sample_id == u32::MAX {
+            cell.seen.iter_mut().for_each(|s| *s = u32::MAX);
+            self.sample_id = 0;
+        }
+        let sample = self.sample_id;
+        let n_scan = if cell.everything { cell.entries.len() } else { cell.x0.len() };
+        let mut hits: u64;
+        let mut base = 0usize;
+        let mut stop = false;
+        while base < n_scan {
+            let len = (n_scan - base).min(64);
+            hits = if cell.everything {
+                if len == 64 { u64::MAX } else { (1u64 << len) - 1 }
+            } else {
+                scan64(&cell.x0[base..base + len], &cell.y0[base..base + len], &cell.x1[base..base + len], &cell.y1[base..base + len], qx0, qx1, qy0, qy1)
+            };
+            while hits != 0 {
+                let j = hits.trailing_zeros() as usize;
+                hits &= hits - 1;
+                let i = base + j;
+                let slot = if cell.everything { i } else { cell.entry[i] as usize };
+                if cell.seen[slot] == sample {
+                    continue;
+                }
+                cell.seen[slot] = sample;
+                self.candidates += 1;
+                if stop {
+                    self.occluded += 1;
+                    continue;
+                }
+                let e = cell.entries[slot];
+                // The slabs of the entry that contain the point: their time
+                // ranges and depth bounds (ray parameters, widened for rounding).
+                self.hit_slabs.clear();
+                if cell.everything {
+                    self.hit_slabs.push(([0.0, 1.0], 0.0, f64::INFINITY, [0.0, 1.0]));
+                } else {
+                    for s in e.first as usize..(e.first + e.count) as usize {
+                        let b = &cell.boxes[s];
+                        if b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3] {
+                            let dr = cell.depth[s];
+                            self.hit_slabs.push((cell.times[s], dr[0] as f64 * scale * (1.0 - 1e-9), dr[1] as f64 * scale * (1.0 + 1e-9), cell.urange[s]));
+                        }
+                    }
+                    // Sorted by near: nothing after this slab starts before it.
+                    if cell.near[i] as f64 * scale * (1.0 - 1e-9) > self.occ.max {
+                        self.occluded += 1;
+                        stop = true;
+                        continue;
+                    }
+                }
+                // Hidden at every time it can cover the point: behind a nearer
+                // covering surface throughout each of its slabs' time ranges.
+                if self.shortcuts && self.hit_slabs.iter().all(|&(t, near, _, _)| self.occ.max_over(t[0], t[1]) < near) {
+                    self.occluded += 1;
+                    continue;
+                }
+                let far = self.hit_slabs.iter().fold(f64::NEG_INFINITY, |m, h| m.max(h.2));
+            let c = e.cand;
             let mesh = &self.scene.objects[c.object as usize].mesh;
             let idx = mesh.triangles()[c.triangle as usize];
             let front_only = self.shortcuts && self.front_only.get(c.object as usize).copied().unwrap_or(false);
@@ -300,22 +572,38 @@ impl<'a> Visibility<'a> {
                         best_static = Some((distance, slot));
                     }
                     // It covers the whole shutter: nothing beyond it shows (the
-                    // box's exit distance bounds the computed distance as well).
-                    hidden_beyond = hidden_beyond.min(far.max(distance));
-                    self.geo[slot] = Some(SpanGeometry::Static { bary, distance });
+                    // slab's far depth bounds the computed distance as well).
+                    self.occ.lower(0.0, 1.0, far.max(distance));
+                    self.set_geo(slot, c, SpanGeometry::Static { bary, distance });
                 }
                 continue;
             }
-            self.moving_solves += 1;
-            let slot_c = cache_slot(&c);
-            if !matches!(&self.prepared[slot_c], Some((key, _)) if *key == c) {
+            let tri = || {
                 let verts = mesh.segment_vertices(c.triangle, c.segment);
-                let tri = MovingTriangle { start: verts.map(|v| v[0].as_dvec3()), end: verts.map(|v| v[1].as_dvec3()), ids: idx };
-                self.prepared[slot_c] = Some((c, PreparedTriangle::new(&tri)));
-            }
-            let Some((_, prep)) = &self.prepared[slot_c] else {
-                continue;
+                MovingTriangle { start: verts.map(|v| v[0].as_dvec3()), end: verts.map(|v| v[1].as_dvec3()), ids: idx }
             };
+            // Cheap conservative rejection on each slab's own time range, before
+            // any preparation or root solve.
+            if self.shortcuts && !cell.everything {
+                if cell.quick_at[slot] == u32::MAX {
+                    cell.quick_at[slot] = cell.quick.len() as u32;
+                    cell.quick.push(QuickReject::new(&tri()));
+                }
+                let q = &cell.quick[cell.quick_at[slot] as usize];
+                // Slabs the test rejects cannot hold coverage (nor occlusion).
+                self.hit_slabs.retain(|h| !q.misses(d, h.3[0], h.3[1]));
+                if self.hit_slabs.is_empty() {
+                    self.quick_rejects += 1;
+                    continue;
+                }
+            }
+
+            self.moving_solves += 1;
+            if cell.prepared_at[slot] == u32::MAX {
+                cell.prepared_at[slot] = cell.prepared.len() as u32;
+                cell.prepared.push(PreparedTriangle::new(&tri()));
+            }
+            let prep = &cell.prepared[cell.prepared_at[slot] as usize];
             // Back faces of a closed mesh seen from outside are never visible: skip
             // the solve where `D > 0` throughout (front-facing is `D < 0`), clip the
             // covered set to `D < 0` otherwise.
@@ -330,12 +618,12 @@ impl<'a> Visibility<'a> {
                 clip_to_negative(&mut self.intervals, &d_runs);
             }
             if self.intervals.is_empty() {
+                self.empty_solves += 1;
                 continue;
             }
             let geometry = SpanGeometry::Moving { edges: prep.edge_polys(d), d: prep.d_poly(), segments: mesh.segments().max(1) };
             let segments = mesh.segments();
             let k = c.segment as f64;
-            let mut any = false;
             for &(u0, u1) in &self.intervals {
                 let (t0, t1) = if segments == 0 {
                     (u0, u1)
@@ -345,18 +633,16 @@ impl<'a> Visibility<'a> {
                 if t1 > t0 {
                     self.pieces.push(Piece { cand: slot, t0, t1 });
                     if self.shortcuts {
-                        add_interval(&mut self.covered, t0, t1);
+                        // Farther than the far bound of the slabs this piece lies
+                        // in is hidden during the piece.
+                        let f = self.hit_slabs.iter().filter(|h| h.0[0] < t1 && h.0[1] > t0).fold(f64::NEG_INFINITY, |m, h| m.max(h.2));
+                        self.occ.lower(t0, t1, if f.is_finite() { f } else { far });
                     }
-                    any = true;
                 }
             }
-            if any && self.shortcuts {
-                cover_far = cover_far.max(far);
-                if matches!(self.covered.as_slice(), [(a, b)] if *a <= 0.0 && *b >= 1.0) {
-                    hidden_beyond = hidden_beyond.min(cover_far);
-                }
+            self.set_geo(slot, c, geometry);
             }
-            self.geo[slot] = Some(geometry);
+            base += len;
         }
         // Pieces in candidate order (each candidate's in time order), whatever the
         // order of solving.
@@ -364,6 +650,15 @@ impl<'a> Visibility<'a> {
         if let Some((_, slot)) = best_static {
             self.pieces.push(Piece { cand: slot, t0: 0.0, t1: 1.0 });
         }
+    }
+
+    /// Records the span geometry of entry `slot` (candidate `cand`) for this sample.
+    fn set_geo(&mut self, slot: usize, cand: Candidate, g: SpanGeometry) {
+        if self.geo[slot].is_none() {
+            self.touched.push(slot as u32);
+        }
+        self.geo[slot] = Some(g);
+        self.meta[slot] = cand;
     }
 
     /// Depth of candidate `slot` on `[a, b]` as local polynomials in `w ∈ [0, 1]`.
@@ -429,6 +724,7 @@ impl<'a> Visibility<'a> {
     }
 
     /// Builds the visible list from the covering pieces.
+    #[inline(never)]
     fn resolve_depth(&mut self, out: &mut VisibleList, stats: &mut VisStats) {
         // Sweep the coverage ends in time order: `(time, is_start, piece)`, ends
         // before starts at equal times, so the active set between two consecutive
@@ -441,7 +737,7 @@ impl<'a> Visibility<'a> {
         self.events.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
         self.ranges.clear();
         self.ranges.resize(self.pieces.len(), (f64::NAN, f64::NAN));
-        let mut slot_of_cand: Vec<u32> = vec![u32::MAX; self.geo.len()];
+        let mut slot_of_cand = std::mem::take(&mut self.poly_slot);
         let mut live: Vec<u32> = Vec::new();
         let mut active: Vec<usize> = Vec::new();
         let mut locals: Vec<LocalDepth> = Vec::new();
@@ -530,6 +826,7 @@ impl<'a> Visibility<'a> {
                 push_span(out, &mut slot_of_cand, &self.meta, &self.geo, active[best], t0, t1);
             }
         }
+        self.poly_slot = slot_of_cand;
         // τ per object, in object order.
         out.objects.clear();
         for s in &out.spans {
@@ -543,60 +840,143 @@ impl<'a> Visibility<'a> {
     }
 }
 
-/// Which objects can show only their front faces: closed, consistently oriented
-/// meshes ([`crate::geometry::MotionMesh::is_closed`]) whose bounds over the shutter do
-/// not contain the eye. From outside a closed surface, the front-most hit along any
-/// ray is a front face, so skipping back faces leaves the visible lists unchanged
-/// (the solver is watertight: a front surface never leaks).
-pub fn front_faces_only(scene: &Scene) -> Vec<bool> {
-    scene
-        .objects
-        .iter()
-        .map(|o| {
-            let outside = match o.mesh.bounds() {
-                Some((lo, hi)) => lo.cmpgt(glam::Vec3::ZERO).any() || hi.cmplt(glam::Vec3::ZERO).any(),
-                None => false,
-            };
-            outside && o.mesh.is_closed()
-        })
-        .collect()
+pub use crate::accel::slabs::front_faces_only;
+
+/// Bit `j` set where box `j` (corners `x0[j], y0[j], x1[j], y1[j]`, at most 64)
+/// meets the point interval `[qx0, qx1] × [qy0, qy1]`. Branch-free so that it
+/// vectorises.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn scan64(x0: &[f32], y0: &[f32], x1: &[f32], y1: &[f32], qx0: f32, qx1: f32, qy0: f32, qy1: f32) -> u64 {
+    let n = x0.len().min(64).min(y0.len()).min(x1.len()).min(y1.len());
+    let mut flags = [0u8; 64];
+    for j in 0..n {
+        flags[j] = ((x0[j] <= qx1) & (qx0 <= x1[j]) & (y0[j] <= qy1) & (qy0 <= y1[j])) as u8;
+    }
+    let mut mask = 0u64;
+    for (j, &f) in flags.iter().enumerate().take(n) {
+        mask |= (f as u64) << j;
+    }
+    mask
 }
 
-/// The distances `(near, far)` along the ray `s d`, `s >= 0`, between which it can
-/// meet the triangle of `verts` at any time of its segment: the ray's entry into
-/// and exit from the box of the six key positions (which contains the triangle at
-/// every time between them), widened by a relative 1e-9 for rounding.
-/// `(inf, inf)` when the ray misses the box.
-fn box_span(d: DVec3, verts: &[[glam::Vec3; 2]; 3]) -> (f64, f64) {
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for v in verts.iter().flatten() {
-        let p = v.as_dvec3();
-        lo = lo.min(p);
-        hi = hi.max(p);
+/// `x` rounded down (`up = false`) or up to an `f32`.
+#[inline]
+fn round_f32(x: f64, up: bool) -> f32 {
+    let f = x as f32;
+    if up && (f as f64) < x {
+        f.next_up()
+    } else if !up && (f as f64) > x {
+        f.next_down()
+    } else {
+        f
     }
-    let (mut near, mut far) = (0.0f64, f64::INFINITY);
-    for axis in 0..3 {
-        let (l, h, di) = (lo[axis], hi[axis], d[axis]);
-        if di == 0.0 {
-            if l > 0.0 || h < 0.0 {
-                return (f64::INFINITY, f64::INFINITY);
-            }
-            continue;
+}
+
+impl Cell {
+    fn empty() -> Cell {
+        Cell {
+            key: (i64::MAX, i64::MAX),
+            stamp: 0,
+            entries: Vec::new(),
+            boxes: Vec::new(),
+            depth: Vec::new(),
+            times: Vec::new(),
+            urange: Vec::new(),
+            x0: Vec::new(),
+            y0: Vec::new(),
+            x1: Vec::new(),
+            y1: Vec::new(),
+            near: Vec::new(),
+            entry: Vec::new(),
+            seen: Vec::new(),
+            prepared_at: Vec::new(),
+            prepared: Vec::new(),
+            quick_at: Vec::new(),
+            quick: Vec::new(),
+            everything: false,
         }
-        let (a, b) = (l / di, h / di);
-        let (a, b) = if a <= b { (a, b) } else { (b, a) };
-        near = near.max(a);
-        far = far.min(b);
     }
-    // NaN (non-finite vertices) falls through as "not missed".
-    if near > far * (1.0 + 1e-9) + f64::MIN_POSITIVE {
-        return (f64::INFINITY, f64::INFINITY);
+}
+
+/// A piecewise-constant bound over the shutter: at times in `[starts[i],
+/// starts[i + 1])` (the last piece ends at 1) a surface covering the sample lies
+/// nearer than `depth[i]`, so anything whose hit distance is beyond it is hidden
+/// then. Lowered by every covering piece found; front-to-back occlusion in time.
+#[derive(Debug, Default)]
+struct Occluders {
+    starts: Vec<f64>,
+    depth: Vec<f64>,
+    /// The largest `depth` (beyond it everything is hidden at every time).
+    max: f64,
+    new_starts: Vec<f64>,
+    new_depth: Vec<f64>,
+}
+
+impl Occluders {
+    fn reset(&mut self) {
+        self.starts.clear();
+        self.depth.clear();
+        self.starts.push(0.0);
+        self.depth.push(f64::INFINITY);
+        self.max = f64::INFINITY;
     }
-    (near * (1.0 - 1e-9), if far.is_nan() { f64::INFINITY } else { far * (1.0 + 1e-9) })
+
+    /// The largest bound over the pieces that meet the open interval `(t0, t1)`.
+    fn max_over(&self, t0: f64, t1: f64) -> f64 {
+        let mut m = f64::NEG_INFINITY;
+        let n = self.starts.len();
+        // The piece containing t0, then on while pieces start before t1.
+        let mut i = self.starts.partition_point(|&s| s <= t0).saturating_sub(1);
+        loop {
+            m = m.max(self.depth[i]);
+            i += 1;
+            if i >= n || self.starts[i] >= t1 {
+                return m;
+            }
+        }
+    }
+
+    /// `depth = min(depth, f)` on `[t0, t1]` (one pass, equal neighbours merged).
+    fn lower(&mut self, t0: f64, t1: f64, f: f64) {
+        let (t0, t1) = (t0.max(0.0), t1.min(1.0));
+        if !(t1 > t0) || !(f < self.max) {
+            return;
+        }
+        let n = self.starts.len();
+        self.new_starts.clear();
+        self.new_depth.clear();
+        let mut max = f64::NEG_INFINITY;
+        let mut push = |st: &mut Vec<f64>, de: &mut Vec<f64>, s: f64, v: f64| {
+            if de.last() != Some(&v) {
+                st.push(s);
+                de.push(v);
+                max = max.max(v);
+            }
+        };
+        for i in 0..n {
+            let (s, v) = (self.starts[i], self.depth[i]);
+            let e = if i + 1 < n { self.starts[i + 1] } else { 1.0 };
+            if e <= t0 || s >= t1 || v <= f {
+                push(&mut self.new_starts, &mut self.new_depth, s, v);
+                continue;
+            }
+            if s < t0 {
+                push(&mut self.new_starts, &mut self.new_depth, s, v);
+            }
+            push(&mut self.new_starts, &mut self.new_depth, s.max(t0), f);
+            if e > t1 {
+                push(&mut self.new_starts, &mut self.new_depth, t1, v);
+            }
+        }
+        std::mem::swap(&mut self.starts, &mut self.new_starts);
+        std::mem::swap(&mut self.depth, &mut self.new_depth);
+        self.max = max;
+    }
 }
 
 /// Adds `[t0, t1]` to a sorted list of disjoint intervals, merging what touches.
+#[cfg(test)]
 fn add_interval(list: &mut Vec<(f64, f64)>, t0: f64, t1: f64) {
     let i = list.partition_point(|iv| iv.1 < t0);
     let mut j = i;
@@ -657,37 +1037,7 @@ fn push_span(
 
 #[cfg(test)]
 mod tests {
-    use super::{add_interval, box_span};
-    use glam::{DVec3, Vec3};
-
-    #[test]
-    fn box_span_brackets_every_hit_of_the_moving_triangle() {
-        let mut state = 0x1234_5678u64;
-        let mut next = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
-        for _ in 0..2000 {
-            let mut verts = [[Vec3::ZERO; 2]; 3];
-            for v in &mut verts {
-                let p = Vec3::new(next() as f32, next() as f32, -3.0 + 2.0 * next() as f32);
-                let m = Vec3::new(next() as f32, next() as f32, next() as f32) * 2.0;
-                *v = [p, p + m];
-            }
-            // A point of the triangle at some time, and the eye ray through it.
-            let (t, a, b) = (0.5 + 0.5 * next(), 0.5 + 0.5 * next(), 0.5 + 0.5 * next());
-            let (a, b) = if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) };
-            let at = |k: usize| verts[k][0].as_dvec3() * (1.0 - t) + verts[k][1].as_dvec3() * t;
-            let p = at(0) * (1.0 - a - b) + at(1) * a + at(2) * b;
-            let d = DVec3::new(p.x, p.y, p.z) * 0.37;
-            let s = p.length() / d.length();
-            let (near, far) = box_span(d, &verts);
-            assert!(near <= s && s <= far, "{near} <= {s} <= {far}");
-        }
-        // A box behind the eye is missed.
-        let behind = [[Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.1, 0.0, 2.0)]; 3];
-        assert_eq!(box_span(DVec3::new(0.0, 0.0, -1.0), &behind), (f64::INFINITY, f64::INFINITY));
-    }
+    use super::add_interval;
 
     #[test]
     fn add_interval_merges_touching_and_overlapping() {

@@ -57,10 +57,13 @@
 mod bounds;
 mod build;
 mod node;
+pub mod slab_tree;
 
 pub use build::BvhOptions;
 
-use super::{pad_box, Accel, BuildStats, Candidate, Hit, Ray};
+use super::slabs::{Rect2, Slabs};
+use super::{pad_box, Accel, BuildStats, Hit, Ray};
+use slab_tree::SlabTree;
 use crate::geometry::{ray_triangle_f64, segment_of_time, triangle_at_f64, MotionMesh, SegmentIndex};
 use crate::scene::Scene;
 use crate::{Error, Result};
@@ -136,6 +139,9 @@ pub struct Bvh {
     objects: Vec<ObjectData>,
     info: BvhInfo,
     build_seconds: f64,
+    /// The analytic method's candidate slabs and the 2D BVH over them.
+    slabs: Slabs,
+    slab_tree: SlabTree,
 }
 
 impl Bvh {
@@ -181,6 +187,8 @@ impl Bvh {
             objects,
             info: BvhInfo::default(),
             build_seconds: 0.0,
+            slabs: Slabs::default(),
+            slab_tree: SlabTree::empty(),
         };
         if !build_prims.is_empty() {
             let (root, mut pairs) = build::build(&mut build_prims, options);
@@ -204,6 +212,12 @@ impl Bvh {
                 static_pairs: pairs,
                 motion_pairs: Vec::new(),
             };
+        }
+        bvh.slabs = crate::accel::slabs::for_scene(scene).0;
+        let t = Instant::now();
+        bvh.slab_tree = SlabTree::new(&bvh.slabs)?;
+        if std::env::var_os("STAA_SLAB_STATS").is_some() {
+            eprintln!("slab tree in {:.2} s; bvh total so far {:.2} s", t.elapsed().as_secs_f64(), start.elapsed().as_secs_f64());
         }
         bvh.info = bvh.measure();
         bvh.build_seconds = start.elapsed().as_secs_f64();
@@ -409,52 +423,6 @@ fn prim_item(mesh: &MotionMesh, p: &PrimRef) -> Item {
 }
 
 impl Accel for Bvh {
-    fn candidates(&self, origin: Vec3, dir: Vec3, out: &mut Vec<Candidate>) {
-        if self.prims.is_empty() {
-            return;
-        }
-        let Some(slab) = SlabRay::new(origin.to_array(), dir.to_array()) else { return };
-        let inf = f32::INFINITY;
-        let tree = &self.swept;
-        if slab.enter(&tree.root.lo, &tree.root.hi, inf).is_none() {
-            return;
-        }
-        let mut stack = [Link::default(); STACK_SIZE];
-        let mut sp = 0usize;
-        let mut link = tree.root.link;
-        loop {
-            if link.is_leaf() {
-                for p in &self.prims[link.index()..link.index() + link.count()] {
-                    let (lo, hi) = prim_box(&self.objects[p.object as usize].mesh, p.triangle, p.segment);
-                    if slab.enter(&lo, &hi, inf).is_some() {
-                        out.push(Candidate { object: p.object, triangle: p.triangle, segment: p.segment });
-                    }
-                }
-            } else {
-                // The swept tree has static pairs only.
-                let pair = &tree.static_pairs[link.index()].0;
-                let test = |c: &Node| (slab.enter(&c.lo, &c.hi, inf).is_some(), c.link);
-                match [test(&pair[0]), test(&pair[1])] {
-                    [(true, l0), (true, l1)] => {
-                        stack[sp] = l1;
-                        sp += 1;
-                        link = l0;
-                        continue;
-                    }
-                    [(true, l), (false, _)] | [(false, _), (true, l)] => {
-                        link = l;
-                        continue;
-                    }
-                    [(false, _), (false, _)] => {}
-                }
-            }
-            if sp == 0 {
-                return;
-            }
-            sp -= 1;
-            link = stack[sp];
-        }
-    }
 
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         self.closest(ray, false)
@@ -475,8 +443,18 @@ impl Accel for Bvh {
 
     fn build_stats(&self) -> BuildStats {
         let i = &self.info;
-        // The meshes are the scene's (shared), not counted here.
-        BuildStats { build_seconds: self.build_seconds, memory_bytes: i.node_bytes + i.primitive_bytes }
+        BuildStats {
+            build_seconds: self.build_seconds,
+            memory_bytes: i.node_bytes + i.primitive_bytes + self.slabs.memory_bytes() + self.slab_tree.memory_bytes(),
+        }
+    }
+
+    fn slabs(&self) -> &Slabs {
+        &self.slabs
+    }
+
+    fn slabs_in_rect(&self, rect: Rect2, out: &mut Vec<u32>) {
+        self.slab_tree.query(rect, out);
     }
 }
 

@@ -8,10 +8,10 @@
 //!   monitor), geometries, scenes, single-ray queries, user geometries driven by a
 //!   Rust trait through `extern "C"` trampolines that never unwind. All Embree-3
 //!   specifics live there and in `sys`, so a move to Embree 4 stays inside them.
-//! * `candidates` — safe code: the swept-box primitives and their slab test.
+//! * `candidates` — safe code: the shadow casters' per-key boxes and their exact test.
 //! * this file — [`EmbreeAccel`], the [`Accel`] built from a [`Scene`].
 //!
-//! [`EmbreeAccel`] holds three Embree scenes of one device:
+//! [`EmbreeAccel`] holds four Embree scenes of one device:
 //!
 //! * **rays** — one `RTC_GEOMETRY_TYPE_TRIANGLE` geometry per object (geometry ID =
 //!   object index): one time step for a static mesh, `K + 1` for a mesh with `K`
@@ -19,15 +19,16 @@
 //!   as the motion model does. `intersect` = `rtcIntersect1` at `ray.time`.
 //! * **shadows** — the same geometries without the objects that cast no shadows;
 //!   built only when such objects exist (otherwise `occluded` uses **rays**).
-//! * **candidates** — one user geometry per object whose primitives are (triangle,
-//!   segment) pairs with padded swept boxes; the intersect callback records a
-//!   [`Candidate`] and never accepts a hit, so traversal visits every box the ray
-//!   crosses. Candidates are exactly the primitives whose padded box the ray meets
-//!   (Embree's traversal prunes, the callback's slab test decides).
+//! * **occluders** — one motion-blur user geometry per shadow caster (a box per
+//!   key), whose callback runs the exact `f64` predicate: `occluded_exact`.
+//! * **slab boxes** — one user geometry of flat image-plane boxes, the analytic
+//!   method's space-time candidate slabs ([`crate::accel::slabs`]), queried with
+//!   `rtcPointQuery` (`slabs_in_rect`).
 //!
 //! Scene flags and build quality: see [`EmbreeOptions`] for what was measured and
 //! chosen. `build_stats().memory_bytes` is what Embree's memory monitor counts for
-//! the device (BVHs and the copied vertex and index buffers) plus the swept boxes.
+//! the device (BVHs and the copied vertex and index buffers) plus the occluder
+//! boxes and the slabs.
 
 mod candidates;
 mod device;
@@ -37,14 +38,15 @@ mod sys;
 pub use device::{Version, BINDINGS_VERSION};
 pub use scene::BuildQuality;
 
-use super::{Accel, BuildStats, Candidate, Hit, Ray};
+use super::{Accel, BuildStats, Hit, Ray};
 use crate::geometry::MAX_TIME_STEPS;
 use crate::scene::Scene;
 use crate::{Error, Result};
-use candidates::{CandidateQuery, OcclusionQuery, SlabRay, SweptBoxes, TimeBoxes};
+use candidates::{OcclusionQuery, TimeBoxes};
 use device::Device;
 use glam::Vec3;
-use scene::{CommittedScene, Geometry, SceneBuilder, SceneConfig, UserScene};
+use scene::{BoxScene, CommittedScene, Geometry, SceneBuilder, SceneConfig, UserScene};
+use super::slabs::{Rect2, Slabs};
 use std::time::Instant;
 
 /// How the Embree scenes are built.
@@ -102,10 +104,12 @@ enum Shadows {
 pub struct EmbreeAccel {
     rays: CommittedScene,
     shadows: Shadows,
-    candidates: UserScene<SweptBoxes>,
     /// The shadow casters' triangles with a box per motion key, for the exact
     /// occlusion test at one time.
     occluders: UserScene<TimeBoxes>,
+    /// The analytic method's candidate slabs, and Embree's BVH over their boxes.
+    slabs: Slabs,
+    slab_boxes: BoxScene,
     stats: BuildStats,
     options: EmbreeOptions,
     /// Last: every scene above holds a clone anyway; kept for its memory counter.
@@ -137,7 +141,6 @@ impl EmbreeAccel {
         } else {
             None
         };
-        let mut boxes = Vec::with_capacity(scene.objects.len());
         let mut occluders = Vec::with_capacity(casters);
         for (index, object) in scene.objects.iter().enumerate() {
             let mesh = &object.mesh;
@@ -150,7 +153,6 @@ impl EmbreeAccel {
             if let (Some(shadows), true) = (shadows.as_mut(), object.casts_shadows) {
                 shadows.attach(&geometry, id)?;
             }
-            boxes.push((id, SweptBoxes::new(id, mesh)));
             if object.casts_shadows {
                 occluders.push((id, TimeBoxes::new(std::sync::Arc::clone(mesh))));
             }
@@ -162,15 +164,16 @@ impl EmbreeAccel {
             None => Shadows::All,
         };
         let candidate_config = SceneConfig { robust: options.robust, quality: options.candidate_quality };
-        let candidates = UserScene::build(&device, candidate_config, boxes)?;
         let occluders = UserScene::build(&device, candidate_config, occluders)?;
-        let own_bytes: u64 = candidates.primitives().map(SweptBoxes::memory_bytes).sum::<u64>()
-            + occluders.primitives().map(TimeBoxes::memory_bytes).sum::<u64>();
+        let (slabs, _) = crate::accel::slabs::for_scene(scene);
+        let slab_boxes = BoxScene::build(&device, candidate_config, slabs.boxes().to_vec())?;
+        let own_bytes: u64 = occluders.primitives().map(TimeBoxes::memory_bytes).sum::<u64>()
+            + slabs.memory_bytes();
         let stats = BuildStats {
             build_seconds: start.elapsed().as_secs_f64(),
             memory_bytes: device.memory_bytes() + own_bytes,
         };
-        Ok(EmbreeAccel { rays, shadows, candidates, occluders, stats, options, device })
+        Ok(EmbreeAccel { rays, shadows, occluders, slabs, slab_boxes, stats, options, device })
     }
 
     /// The options this accelerator was built with.
@@ -208,14 +211,9 @@ fn validate(scene: &Scene) -> Result<()> {
 }
 
 impl Accel for EmbreeAccel {
-    fn candidates(&self, origin: Vec3, dir: Vec3, out: &mut Vec<Candidate>) {
-        let Some(ray) = SlabRay::new(origin, dir) else { return };
-        let query = CandidateQuery { ray, out: std::mem::take(out) };
-        *out = self.candidates.query(origin, dir, f32::INFINITY, 0.0, query).out;
-    }
 
     fn occluded_exact(&self, ray: &Ray) -> bool {
-        if !(ray.tmax > ray.tmin) || !ray.time.is_finite() || SlabRay::new(ray.origin, ray.dir).is_none() {
+        if !(ray.tmax > ray.tmin) || !ray.time.is_finite() || !ray.origin.is_finite() || !ray.dir.is_finite() || ray.dir == Vec3::ZERO {
             return false;
         }
         let query = OcclusionQuery {
@@ -242,6 +240,14 @@ impl Accel for EmbreeAccel {
             Shadows::Nothing => false,
             Shadows::Casters(scene) => scene.occluded1(ray),
         }
+    }
+
+    fn slabs(&self) -> &Slabs {
+        &self.slabs
+    }
+
+    fn slabs_in_rect(&self, rect: Rect2, out: &mut Vec<u32>) {
+        self.slab_boxes.query(rect, out);
     }
 
     fn name(&self) -> &'static str {
@@ -291,37 +297,23 @@ mod tests {
         check::<EmbreeAccel>();
     }
 
-    /// The one-primitive scene: Embree's BVH is a single leaf and skips the box
-    /// test, so the callback's own slab test must reject what misses the box.
-    #[test]
-    fn one_triangle_candidates_are_box_tested() {
-        let scene = scene_of(vec![object("t", vec![tri_at(-2.0, 0.0)], vec![[0, 1, 2]], true)]);
-        let accel = EmbreeAccel::new(&scene).unwrap();
-        let mut out = vec![];
-        accel.candidates(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), &mut out);
-        assert_eq!(out, vec![Candidate { object: 0, triangle: 0, segment: 0 }]);
-        out.clear();
-        accel.candidates(Vec3::ZERO, Vec3::new(0.0, 0.0, 1.0), &mut out);
-        assert!(out.is_empty(), "behind the eye");
-        accel.candidates(Vec3::ZERO, Vec3::new(3.0, 0.0, -1.0), &mut out);
-        assert!(out.is_empty(), "beside the box");
-        accel.candidates(Vec3::ZERO, Vec3::new(1.0, 1.0, -2.0), &mut out);
-        assert_eq!(out.len(), 1, "through the box corner (1, 1, -2)");
-    }
-
     #[test]
     fn moving_triangle_has_one_candidate_per_segment_it_sweeps() {
         // Two segments: left to centre, centre to right.
         let keys = vec![tri_at(-2.0, -4.0), tri_at(-2.0, 0.0), tri_at(-2.0, 4.0)];
         let scene = scene_of(vec![object("m", keys, vec![[0, 1, 2]], true)]);
         let accel = EmbreeAccel::new(&scene).unwrap();
-        let mut out = vec![];
-        accel.candidates(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), &mut out);
-        out.sort();
-        assert_eq!(out.iter().map(|c| c.segment).collect::<Vec<_>>(), vec![0, 1]);
-        out.clear();
-        accel.candidates(Vec3::ZERO, Vec3::new(-2.0, 0.0, -1.0), &mut out);
-        assert_eq!(out, vec![Candidate { object: 0, triangle: 0, segment: 0 }]);
+        // The slabs of the point straight ahead: both segments; of (-1, 0): the first.
+        let segments_at = |x: f32| {
+            let mut out = vec![];
+            accel.slabs_in_rect([x, 0.0, x, 0.0], &mut out);
+            let mut segs: Vec<u16> = out.iter().map(|&i| accel.slabs().key_of(i).segment).collect();
+            segs.sort();
+            segs.dedup();
+            segs
+        };
+        assert_eq!(segments_at(0.0), vec![0, 1]);
+        assert_eq!(segments_at(-1.0), vec![0]);
         // Rays at one time follow the motion.
         let ray = |x: f32, time: f32| Ray { origin: Vec3::ZERO, dir: Vec3::new(x, 0.0, -1.0), tmin: 0.0, tmax: f32::INFINITY, time };
         assert!(accel.intersect(&ray(-2.0, 0.0)).is_some());
@@ -364,7 +356,7 @@ mod tests {
         let scene = scene_of(vec![object("e", vec![vec![]], vec![], true)]);
         let accel = EmbreeAccel::new(&scene).unwrap();
         let mut out = vec![];
-        accel.candidates(Vec3::ZERO, -Vec3::Z, &mut out);
+        accel.slabs_in_rect([-1e30, -1e30, 1e30, 1e30], &mut out);
         assert!(out.is_empty());
         let ray = Ray { origin: Vec3::ZERO, dir: -Vec3::Z, tmin: 0.0, tmax: f32::INFINITY, time: 0.0 };
         assert!(accel.intersect(&ray).is_none());
@@ -376,10 +368,9 @@ mod tests {
         let scene = scene_of(vec![object("t", vec![tri_at(-2.0, 0.0)], vec![[0, 1, 2]], true)]);
         let accel = EmbreeAccel::new(&scene).unwrap();
         let mut out = vec![];
-        accel.candidates(Vec3::ZERO, Vec3::ZERO, &mut out);
-        accel.candidates(Vec3::ZERO, Vec3::new(f32::NAN, 0.0, -1.0), &mut out);
-        accel.candidates(Vec3::splat(f32::INFINITY), -Vec3::Z, &mut out);
-        assert!(out.is_empty());
+        accel.slabs_in_rect([f32::NAN, 0.0, f32::NAN, 0.0], &mut out);
+        accel.slabs_in_rect([1.0, 1.0, 0.0, 0.0], &mut out);
+        assert!(out.is_empty(), "NaN or inverted rectangles meet nothing");
         let base = Ray { origin: Vec3::ZERO, dir: -Vec3::Z, tmin: 0.0, tmax: f32::INFINITY, time: 0.5 };
         assert!(accel.intersect(&base).is_some());
         assert!(accel.intersect(&Ray { tmax: 1.0, ..base }).is_none(), "hit beyond tmax");

@@ -485,3 +485,139 @@ unsafe extern "C" fn intersect_trampoline<P: UserPrimitives>(args: *const sys::R
 /// Occlusion callback of user geometries: user scenes are never asked occlusion
 /// queries; this reports nothing (it only exists so that one could not crash).
 unsafe extern "C" fn occluded_trampoline(_args: *const sys::RTCOccludedFunctionNArguments) {}
+
+/// A committed scene of 2D boxes (image-plane rectangles, flat in `z`) answering
+/// rectangle queries through `rtcPointQuery`: the Embree broad phase of the
+/// analytic method's candidates. Box `i` is user primitive `i` of one user
+/// geometry; its data is the boxed slice the bounds callback reads.
+pub(super) struct BoxScene {
+    // Field order: the scene is released before the boxes it reads.
+    scene: CommittedScene,
+    boxes: Box<BoxData>,
+}
+
+struct BoxData {
+    boxes: Vec<[f32; 4]>,
+    bounds_panicked: AtomicBool,
+}
+
+/// What a rectangle query's callbacks see (through `userPtr`).
+struct RectQuery<'a> {
+    boxes: &'a [[f32; 4]],
+    rect: [f32; 4],
+    out: &'a mut Vec<u32>,
+}
+
+impl BoxScene {
+    /// Builds the scene over `boxes` (`[x0, y0, x1, y1]`, closed).
+    pub(super) fn build(device: &Device, config: SceneConfig, boxes: Vec<[f32; 4]>) -> Result<BoxScene> {
+        let data = Box::new(BoxData { boxes, bounds_panicked: AtomicBool::new(false) });
+        let mut builder = SceneBuilder::new(device, config)?;
+        let count = data.boxes.len() as u32;
+        if count > 0 {
+            let user = (&*data as *const BoxData).cast_mut().cast::<c_void>();
+            let geometry = Geometry::new(device, sys::RTC_GEOMETRY_TYPE_USER, "creating the candidate boxes")?;
+            // SAFETY: `geometry.raw` is a live user geometry; `user` points to the boxed
+            // `BoxData`, which lives at a fixed address until after the scene is
+            // released (field order of `BoxScene`) and is only read by the callbacks.
+            // Ray queries are never issued on this scene, so the intersect and
+            // occluded callbacks (no-ops) never run with our pointers.
+            unsafe {
+                sys::rtcSetGeometryUserPrimitiveCount(geometry.raw, count);
+                sys::rtcSetGeometryUserData(geometry.raw, user);
+                sys::rtcSetGeometryBoundsFunction(geometry.raw, Some(box_bounds_trampoline), user);
+                sys::rtcSetGeometryIntersectFunction(geometry.raw, Some(box_intersect_trampoline));
+                sys::rtcSetGeometryOccludedFunction(geometry.raw, Some(occluded_trampoline));
+                sys::rtcSetGeometryBuildQuality(geometry.raw, config.quality.raw());
+                sys::rtcCommitGeometry(geometry.raw);
+            }
+            device.check("committing the candidate boxes")?;
+            builder.attach(&geometry, 0)?;
+        }
+        let scene = builder.commit()?;
+        if data.bounds_panicked.load(Ordering::Relaxed) {
+            return Err(Error::Internal("the candidate-box bounds callback panicked".into()));
+        }
+        Ok(BoxScene { scene, boxes: data })
+    }
+
+    /// Appends the index of every box that meets `rect` (closed boxes; unordered).
+    /// Embree's point query visits every primitive whose box meets the sphere
+    /// around `rect` (centre, half diagonal, widened); the callback keeps those that
+    /// meet `rect` itself.
+    pub(super) fn query(&self, rect: [f32; 4], out: &mut Vec<u32>) {
+        if self.boxes.boxes.is_empty() || !rect.iter().all(|x| x.is_finite()) || rect[0] > rect[2] || rect[1] > rect[3] {
+            return;
+        }
+        let (cx, cy) = (0.5 * rect[0] + 0.5 * rect[2], 0.5 * rect[1] + 0.5 * rect[3]);
+        let (hx, hy) = ((rect[2] - cx).max(cx - rect[0]), (rect[3] - cy).max(cy - rect[1]));
+        let radius = (hx.hypot(hy) * (1.0 + 1e-5)).next_up() + f32::MIN_POSITIVE;
+        let mut query = sys::RTCPointQuery { x: cx, y: cy, z: 0.0, time: 0.0, radius };
+        let mut context = sys::RTCPointQueryContext {
+            world2inst: [[0.0; 16]; 1],
+            inst2world: [[0.0; 16]; 1],
+            instID: [sys::RTC_INVALID_GEOMETRY_ID; 1],
+            instStackSize: 0,
+        };
+        let mut q = RectQuery { boxes: &self.boxes.boxes, rect, out };
+        let user: *mut RectQuery = &mut q;
+        // SAFETY: the scene is committed and live; `query` and `context` (initialised
+        // as `rtcInitPointQueryContext` does) are aligned structs on this frame;
+        // `user` points to `q`, which outlives the call and which only the callback
+        // touches, synchronously on this thread. The callback never unwinds.
+        unsafe {
+            sys::rtcPointQuery(self.scene.raw, &mut query, &mut context, Some(rect_query_trampoline), user.cast());
+        }
+    }
+
+}
+
+/// Bounds callback of [`BoxScene`]: box `primID`, flat at `z = 0`. Never unwinds.
+unsafe extern "C" fn box_bounds_trampoline(args: *const sys::RTCBoundsFunctionArguments) {
+    // SAFETY: Embree passes valid arguments for the duration of the call; the user
+    // pointer is the `BoxData` registered in `BoxScene::build` (alive for the scene's
+    // life, only read); `bounds_o` points to one writable box.
+    unsafe {
+        let args = &*args;
+        let data = &*args.geometryUserPtr.cast::<BoxData>();
+        let b = match data.boxes.get(args.primID as usize) {
+            Some(b) => *b,
+            None => {
+                data.bounds_panicked.store(true, Ordering::Relaxed);
+                [1.0, 1.0, 0.0, 0.0]
+            }
+        };
+        *args.bounds_o = sys::RTCBounds {
+            lower_x: b[0],
+            lower_y: b[1],
+            lower_z: 0.0,
+            align0: 0.0,
+            upper_x: b[2],
+            upper_y: b[3],
+            upper_z: 0.0,
+            align1: 0.0,
+        };
+    }
+}
+
+/// Ray queries are never issued on a [`BoxScene`]; report nothing.
+unsafe extern "C" fn box_intersect_trampoline(_args: *const sys::RTCIntersectFunctionNArguments) {}
+
+/// Point-query callback of [`BoxScene::query`]: keeps the box if it meets the
+/// query's rectangle; never shrinks the radius, never unwinds.
+unsafe extern "C" fn rect_query_trampoline(args: *mut sys::RTCPointQueryFunctionArguments) -> bool {
+    // SAFETY: Embree passes valid arguments for this call; `userPtr` is the
+    // `RectQuery` of `BoxScene::query`, alive and touched by nobody else during it.
+    unsafe {
+        let args = &*args;
+        let q = &mut *args.userPtr.cast::<RectQuery>();
+        if let Some(b) = q.boxes.get(args.primID as usize) {
+            let r = q.rect;
+            if b[0] <= r[2] && r[0] <= b[2] && b[1] <= r[3] && r[1] <= b[3] {
+                // A push can only fail by aborting on allocation failure.
+                q.out.push(args.primID);
+            }
+        }
+        false
+    }
+}
