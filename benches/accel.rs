@@ -22,7 +22,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::Vec3;
-use staa::accel::{Accel, Candidate, Ray};
+use staa::accel::{Accel, Ray};
 use staa::geometry::{MotionMesh, Shutter};
 use staa::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings, Scene};
 use std::hint::black_box;
@@ -242,11 +242,11 @@ fn backends() -> Vec<(&'static str, BuildFn)> {
 /// Prints what the timings cannot show: mean candidates per query, hit rates, and
 /// the accelerator's build statistics.
 fn report(workload: &Workload, backend: &str, accel: &dyn Accel) {
-    let mut out: Vec<Candidate> = Vec::new();
+    let mut out: Vec<u32> = Vec::new();
     let mut candidates = 0usize;
     for &d in &workload.eye_dirs {
         out.clear();
-        accel.candidates(Vec3::ZERO, d, &mut out);
+        if let Some(rect) = staa::accel::slabs::eye_point(d) { accel.slabs_in_rect(rect, &mut out); }
         candidates += out.len();
     }
     let hits = workload.rays.iter().filter(|r| accel.intersect(r).is_some()).count();
@@ -270,12 +270,12 @@ fn bench_queries(c: &mut Criterion, workload: &Workload, backend: &str, accel: &
     let mut group = c.benchmark_group(format!("{}/candidates", workload.name));
     group.throughput(Throughput::Elements(BATCH as u64));
     group.bench_function(BenchmarkId::from_parameter(backend), |b| {
-        let mut out: Vec<Candidate> = Vec::with_capacity(256);
+        let mut out: Vec<u32> = Vec::with_capacity(256);
         b.iter(|| {
             let mut total = 0usize;
             for &d in &workload.eye_dirs {
                 out.clear();
-                accel.candidates(Vec3::ZERO, black_box(d), &mut out);
+                if let Some(rect) = staa::accel::slabs::eye_point(black_box(d)) { accel.slabs_in_rect(rect, &mut out); }
                 total += out.len();
             }
             total
@@ -330,12 +330,12 @@ fn compare(workloads: &[Workload], backends: &[(&'static str, BuildFn)]) {
         let mut best = vec![[f64::INFINITY; 4]; accels.len()];
         for _ in 0..ROUNDS {
             for (i, (_, build, accel)) in accels.iter().enumerate() {
-                let mut out: Vec<Candidate> = Vec::with_capacity(256);
+                let mut out: Vec<u32> = Vec::with_capacity(256);
                 let times = [
                     best_of(1, || {
                         workload.eye_dirs.iter().map(|&d| {
                             out.clear();
-                            accel.candidates(Vec3::ZERO, d, &mut out);
+                            if let Some(rect) = staa::accel::slabs::eye_point(d) { accel.slabs_in_rect(rect, &mut out); }
                             out.len()
                         }).sum()
                     }),

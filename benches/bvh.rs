@@ -22,7 +22,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{Quat, Vec3};
 use staa::accel::bvh::{Bvh, BvhInfo, BvhOptions};
-use staa::accel::{Accel, Candidate, Ray};
+use staa::accel::{Accel, Ray};
 use staa::geometry::{MotionMesh, Shutter};
 use staa::scene::{Albedo, Camera, Material, Object, Outputs, RenderSettings, Scene};
 use std::hint::black_box;
@@ -243,11 +243,11 @@ fn timed(iters: u64, mut f: impl FnMut()) -> Duration {
 fn bench_queries(c: &mut Criterion, scene_name: &str, backend: &str, accel: &dyn Accel, rays: &RaySet) {
     let n = rays.primary.len();
     // Summary outside the timing.
-    let mut out: Vec<Candidate> = Vec::new();
+    let mut out: Vec<u32> = Vec::new();
     let mut total = 0usize;
     for r in &rays.primary {
         out.clear();
-        accel.candidates(r.origin, r.dir, &mut out);
+        if let Some(rect) = staa::accel::slabs::eye_point(r.dir) { accel.slabs_in_rect(rect, &mut out); }
         total += out.len();
     }
     let hits = rays.primary.iter().filter(|r| accel.intersect(r).is_some()).count();
@@ -266,7 +266,7 @@ fn bench_queries(c: &mut Criterion, scene_name: &str, backend: &str, accel: &dyn
             timed(iters, || {
                 for r in &rays.primary {
                     out.clear();
-                    accel.candidates(black_box(r.origin), black_box(r.dir), &mut out);
+                    if let Some(rect) = staa::accel::slabs::eye_point(black_box(r.dir)) { accel.slabs_in_rect(rect, &mut out); }
                     black_box(out.len());
                 }
             })

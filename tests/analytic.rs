@@ -274,8 +274,9 @@ intensity = 20
     assert_eq!(staa::render::visibility::front_faces_only(&around), vec![false], "the eye is inside");
     for scene in [&door, &frozen, &ball, &around] {
         let a = accel::build(scene, scene.settings.accel).unwrap();
+        let plain = accel::build_with(scene, scene.settings.accel, false).unwrap();
         let (on, stats_on) = render_with(scene, a.as_ref(), true);
-        let (off, stats_off) = render_with(scene, a.as_ref(), false);
+        let (off, stats_off) = render_with(scene, plain.as_ref(), false);
         let worst = rgb(&on).iter().zip(rgb(&off)).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
         assert!(worst < 1e-5, "shortcuts changed the image by {worst}");
         assert_eq!(on.channel("A"), off.channel("A"), "coverage is exact either way");
@@ -283,8 +284,12 @@ intensity = 20
         assert_eq!(stats_on.counters.analytic().unwrap().static_coverage_tests > 0, has_static);
         assert_eq!(stats_off.counters.analytic().unwrap().static_coverage_tests, 0);
         let culls = staa::render::visibility::front_faces_only(scene).iter().any(|&b| b);
-        assert_eq!(stats_on.counters.analytic().unwrap().back_faces_skipped > 0, culls);
+        // Back faces go at the slab build where a whole sub-interval faces away,
+        // else at the solve.
+        let culled = a.slabs().stats().back_faces + stats_on.counters.analytic().unwrap().back_faces_skipped;
+        assert_eq!(culled > 0, culls);
         assert_eq!(stats_off.counters.analytic().unwrap().back_faces_skipped, 0);
+        assert_eq!(plain.slabs().stats().back_faces, 0);
         assert_eq!(stats_off.counters.analytic().unwrap().occluded_skipped, 0);
     }
     // In front of its own back half, the moving ball hides it: those candidates are

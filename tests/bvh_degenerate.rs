@@ -63,9 +63,7 @@ fn empty_scenes_answer_nothing() {
     for s in &empties {
         let bvh = Bvh::new(s).unwrap();
         assert_eq!(bvh.info().primitives, 0);
-        let mut out = Vec::new();
-        bvh.candidates(Vec3::ZERO, Vec3::NEG_Z, &mut out);
-        assert!(out.is_empty());
+        assert!(candidates_of(&bvh, Vec3::NEG_Z).is_empty());
         assert!(bvh.intersect(&ray(Vec3::ZERO, Vec3::NEG_Z, 0.5)).is_none());
         assert!(!bvh.occluded(&ray(Vec3::ZERO, Vec3::NEG_Z, 0.5)));
     }
@@ -81,12 +79,8 @@ fn one_triangle_static_and_moving() {
     assert_eq!((h.object, h.triangle), (0, 0));
     assert!((h.distance - 2.0).abs() < 1e-6);
     assert!(bvh.occluded(&ray(Vec3::ZERO, Vec3::NEG_Z, 0.3)));
-    let mut out = Vec::new();
-    bvh.candidates(Vec3::ZERO, Vec3::NEG_Z, &mut out);
-    assert_eq!(out, vec![Candidate { object: 0, triangle: 0, segment: 0 }]);
-    out.clear();
-    bvh.candidates(Vec3::ZERO, Vec3::Z, &mut out);
-    assert!(out.is_empty(), "behind the eye");
+    assert_eq!(candidates_of(&bvh, Vec3::NEG_Z), vec![Candidate { object: 0, triangle: 0, segment: 0 }]);
+    assert!(candidates_of(&bvh, Vec3::Z).is_empty(), "behind the eye");
     check_random(&stat, 1, 2000);
 
     // Moving: at t = 0 it is in front of the eye, at t = 1 it has left.
@@ -94,9 +88,7 @@ fn one_triangle_static_and_moving() {
     let bvh = Bvh::new(&mov).unwrap();
     assert!(bvh.intersect(&ray(Vec3::ZERO, Vec3::NEG_Z, 0.0)).is_some());
     assert!(bvh.intersect(&ray(Vec3::ZERO, Vec3::NEG_Z, 1.0)).is_none());
-    let mut out = Vec::new();
-    bvh.candidates(Vec3::ZERO, Vec3::NEG_Z, &mut out);
-    assert_eq!(out, vec![Candidate { object: 0, triangle: 0, segment: 0 }]);
+    assert_eq!(candidates_of(&bvh, Vec3::NEG_Z), vec![Candidate { object: 0, triangle: 0, segment: 0 }]);
     check_random(&mov, 2, 2000);
 }
 
@@ -164,9 +156,7 @@ fn coincident_centroids_and_equal_distances() {
     let h = bvh.intersect(&r).expect("hit");
     assert_eq!((h.object, h.triangle), (0, 0), "lowest index wins a tie");
     assert!(same_hit(&Some(h), &brute.intersect(&r)));
-    let mut out = Vec::new();
-    bvh.candidates(r.origin, r.dir, &mut out);
-    assert_eq!(out.len(), n as usize + 300, "every copy is a candidate");
+    assert_eq!(candidates_of(&bvh, r.dir).len(), n as usize + 300, "every copy is a candidate");
     check_random(&s, 4, 300);
 }
 
@@ -249,28 +239,6 @@ fn axis_parallel_rays_in_box_faces() {
     }
     assert!(count > 0);
     check_random(&s, 14, 1000);
-}
-
-#[test]
-fn rays_starting_inside_boxes_see_their_own_primitive() {
-    let s = scaled_scene(1.0, 15);
-    let bvh = Bvh::new(&s).unwrap();
-    let mut rng = Rng(16);
-    for (oi, o) in s.objects.iter().enumerate() {
-        for ti in 0..o.mesh.triangles().len() as u32 {
-            for seg in 0..o.mesh.segments().max(1) {
-                let (lo, hi) = exact_box(&o.mesh, ti, seg);
-                let inside = lo + (hi - lo) * Vec3::new(rng.f32(), rng.f32(), rng.f32());
-                let mut out = Vec::new();
-                bvh.candidates(inside, rng.unit(), &mut out);
-                assert!(out.contains(&Candidate { object: oi as u32, triangle: ti, segment: seg }));
-                // On a corner of the box, pointing away from it.
-                out.clear();
-                bvh.candidates(hi, Vec3::ONE, &mut out);
-                assert!(out.contains(&Candidate { object: oi as u32, triangle: ti, segment: seg }));
-            }
-        }
-    }
 }
 
 #[test]

@@ -104,7 +104,7 @@ fn random_scenes_exercise_hits_and_candidates() {
 /// A backend with one deliberate defect, to show the checks catch it.
 struct Faulty<'a> {
     inner: &'a Bvh,
-    /// Drop the last candidate of every query.
+    /// Drop the last slab of every broad-phase query.
     drop_candidate: bool,
     /// Move every hit one ulp further away.
     nudge_hit: bool,
@@ -113,8 +113,11 @@ struct Faulty<'a> {
 }
 
 impl Accel for Faulty<'_> {
-    fn candidates(&self, origin: glam::Vec3, dir: glam::Vec3, out: &mut Vec<staa::accel::Candidate>) {
-        self.inner.candidates(origin, dir, out);
+    fn slabs(&self) -> &staa::accel::slabs::Slabs {
+        self.inner.slabs()
+    }
+    fn slabs_in_rect(&self, rect: staa::accel::slabs::Rect2, out: &mut Vec<u32>) {
+        self.inner.slabs_in_rect(rect, out);
         if self.drop_candidate {
             out.pop();
         }
@@ -145,7 +148,8 @@ impl Accel for Faulty<'_> {
 #[test]
 fn checks_detect_a_wrong_backend() {
     let specs = vec![ObjectSpec { segments: 2, triangles: 40, spin: false, shadow: true }];
-    let scene = build_scene(&specs, 3);
+    // The first seed from 3 whose object is in view (slabs exist to drop).
+    let scene = (3..).map(|seed| build_scene(&specs, seed)).find(|s| !Bvh::new(s).unwrap().slabs().is_empty()).unwrap();
     let bvh = Bvh::new(&scene).unwrap();
     let brute = BruteForce::new(&scene);
     let base = Faulty { inner: &bvh, drop_candidate: false, nudge_hit: false, never_occluded: false };
@@ -163,7 +167,15 @@ fn checks_detect_a_wrong_backend() {
             // The sound backend passes the same rays.
             check_candidates(&bvh, &scene, o, d).unwrap();
             check_ray(&bvh, &brute, &ray).unwrap();
-            if check_candidates(faulty, &scene, o, d).is_err() || check_ray(faulty, &brute, &ray).is_err() {
+            // An eye ray aimed at a point of a random triangle (inside the window
+            // mostly), for the broad phase.
+            let obj = &scene.objects[rng.below(scene.objects.len())].mesh;
+            let aim = obj.triangle_at(rng.below(obj.triangle_count()) as u32, rng.f32()).iter().sum::<glam::Vec3>() / 3.0;
+            check_candidates(&bvh, &scene, glam::Vec3::ZERO, aim).unwrap();
+            if check_candidates(faulty, &scene, o, d).is_err()
+                || check_candidates(faulty, &scene, glam::Vec3::ZERO, aim).is_err()
+                || check_ray(faulty, &brute, &ray).is_err()
+            {
                 caught = true;
                 break;
             }

@@ -1,8 +1,9 @@
-//! Embree candidates are conservative (DESIGN.md §8): for random rays from the eye
-//! and fast-moving triangle soups, every (triangle, segment) that the exact `f64`
-//! brute force finds hit at any of 66 sampled times of the segment (64 interior +
-//! both ends) — and every primitive whose exact swept box the ray meets — is among
-//! the candidates; no candidate is far from the ray; none is repeated.
+//! Embree's candidates are conservative (DESIGN.md §8): for random eye rays into
+//! the view window and fast-moving triangle soups, the slabs Embree's broad phase
+//! returns for the ray's image-plane point are exactly the linear scan's, none
+//! repeated, and every (triangle, segment) that the exact `f64` brute force finds
+//! hit at any of 66 sampled times of the segment (64 interior + both ends) is among
+//! them.
 //!
 //! Case count: `STAA_PROPTEST_CASES` (default 48, about two seconds in release).
 
@@ -91,12 +92,34 @@ fn brute_hits(mesh: &staa::geometry::MotionMesh, tri: u32, seg: u32, dir: DVec3)
 }
 
 fn check_rays(scene: &Scene, accel: &dyn Accel, dirs: &[Vec3], tally: &mut Tally) -> Result<(), TestCaseError> {
-    let mut out = Vec::new();
+    let front_only = staa::accel::slabs::front_faces_only(scene);
+    let w = accel.slabs().window();
+    let mut ids = Vec::new();
+    let mut linear = Vec::new();
     for &dir in dirs {
-        out.clear();
-        accel.candidates(Vec3::ZERO, dir, &mut out);
-        let set: HashSet<Candidate> = out.iter().copied().collect();
-        prop_assert_eq!(set.len(), out.len(), "duplicate candidates for dir {}", dir);
+        if !(dir.z < 0.0) {
+            continue;
+        }
+        let (x, y) = (dir.x / -dir.z, dir.y / -dir.z);
+        if !(x >= w[0] && x <= w[2] && y >= w[1] && y <= w[3]) {
+            continue;
+        }
+        ids.clear();
+        accel.slabs_in_rect([x, y, x, y], &mut ids);
+        ids.sort_unstable();
+        let n = ids.len();
+        ids.dedup();
+        prop_assert_eq!(ids.len(), n, "duplicate slabs for dir {}", dir);
+        linear.clear();
+        accel.slabs().in_rect_linear([x, y, x, y], &mut linear);
+        prop_assert_eq!(&ids, &linear, "Embree's broad phase differs from the linear scan for dir {}", dir);
+        let set: HashSet<Candidate> = ids
+            .iter()
+            .map(|&i| {
+                let k = accel.slabs().key_of(i);
+                Candidate { object: k.object, triangle: k.triangle, segment: k.segment as u32 }
+            })
+            .collect();
         let d = dir.as_dvec3();
         let mut hit_any = false;
         for (oi, o) in scene.objects.iter().enumerate() {
@@ -105,26 +128,20 @@ fn check_rays(scene: &Scene, accel: &dyn Accel, dirs: &[Vec3], tally: &mut Tally
                 for seg in 0..mesh.segments().max(1) {
                     let c = Candidate { object: oi as u32, triangle: tri, segment: seg };
                     let (lo, hi) = swept_box(mesh, tri, seg);
-                    let meets = ray_meets_box(DVec3::ZERO, d, lo.as_dvec3(), hi.as_dvec3(), 1e-12);
-                    if meets {
+                    if ray_meets_box(DVec3::ZERO, d, lo.as_dvec3(), hi.as_dvec3(), 1e-12) {
                         tally.box_hits += 1;
-                        prop_assert!(set.contains(&c), "dir {} meets the exact box of {:?} but is no candidate", dir, c);
-                        if brute_hits(mesh, tri, seg, d) {
-                            tally.true_hits += 1;
-                            hit_any = true;
-                        }
-                    } else if set.contains(&c) {
-                        // A candidate must be within the padding of its box.
-                        let tol = DVec3::splat(1e-5 * (lo.abs().max(hi.abs()).max_element() as f64).max(1e-3));
-                        let near = ray_meets_box(DVec3::ZERO, d, lo.as_dvec3() - tol, hi.as_dvec3() + tol, 1e-12);
-                        prop_assert!(near, "candidate {:?} is far from dir {}", c, dir);
+                    }
+                    if brute_hits(mesh, tri, seg, d) {
+                        tally.true_hits += 1;
+                        hit_any = true;
+                        prop_assert!(front_only[oi] || set.contains(&c), "dir {} hits {:?} but it is no candidate", dir, c);
                     }
                 }
             }
         }
         tally.rays += 1;
         tally.rays_hitting += hit_any as usize;
-        tally.candidates += out.len();
+        tally.candidates += set.len();
     }
     Ok(())
 }
@@ -133,12 +150,18 @@ fn check_seed(seed: u64) -> Result<Tally, TestCaseError> {
     let mut rng = Rng::new(seed);
     let scene = random_scene(&mut rng, 60);
     let accel = EmbreeAccel::new(&scene).map_err(|e| TestCaseError::fail(e.to_string()))?;
-    let dirs = eye_rays(&mut rng, &scene, 400);
+    let mut dirs = eye_rays(&mut rng, &scene, 400);
+    // Directions through the view window (the only ones the slabs answer; the
+    // renderer takes every slab elsewhere), uniform, and aimed ones clipped to it.
+    let w = accel.slabs().window();
+    for _ in 0..200 {
+        dirs.push(Vec3::new(w[0] + (w[2] - w[0]) * rng.f32(), w[1] + (w[3] - w[1]) * rng.f32(), -1.0));
+    }
     let mut tally = Tally::default();
     check_rays(&scene, &accel, &dirs, &mut tally)?;
-    // The case is not vacuous: aimed rays hit (≈ 40 % of rays are aimed at points
-    // of triangles, some of which are hidden behind the eye, degenerate, ...).
-    prop_assert!(tally.rays_hitting * 5 >= tally.rays, "too few hits: {:?}", tally);
+    // At least the 200 window directions are checked (whether any hits depends on
+    // the scene; `candidates_seeded_scenes` checks that most do).
+    prop_assert!(tally.rays >= 200, "vacuous case: {:?}", tally);
     Ok(tally)
 }
 
@@ -165,12 +188,12 @@ fn candidates_seeded_scenes() {
         total.candidates += t.candidates;
     }
     eprintln!("candidates_seeded_scenes: {total:?}");
-    assert_eq!(total.rays, 8 * 400);
+    assert!(total.rays >= 8 * 200 && total.rays_hitting * 4 >= total.rays, "{total:?}");
 }
 
 /// One triangle (static, then moving): Embree's BVH is a single leaf and skips the
-/// box test; grazing rays through every corner and edge of the box must still be
-/// candidates, and rays that clearly miss must not.
+/// box test; points on every corner and edge of every slab box (closed boxes) must
+/// be returned, and points clearly outside every box must not.
 #[test]
 fn one_triangle_scenes_are_exact_at_their_box() {
     let mut rng = Rng::new(7);
@@ -179,34 +202,29 @@ fn one_triangle_scenes_are_exact_at_their_box() {
     for keys in [vec![tri.to_vec()], vec![tri.to_vec(), moved.to_vec()]] {
         let scene = scene_of(vec![object("one".into(), keys, vec![[0, 1, 2]], true)]);
         let accel = EmbreeAccel::new(&scene).unwrap();
-        let (lo, hi) = swept_box(&scene.objects[0].mesh, 0, 0);
+        let slabs = accel.slabs();
+        assert!(!slabs.is_empty());
         let mut out = Vec::new();
-        for i in 0..8 {
-            for j in 0..8 {
-                let c = |i: usize| Vec3::new(if i & 1 == 0 { lo.x } else { hi.x }, if i & 2 == 0 { lo.y } else { hi.y }, if i & 4 == 0 { lo.z } else { hi.z });
-                for f in [0.0, 0.5, rng.f32()] {
-                    out.clear();
-                    let dir = c(i).lerp(c(j), f);
-                    accel.candidates(Vec3::ZERO, dir, &mut out);
-                    assert_eq!(out.len(), 1, "ray through {dir} on the box surface");
-                }
+        for i in 0..slabs.len() as u32 {
+            let b = slabs.box_of(i);
+            for (x, y) in [(b[0], b[1]), (b[2], b[3]), (b[0], b[3]), (b[2], b[1]), (b[0], (b[1] + b[3]) / 2.0), ((b[0] + b[2]) / 2.0, b[3])] {
+                out.clear();
+                accel.slabs_in_rect([x, y, x, y], &mut out);
+                assert!(out.contains(&i), "({x}, {y}) on the box {b:?} of slab {i}");
             }
         }
         let mut misses = 0;
         for _ in 0..2000 {
-            let dir = rng.unit();
+            let (x, y) = (rng.f32() * 4.0 - 2.0, rng.f32() * 4.0 - 2.0);
             out.clear();
-            accel.candidates(Vec3::ZERO, dir, &mut out);
-            let meets = ray_meets_box(DVec3::ZERO, dir.as_dvec3(), lo.as_dvec3(), hi.as_dvec3(), 1e-12);
-            let near = ray_meets_box(DVec3::ZERO, dir.as_dvec3(), lo.as_dvec3() - 1e-4, hi.as_dvec3() + 1e-4, 0.0);
-            if meets {
-                assert_eq!(out.len(), 1, "{dir} meets the box");
-            } else if !near {
-                assert!(out.is_empty(), "{dir} misses the box, yet is a candidate");
-                misses += 1;
-            }
+            accel.slabs_in_rect([x, y, x, y], &mut out);
+            let mut want = Vec::new();
+            slabs.in_rect_linear([x, y, x, y], &mut want);
+            out.sort_unstable();
+            assert_eq!(out, want, "({x}, {y})");
+            misses += want.is_empty() as usize;
         }
-        assert!(misses > 1000, "most random directions miss a small box: {misses}");
+        assert!(misses > 500, "most random points miss a small triangle's slabs: {misses}");
     }
 }
 

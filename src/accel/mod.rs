@@ -105,16 +105,29 @@ pub trait Accel: Send + Sync {
     fn build_stats(&self) -> BuildStats;
 }
 
-/// Builds the accelerator `kind` for `scene`.
+/// Builds the accelerator `kind` for `scene`, with the exact shortcuts of its
+/// build on.
 pub fn build(scene: &Scene, kind: AccelKind) -> Result<Box<dyn Accel>> {
+    build_with(scene, kind, true)
+}
+
+/// Builds the accelerator `kind` for `scene`; `shortcuts = false` keeps the back
+/// faces of closed meshes among the analytic method's slabs (what `--no-shortcuts`
+/// asks: the same image, every candidate solved).
+pub fn build_with(scene: &Scene, kind: AccelKind, shortcuts: bool) -> Result<Box<dyn Accel>> {
     match kind {
         #[cfg(feature = "embree")]
-        AccelKind::Embree => Ok(Box::new(embree::EmbreeAccel::new(scene)?)),
+        AccelKind::Embree => Ok(Box::new(embree::EmbreeAccel::with_options(
+            scene,
+            embree::EmbreeOptions { cull_back_faces: shortcuts, ..Default::default() },
+        )?)),
         #[cfg(not(feature = "embree"))]
         AccelKind::Embree => Err(crate::Error::NotSupported(
             "this staa was built without the `embree` feature; use accel = \"bvh\"".into(),
         )),
-        AccelKind::Bvh => Ok(Box::new(bvh::Bvh::new(scene)?)),
+        AccelKind::Bvh => {
+            Ok(Box::new(bvh::Bvh::with_options(scene, &bvh::BvhOptions { cull_back_faces: shortcuts, ..Default::default() })?))
+        }
         AccelKind::BruteForce => Ok(Box::new(brute::BruteForce::new(scene))),
     }
 }

@@ -73,6 +73,17 @@ const REL_PAD: f64 = 1e-9;
 /// An axis-aligned rectangle on the image plane `z = −1`: `[x0, y0, x1, y1]`.
 pub type Rect2 = [f32; 4];
 
+/// The image-plane point `(x, y) / −z` of the eye ray of direction `dir`, as a
+/// degenerate rectangle for [`crate::accel::Accel::slabs_in_rect`]; `None` for a
+/// direction that does not point in front of the eye (`z ≥ 0`) or is not finite.
+pub fn eye_point(dir: glam::Vec3) -> Option<Rect2> {
+    if !(dir.z < 0.0) || !dir.is_finite() {
+        return None;
+    }
+    let (x, y) = (dir.x / -dir.z, dir.y / -dir.z);
+    Some([x, y, x, y])
+}
+
 /// What a slab belongs to: object, triangle, motion segment, and the sub-interval
 /// `[index, index + 1] / 2^level` of the segment's parameter `u`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -103,6 +114,7 @@ pub struct Slabs {
     keys: Vec<SlabKey>,
     /// The view window every box was clipped to.
     window: Rect2,
+    stats: SlabStats,
 }
 
 /// Counters of the slab build (for `--stats` and the benches).
@@ -119,13 +131,15 @@ pub struct SlabStats {
     pub outside: u64,
     /// Slabs that cross the eye plane (the whole window as their box).
     pub crossing: u64,
+    /// Wall time of the build.
+    pub seconds: f64,
 }
 
 impl Slabs {
     /// Builds the slabs of `scene` for sample directions inside `window` (the
     /// image-plane rectangle of the full frame). `front_only[o]`: object `o` shows
     /// only front faces (empty: none does).
-    pub fn build(scene: &Scene, window: Rect2, front_only: &[bool]) -> (Slabs, SlabStats) {
+    pub fn build(scene: &Scene, window: Rect2, front_only: &[bool]) -> Slabs {
         let t = std::time::Instant::now();
         // Work items: (object, first triangle, end triangle), in order.
         const CHUNK: u32 = 2048;
@@ -152,7 +166,7 @@ impl Slabs {
             })
             .collect();
         let n: usize = parts.iter().map(|p| p.0.len()).sum();
-        let mut s = Slabs { boxes: Vec::with_capacity(n), depth: Vec::with_capacity(n), keys: Vec::with_capacity(n), window };
+        let mut s = Slabs { boxes: Vec::with_capacity(n), depth: Vec::with_capacity(n), keys: Vec::with_capacity(n), window, stats: SlabStats::default() };
         let mut stats = SlabStats::default();
         for (b, d, k, st) in parts {
             s.boxes.extend(b);
@@ -168,7 +182,14 @@ impl Slabs {
         if std::env::var_os("STAA_SLAB_STATS").is_some() {
             eprintln!("slabs: {stats:?} in {:.2} s", t.elapsed().as_secs_f64());
         }
-        (s, stats)
+        stats.seconds = t.elapsed().as_secs_f64();
+        s.stats = stats;
+        s
+    }
+
+    /// What the build did (counters and its time).
+    pub fn stats(&self) -> SlabStats {
+        self.stats
     }
 
     /// One slab per (object, triangle, segment) whose box is the whole view window
@@ -470,11 +491,12 @@ pub fn view_window(scene: &Scene) -> Rect2 {
 }
 
 /// The slabs the analytic method needs for `scene` (none for the other methods).
-pub fn for_scene(scene: &Scene) -> (Slabs, SlabStats) {
+pub fn for_scene(scene: &Scene, cull_back_faces: bool) -> Slabs {
     if scene.settings.method != crate::scene::Method::Analytic {
-        return (Slabs { window: view_window(scene), ..Slabs::default() }, SlabStats::default());
+        return Slabs { window: view_window(scene), ..Slabs::default() };
     }
-    Slabs::build(scene, view_window(scene), &front_faces_only(scene))
+    let front_only = if cull_back_faces { front_faces_only(scene) } else { Vec::new() };
+    Slabs::build(scene, view_window(scene), &front_only)
 }
 
 /// Which objects can show only their front faces: closed, consistently oriented

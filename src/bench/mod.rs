@@ -173,7 +173,7 @@ fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, 
         scene.settings.accel = a;
     }
     let t = Instant::now();
-    let accel = accel::build(&scene, scene.settings.accel)?;
+    let accel = accel::build_with(&scene, scene.settings.accel, config.shortcuts)?;
     let accel_build_seconds = t.elapsed().as_secs_f64();
     let aovs = if config.all_aovs {
         staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true }

@@ -281,7 +281,7 @@ impl Job<'_> {
             }
         }
         let t = Instant::now();
-        let accel = accel::build(&scene, scene.settings.accel)?;
+        let accel = accel::build_with(&scene, scene.settings.accel, !args.no_shortcuts)?;
         let accel_seconds = t.elapsed().as_secs_f64();
         if self.cancelled() {
             return Err(self.aborted(format!("interrupted before rendering{}; no output written", self.frame_label(frame)), index));

@@ -259,27 +259,72 @@ pub fn same_hit(a: &Option<Hit>, b: &Option<Hit>) -> bool {
     }
 }
 
-/// Checks the candidates of one ray (superset of both references, no duplicates).
-/// Returns the number of candidates.
-pub fn check_candidates(bvh: &dyn Accel, scene: &Scene, o: Vec3, d: Vec3) -> Result<usize, String> {
+/// The analytic method's candidates of the eye ray of direction `d`: the
+/// (object, triangle, segment) of every slab containing the ray's image-plane
+/// point, sorted, each once (none for `d.z >= 0`).
+pub fn candidates_of(accel: &dyn Accel, d: Vec3) -> Vec<Candidate> {
+    if !(d.z < 0.0) {
+        return Vec::new();
+    }
+    let (x, y) = (d.x / -d.z, d.y / -d.z);
+    let mut ids = Vec::new();
+    accel.slabs_in_rect([x, y, x, y], &mut ids);
+    let set: BTreeSet<Candidate> = ids
+        .iter()
+        .map(|&i| {
+            let k = accel.slabs().key_of(i);
+            Candidate { object: k.object, triangle: k.triangle, segment: k.segment as u32 }
+        })
+        .collect();
+    set.into_iter().collect()
+}
+
+/// Checks the analytic method's candidates for the eye ray of direction `d` (the
+/// eye is the origin of render space; `_o` is ignored): the slabs the backend's
+/// broad phase returns for the ray's image-plane point are exactly those of the
+/// linear scan (so every backend gives the same set), none twice, and as
+/// (object, triangle, segment) a superset of every triangle the exact test finds
+/// hit at 9 times of a segment (objects that show only front faces aside: their
+/// back faces are dropped by design). Directions that do not point into the view
+/// window (`z ≥ 0`, or outside it: the renderer takes every slab there) check
+/// nothing and return 0; otherwise the number of candidates.
+pub fn check_candidates(accel: &dyn Accel, scene: &Scene, _o: Vec3, d: Vec3) -> Result<usize, String> {
+    if !(d.z < 0.0) || !d.is_finite() {
+        return Ok(0);
+    }
+    let (x, y) = (d.x / -d.z, d.y / -d.z);
+    let w = accel.slabs().window();
+    if !(x >= w[0] && x <= w[2] && y >= w[1] && y <= w[3]) {
+        return Ok(0);
+    }
     let mut got = Vec::new();
-    bvh.candidates(o, d, &mut got);
-    let set: BTreeSet<Candidate> = got.iter().copied().collect();
-    if set.len() != got.len() {
-        return Err(format!("duplicate candidates for ray {o:?} {d:?}"));
+    accel.slabs_in_rect([x, y, x, y], &mut got);
+    let mut sorted = got.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != got.len() {
+        return Err(format!("duplicate slabs for direction {d:?}"));
     }
-    for c in reference_box_candidates(scene, o, d) {
-        if !set.contains(&c) {
-            let (lo, hi) = exact_box(&scene.objects[c.object as usize].mesh, c.triangle, c.segment);
-            return Err(format!("missing box candidate {c:?} (box {lo:?} {hi:?}) for ray {o:?} {d:?}"));
+    let mut want = Vec::new();
+    accel.slabs().in_rect_linear([x, y, x, y], &mut want);
+    want.sort_unstable();
+    if want != sorted {
+        return Err(format!("broad phase {} slabs, linear scan {} for direction {d:?}", sorted.len(), want.len()));
+    }
+    let set: BTreeSet<Candidate> = sorted
+        .iter()
+        .map(|&i| {
+            let k = accel.slabs().key_of(i);
+            Candidate { object: k.object, triangle: k.triangle, segment: k.segment as u32 }
+        })
+        .collect();
+    let front_only = staa::accel::slabs::front_faces_only(scene);
+    for c in reference_hit_candidates(scene, Vec3::ZERO, d, 9) {
+        if !front_only[c.object as usize] && !set.contains(&c) {
+            return Err(format!("missing hit candidate {c:?} for direction {d:?}"));
         }
     }
-    for c in reference_hit_candidates(scene, o, d, 9) {
-        if !set.contains(&c) {
-            return Err(format!("missing hit candidate {c:?} for ray {o:?} {d:?}"));
-        }
-    }
-    Ok(got.len())
+    Ok(set.len())
 }
 
 /// Checks `intersect` and `occluded` of one ray against the brute force.

@@ -54,6 +54,9 @@ pub struct BvhOptions {
     /// linear motion bounds (see [`super`]); without it they use the boxes swept
     /// over each node's time range (leaner, much slower on moving geometry).
     pub motion_bounds: bool,
+    /// Whether the analytic method's slabs leave out the back faces of closed
+    /// meshes seen from outside (an exact shortcut; `--no-shortcuts` turns it off).
+    pub cull_back_faces: bool,
 }
 
 impl Default for BvhOptions {
@@ -65,6 +68,7 @@ impl Default for BvhOptions {
             traversal_cost: 2.0,
             parallel: true,
             motion_bounds: true,
+            cull_back_faces: true,
         }
     }
 }

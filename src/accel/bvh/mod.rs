@@ -213,7 +213,7 @@ impl Bvh {
                 motion_pairs: Vec::new(),
             };
         }
-        bvh.slabs = crate::accel::slabs::for_scene(scene).0;
+        bvh.slabs = crate::accel::slabs::for_scene(scene, options.cull_back_faces);
         let t = Instant::now();
         bvh.slab_tree = SlabTree::new(&bvh.slabs)?;
         if std::env::var_os("STAA_SLAB_STATS").is_some() {

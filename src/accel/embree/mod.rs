@@ -72,11 +72,14 @@ pub struct EmbreeOptions {
     pub ray_quality: BuildQuality,
     /// Build quality of the candidate scene.
     pub candidate_quality: BuildQuality,
+    /// Whether the analytic method's slabs leave out the back faces of closed
+    /// meshes seen from outside (an exact shortcut; `--no-shortcuts` turns it off).
+    pub cull_back_faces: bool,
 }
 
 impl Default for EmbreeOptions {
     fn default() -> Self {
-        EmbreeOptions { robust: true, ray_quality: BuildQuality::Medium, candidate_quality: BuildQuality::Medium }
+        EmbreeOptions { robust: true, ray_quality: BuildQuality::Medium, candidate_quality: BuildQuality::Medium, cull_back_faces: true }
     }
 }
 
@@ -165,7 +168,7 @@ impl EmbreeAccel {
         };
         let candidate_config = SceneConfig { robust: options.robust, quality: options.candidate_quality };
         let occluders = UserScene::build(&device, candidate_config, occluders)?;
-        let (slabs, _) = crate::accel::slabs::for_scene(scene);
+        let slabs = crate::accel::slabs::for_scene(scene, options.cull_back_faces);
         let slab_boxes = BoxScene::build(&device, candidate_config, slabs.boxes().to_vec())?;
         let own_bytes: u64 = occluders.primitives().map(TimeBoxes::memory_bytes).sum::<u64>()
             + slabs.memory_bytes();
@@ -303,7 +306,8 @@ mod tests {
         let keys = vec![tri_at(-2.0, -4.0), tri_at(-2.0, 0.0), tri_at(-2.0, 4.0)];
         let scene = scene_of(vec![object("m", keys, vec![[0, 1, 2]], true)]);
         let accel = EmbreeAccel::new(&scene).unwrap();
-        // The slabs of the point straight ahead: both segments; of (-1, 0): the first.
+        // The slabs of the point straight ahead: both segments; of (-0.52, 0) (inside
+        // the view window, half a width 0.546 or more): the first only.
         let segments_at = |x: f32| {
             let mut out = vec![];
             accel.slabs_in_rect([x, 0.0, x, 0.0], &mut out);
@@ -313,7 +317,7 @@ mod tests {
             segs
         };
         assert_eq!(segments_at(0.0), vec![0, 1]);
-        assert_eq!(segments_at(-1.0), vec![0]);
+        assert_eq!(segments_at(-0.52), vec![0]);
         // Rays at one time follow the motion.
         let ray = |x: f32, time: f32| Ray { origin: Vec3::ZERO, dir: Vec3::new(x, 0.0, -1.0), tmin: 0.0, tmax: f32::INFINITY, time };
         assert!(accel.intersect(&ray(-2.0, 0.0)).is_some());
