@@ -64,8 +64,6 @@ pub const MAX_LEVEL: u32 = 4;
 /// fraction of its own box's area.
 pub const SPLIT_AREA: f64 = 0.75;
 
-fn max_level() -> u32 { static V: std::sync::OnceLock<u32> = std::sync::OnceLock::new(); *V.get_or_init(|| std::env::var("STAA_MAX_LEVEL").ok().and_then(|v| v.parse().ok()).unwrap_or(MAX_LEVEL)) }
-fn split_area() -> f64 { static V: std::sync::OnceLock<f64> = std::sync::OnceLock::new(); *V.get_or_init(|| std::env::var("STAA_SPLIT").ok().and_then(|v| v.parse().ok()).unwrap_or(SPLIT_AREA)) }
 
 /// Relative widening of every box and depth range (see the module docs).
 const REL_PAD: f64 = 1e-9;
@@ -118,7 +116,7 @@ pub struct Slabs {
 }
 
 /// Counters of the slab build (for `--stats` and the benches).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct SlabStats {
     /// (triangle, segment) pairs considered.
     pub pairs: u64,
@@ -179,9 +177,6 @@ impl Slabs {
             stats.crossing += st.crossing;
         }
         stats.slabs = s.keys.len() as u64;
-        if std::env::var_os("STAA_SLAB_STATS").is_some() {
-            eprintln!("slabs: {stats:?} in {:.2} s", t.elapsed().as_secs_f64());
-        }
         stats.seconds = t.elapsed().as_secs_f64();
         s.stats = stats;
         s
@@ -441,12 +436,12 @@ pub fn segment_slabs(
                 }
             }
             Footprint::Bounded(bx, dr) => {
-                if level < max_level() {
+                if level < MAX_LEVEL {
                     let m = at(0.5 * (u0 + u1));
                     let left = footprint(&[a[0], a[1], a[2], m[0], m[1], m[2]]);
                     let right = footprint(&[m[0], m[1], m[2], b[0], b[1], b[2]]);
                     if let (Footprint::Bounded(l, _), Footprint::Bounded(r, _)) = (&left, &right) {
-                        if area(&clip(l)) + area(&clip(r)) < split_area() * area(&clip(&bx)) {
+                        if area(&clip(l)) + area(&clip(r)) < SPLIT_AREA * area(&clip(&bx)) {
                             stack.push((level + 1, 2 * index + 1));
                             stack.push((level + 1, 2 * index));
                             continue;

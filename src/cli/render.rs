@@ -88,6 +88,12 @@ pub(super) struct RenderArgs {
     /// For measuring them.
     #[arg(long)]
     no_shortcuts: bool,
+    /// Also count, per visibility sample, the triangles that cover it at some
+    /// shutter time (`ideal_candidates` in --stats; candidate efficiency is
+    /// ideal / candidates): an extra exact solve of every candidate, slower. For
+    /// measuring; the image is the same.
+    #[arg(long)]
+    count_ideal: bool,
     /// No progress display and no messages but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -303,6 +309,7 @@ impl Job<'_> {
             aovs,
             cancel: Some(Arc::clone(&self.cancel)),
             shortcuts: !args.no_shortcuts,
+            count_ideal: args.count_ideal,
             progress: Some(Box::new(move |done, total| progress.update(index, done, total))),
             frame: frame.filter(|_| self.framed),
         };
@@ -559,6 +566,7 @@ fn stats_json(
             "write_seconds": write,
         },
         "accel_memory_bytes": build.memory_bytes,
+        "slabs": accel.slabs().stats(),
         "counters": counters,
     });
     serde_json::to_string_pretty(&json).unwrap_or_default() + "\n"

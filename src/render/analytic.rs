@@ -91,6 +91,8 @@ pub struct Analytic<'a> {
     temporal: Temporal,
     aovs: Aovs,
     shortcuts: bool,
+    /// Count the ideal candidates per sample ([`super::RenderOptions::count_ideal`]).
+    pub count_ideal: bool,
     /// Per object: whether its shading is constant over the shutter.
     constant_shading: Vec<bool>,
     /// Per object: only its front faces can be visible (closed, seen from outside).
@@ -161,6 +163,7 @@ impl<'a> Analytic<'a> {
             temporal: Temporal::new(&s.temporal_filter),
             aovs,
             shortcuts,
+            count_ideal: false,
             constant_shading: scene
                 .objects
                 .iter()
@@ -516,6 +519,7 @@ impl RegionSampler for Analytic<'_> {
         let r1 = region.expand(shading_adaptive as u32, self.full);
         let r2 = r1.expand((s.visibility_adaptive > 0) as u32, self.full);
         let mut vis = Visibility::new(self.scene, self.accel, &self.temporal, self.shortcuts, &self.front_only);
+        vis.count_ideal = self.count_ideal;
         let mut vstats = VisStats::default();
         let mut work: Vec<PixelWork> = (0..r2.area()).map(|_| PixelWork::default()).collect();
         let at = |px: u32, py: u32| r2.index(px, py);
@@ -691,6 +695,9 @@ impl RegionSampler for Analytic<'_> {
             candidates: vstats.candidates,
             static_coverage_tests: vstats.static_tests,
             moving_coverage_solves: vstats.moving_solves,
+            empty_coverage_solves: vstats.empty_solves,
+            quick_rejects: vstats.quick_rejects,
+            ideal_candidates: vstats.ideal,
             back_faces_skipped: vstats.back_faces_skipped,
             occluded_skipped: vstats.occluded_skipped,
             visible_spans: vstats.spans,

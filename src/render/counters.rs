@@ -36,7 +36,17 @@ counters! {
         pub static_coverage_tests: u64,
         /// Candidates of moving meshes decided by the root-finding solver.
         pub moving_coverage_solves: u64,
-        /// Candidates skipped as back faces of closed meshes seen from outside.
+        /// Moving solves that found no coverage at all (wasted work).
+        pub empty_coverage_solves: u64,
+        /// Moving candidates rejected by the conservative bound test before any
+        /// solve (their slabs' time ranges cannot hold coverage).
+        pub quick_rejects: u64,
+        /// With `count_ideal` only (else 0): the candidates that cover the sample
+        /// at some shutter time, by an extra exact solve of every candidate.
+        pub ideal_candidates: u64,
+        /// Candidates skipped at the solve as back faces of closed meshes seen
+        /// from outside (whole back-facing slabs are left out at the build; see
+        /// the accelerator's slab counters).
         pub back_faces_skipped: u64,
         /// Candidates skipped as hidden at every time (the occlusion skip).
         pub occluded_skipped: u64,
@@ -117,7 +127,7 @@ mod tests {
         let json = serde_json::to_value(Counters::Analytic(a)).unwrap();
         assert_eq!(json["candidates"], 7);
         assert_eq!(json["seconds.depth"], 0.75);
-        assert_eq!(json.as_object().unwrap().len(), 18);
+        assert_eq!(json.as_object().unwrap().len(), 21);
         let json = serde_json::to_value(Counters::Stochastic(StochasticCounters { samples: 2, ..Default::default() })).unwrap();
         let mut keys: Vec<&String> = json.as_object().unwrap().keys().collect();
         keys.sort();

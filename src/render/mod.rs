@@ -71,6 +71,11 @@ pub struct RenderOptions {
     pub shortcuts: bool,
     /// The frame number of a frame list, named when the render is interrupted.
     pub frame: Option<u32>,
+    /// Count, per visibility sample, the triangles that cover it at some shutter
+    /// time (the analytic method's `ideal_candidates`, what a perfect candidate
+    /// stage would return): an extra exact solve of every candidate, for
+    /// measuring candidate efficiency only. Does not change the image.
+    pub count_ideal: bool,
 }
 
 impl Default for RenderOptions {
@@ -83,6 +88,7 @@ impl Default for RenderOptions {
             progress: None,
             shortcuts: true,
             frame: None,
+            count_ideal: false,
         }
     }
 }
@@ -155,7 +161,8 @@ pub fn render(scene: &Scene, accel: &dyn Accel, opts: &RenderOptions) -> Result<
             Ok(run_tiles(scene, &sampler, opts)?.map_counters(Counters::Stochastic))
         }
         Method::Analytic => {
-            let sampler = analytic::Analytic::with_shortcuts(scene, accel, opts.aovs, opts.shortcuts);
+            let mut sampler = analytic::Analytic::with_shortcuts(scene, accel, opts.aovs, opts.shortcuts);
+            sampler.count_ideal = opts.count_ideal;
             Ok(run_tiles(scene, &sampler, opts)?.map_counters(Counters::Analytic))
         }
     }

@@ -108,6 +108,9 @@ pub struct VisStats {
     pub back_faces_skipped: u64,
     /// Candidates not solved because something nearer covers the whole shutter.
     pub occluded_skipped: u64,
+    /// With [`Visibility::count_ideal`]: candidates that cover the sample at some
+    /// shutter time.
+    pub ideal: u64,
     pub spans: u64,
     pub depth_solves: u64,
     pub seconds_candidates: f64,
@@ -241,6 +244,9 @@ pub struct Visibility<'a> {
     temporal: &'a Temporal,
     /// Use the static fast paths (exact; off only to test that they are).
     pub shortcuts: bool,
+    /// Count the candidates that cover each sample at some time
+    /// ([`VisStats::ideal`]): an extra exact solve of every candidate.
+    pub count_ideal: bool,
     /// Per object: only front faces can be visible (see [`front_faces_only`]).
     front_only: &'a [bool],
     grid: CellGrid,
@@ -286,6 +292,7 @@ impl<'a> Visibility<'a> {
             accel,
             temporal,
             shortcuts,
+            count_ideal: false,
             front_only,
             grid: CellGrid::new(scene, accel.slabs().window()),
             cells: Vec::new(),
@@ -338,6 +345,9 @@ impl<'a> Visibility<'a> {
         self.occluded = 0;
         let mut cell = std::mem::replace(&mut self.cells[ci], Cell::empty());
         self.coverage(d, &mut cell);
+        if self.count_ideal {
+            stats.ideal += self.covering(d, &cell);
+        }
         stats.candidates += self.candidates;
         stats.static_tests += self.static_tests;
         stats.moving_solves += self.moving_solves;
@@ -360,6 +370,11 @@ impl<'a> Visibility<'a> {
     }
 
     /// The cache slot of cell `key` (`None`: everything), gathered if not cached.
+    ///
+    /// This and the three other stages of a sample ([`Self::gather`],
+    /// [`Self::coverage`], [`Self::resolve_depth`]) stay out of line on purpose:
+    /// a profile then attributes a sample's time to its stages, and each is
+    /// called at most once per sample, so the call itself costs nothing measurable.
     #[inline(never)]
     fn cell(&mut self, key: Option<(i64, i64)>) -> usize {
         self.clock += 1;
@@ -650,6 +665,34 @@ impl<'a> Visibility<'a> {
         if let Some((_, slot)) = best_static {
             self.pieces.push(Piece { cand: slot, t0: 0.0, t1: 1.0 });
         }
+    }
+
+    /// How many entries of `cell` (all of them the conservative slabs may hold at
+    /// the sample's point) cover the eye ray of direction `d` at some shutter
+    /// time, front- or back-facing: each solved afresh, exactly, with no shortcut.
+    fn covering(&mut self, d: DVec3, cell: &Cell) -> u64 {
+        let (qx, qy) = (d.x / -d.z, d.y / -d.z);
+        let (qx0, qx1) = (round_f32(qx, false), round_f32(qx, true));
+        let (qy0, qy1) = (round_f32(qy, false), round_f32(qy, true));
+        let mut n = 0;
+        for e in &cell.entries {
+            let inside = cell.everything
+                || cell.boxes[e.first as usize..(e.first + e.count) as usize]
+                    .iter()
+                    .any(|b| b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3]);
+            if !inside {
+                continue;
+            }
+            let c = e.cand;
+            let mesh = &self.scene.objects[c.object as usize].mesh;
+            let ids = mesh.triangles()[c.triangle as usize];
+            let verts = mesh.segment_vertices(c.triangle, c.segment);
+            let tri = MovingTriangle { start: verts.map(|v| v[0].as_dvec3()), end: verts.map(|v| v[1].as_dvec3()), ids };
+            self.intervals.clear();
+            PreparedTriangle::new(&tri).covered(d, &mut self.intervals);
+            n += !self.intervals.is_empty() as u64;
+        }
+        n
     }
 
     /// Records the span geometry of entry `slot` (candidate `cand`) for this sample.

@@ -214,11 +214,7 @@ impl Bvh {
             };
         }
         bvh.slabs = crate::accel::slabs::for_scene(scene, options.cull_back_faces);
-        let t = Instant::now();
         bvh.slab_tree = SlabTree::new(&bvh.slabs)?;
-        if std::env::var_os("STAA_SLAB_STATS").is_some() {
-            eprintln!("slab tree in {:.2} s; bvh total so far {:.2} s", t.elapsed().as_secs_f64(), start.elapsed().as_secs_f64());
-        }
         bvh.info = bvh.measure();
         bvh.build_seconds = start.elapsed().as_secs_f64();
         Ok(bvh)
