@@ -166,3 +166,32 @@ fn output_is_identical_for_any_thread_count() {
         }
     }
 }
+
+/// `staa bench --suites heavy` (quick: small versions of the heavy scenes) runs
+/// end to end, and its candidate-efficiency rows are consistent: the ideal count
+/// is at most the candidates (every covering entry is a candidate) and positive
+/// where something covers the samples.
+#[test]
+fn bench_heavy_suite_reports_candidate_efficiency() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(staa()
+        .current_dir(root())
+        .args(["bench", "scenes/checker_fall.toml", "--quick", "--suites", "heavy", "--res", "24x16", "--reference-spp", "4", "--repeats", "1", "--threads", "2"])
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--cache")
+        .arg(dir.path().join("cache")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench/rows.json")).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    let eff: Vec<_> = rows.iter().filter(|r| r["suite"] == "efficiency").collect();
+    let scenes: Vec<&str> = eff.iter().map(|r| r["scene"].as_str().unwrap()).collect();
+    assert_eq!(scenes, ["checker_fall", "moving_sphere_4k", "rotating_knot_2k"]);
+    for r in &eff {
+        let (ideal, cands) = (r["ideal_per_visibility_sample"].as_f64().unwrap(), r["candidates_per_visibility_sample"].as_f64().unwrap());
+        assert!(ideal > 0.0 && ideal <= cands, "{r}");
+    }
+    assert!(rows.iter().any(|r| r["suite"] == "error" && r["scene"] == "rotating_knot_2k" && r["rmse"].is_number()));
+    let md = std::fs::read_to_string(dir.path().join("BENCHMARKS.md")).unwrap();
+    assert!(md.contains("## Candidate efficiency"), "{md}");
+}

@@ -68,12 +68,12 @@ fn write_file(path: &Path, text: &str) -> Result<()> {
 }
 
 fn csv(rows: &[Row]) -> String {
-    let mut s = String::from("suite,scene,label,method,accel,settings,seconds,seconds_min,seconds_max,rmse,rmse_raw,psnr,visibility_per_nonbg_pixel,shading_per_nonbg_pixel,candidates_per_visibility_sample,solved_per_visibility_sample,aov_seconds,x,triangles,accel_build_seconds\n");
+    let mut s = String::from("suite,scene,label,method,accel,settings,seconds,seconds_min,seconds_max,rmse,rmse_raw,psnr,visibility_per_nonbg_pixel,shading_per_nonbg_pixel,candidates_per_visibility_sample,solved_per_visibility_sample,empty_per_visibility_sample,ideal_per_visibility_sample,spans_per_visibility_sample,aov_seconds,x,triangles,accel_build_seconds\n");
     let o = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.suite,
             r.scene,
             r.label,
@@ -90,6 +90,9 @@ fn csv(rows: &[Row]) -> String {
             o(r.shading_per_nonbg_pixel),
             o(r.candidates_per_visibility_sample),
             o(r.solved_per_visibility_sample),
+            o(r.empty_per_visibility_sample),
+            o(r.ideal_per_visibility_sample),
+            o(r.spans_per_visibility_sample),
             r.aov_seconds,
             o(r.x),
             r.triangles,
@@ -366,6 +369,37 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
             })
             .collect();
         plot::loglog(&opts.out_dir.join("bench").join(format!("{suite}.png")), title, xlabel, "render seconds", &series)?;
+    }
+
+    // Candidate efficiency.
+    let eff: Vec<&Row> = rows.iter().filter(|r| r.suite == "efficiency").collect();
+    if !eff.is_empty() {
+        let _ = writeln!(md, "## Candidate efficiency of the analytic visibility\n");
+        let _ = writeln!(
+            md,
+            "Default analytic settings, per visibility sample: the (triangle, segment) entries the slab broad phase returns (candidates), those the exact solver then works on (moving solves and static tests), the solves that found no coverage, the entries that really cover the sample at some shutter time (ideal, by an extra exact solve of every candidate), and visible spans. Efficiency = ideal / candidates. Render times of these rows include the extra solve and are not comparable.\n"
+        );
+        let _ = writeln!(md, "| scene | triangles | candidates | solved | empty solves | ideal | efficiency | visible spans |");
+        let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- |");
+        for r in &eff {
+            let efficiency = match (r.ideal_per_visibility_sample, r.candidates_per_visibility_sample) {
+                (Some(i), Some(c)) if c > 0.0 => Some(i / c),
+                _ => None,
+            };
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.scene,
+                r.triangles,
+                f(r.candidates_per_visibility_sample, 1),
+                f(r.solved_per_visibility_sample, 1),
+                f(r.empty_per_visibility_sample, 1),
+                f(r.ideal_per_visibility_sample, 1),
+                f(efficiency, 2),
+                f(r.spans_per_visibility_sample, 2)
+            );
+        }
+        let _ = writeln!(md);
     }
 
     // Shortcuts.

@@ -29,7 +29,9 @@ pub(super) struct BenchArgs {
     /// Target RMSE of the time-to-error summary.
     #[arg(long, default_value_t = 0.002)]
     target_rmse: f64,
-    /// Suites to run: any of error, ladder, accel, scaling, shortcuts.
+    /// Suites to run: any of error, ladder, accel, scaling, shortcuts, heavy
+    /// (production-scale visibility: generated heavy scenes and candidate
+    /// efficiency; not in the default set, it takes a while).
     #[arg(long, value_delimiter = ',', default_value = "error,ladder,accel,scaling,shortcuts")]
     suites: Vec<String>,
     /// Fewer configurations (a smoke test of the command).
@@ -39,7 +41,7 @@ pub(super) struct BenchArgs {
 
 pub(super) fn run(args: &BenchArgs) -> Result<()> {
     let (width, height) = super::render::parse_res(&args.res)?;
-    let mut suites = crate::bench::Suites { error: false, ladder: false, accel: false, scaling: false, shortcuts: false };
+    let mut suites = crate::bench::Suites { error: false, ladder: false, accel: false, scaling: false, shortcuts: false, heavy: false };
     for s in &args.suites {
         match s.as_str() {
             "error" => suites.error = true,
@@ -47,7 +49,8 @@ pub(super) fn run(args: &BenchArgs) -> Result<()> {
             "accel" => suites.accel = true,
             "scaling" => suites.scaling = true,
             "shortcuts" => suites.shortcuts = true,
-            other => return Err(Error::invalid(format!("--suites: unknown suite {other:?} (error, ladder, accel, scaling, shortcuts)"))),
+            "heavy" => suites.heavy = true,
+            other => return Err(Error::invalid(format!("--suites: unknown suite {other:?} (error, ladder, accel, scaling, shortcuts, heavy)"))),
         }
     }
     if args.repeats == 0 || args.reference_spp < 2 || args.threads.is_some_and(|t| t == 0 || t > super::MAX_THREADS) || !(args.target_rmse > 0.0) {
