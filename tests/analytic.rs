@@ -235,8 +235,10 @@ fn shortcuts_give_the_same_image() {
         "checker_fall.toml",
         &[("render.width", "48"), ("render.height", "48"), ("objects.0.keys.1.translate", "[0, 0.8, 0]"), ("render.shading_samples", "4")],
     );
-    // A moving closed sphere (back faces culled) and one around the eye (not).
-    let sphere = |radius: &str, z: &str| {
+    // A moving closed sphere (back faces culled), one around the eye (not), and
+    // a closed cube whose OBJ faces are all wound inwards (its visible faces are
+    // "back" faces: not culled).
+    let sphere = |radius: &str, z: &str, shape: &str| {
         from_text(
             &format!(
                 r#"
@@ -251,14 +253,16 @@ position = [0, 0, 4]
 albedo = 0.6
 [[objects]]
 name = "ball"
-shape = {{ sphere = {{ radius = {radius}, rings = 24, sectors = 48 }} }}
+shape = {shape}
 material = "grey"
 [[objects.keys]]
 time = 0
 translate = [-0.7, 0, {z}]
+rotate = {{ axis = [1, 1, 0], angle = 0 }}
 [[objects.keys]]
 time = 1
 translate = [0.7, 0.2, {z}]
+rotate = {{ axis = [1, 1, 0], angle = 40 }}
 [[lights]]
 type = "point"
 position = [0, 0, 4.5]
@@ -268,11 +272,26 @@ intensity = 20
             &[],
         )
     };
-    let ball = sphere("1", "0");
-    let around = sphere("10", "3");
+    let ball_shape = |r: &str| format!("{{ sphere = {{ radius = {r}, rings = 24, sectors = 48 }} }}");
+    let ball = sphere("1", "0", &ball_shape("1"));
+    let around = sphere("10", "3", &ball_shape("10"));
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("inward_cube.obj");
+    // The unit cube, every face clockwise seen from outside.
+    let mut text = String::new();
+    for v in 0..8 {
+        text += &format!("v {} {} {}\n", (v & 1) as f64 - 0.5, ((v >> 1) & 1) as f64 - 0.5, ((v >> 2) & 1) as f64 - 0.5);
+    }
+    for [a, b, c, d] in [[2, 4, 3, 1], [7, 8, 6, 5], [5, 6, 2, 1], [4, 8, 7, 3], [3, 7, 5, 1], [6, 8, 4, 2]] {
+        text += &format!("f {a} {b} {c}\nf {a} {c} {d}\n");
+    }
+    std::fs::write(&obj, text).unwrap();
+    let inward = sphere("1", "0", &format!("{{ mesh = {:?} }}", obj.to_string_lossy()));
+    assert!(inward.objects[0].mesh.is_closed());
     assert_eq!(staa::render::visibility::front_faces_only(&ball), vec![true]);
     assert_eq!(staa::render::visibility::front_faces_only(&around), vec![false], "the eye is inside");
-    for scene in [&door, &frozen, &ball, &around] {
+    assert_eq!(staa::render::visibility::front_faces_only(&inward), vec![false], "wound inwards");
+    for scene in [&door, &frozen, &ball, &around, &inward] {
         let a = accel::build(scene, scene.settings.accel).unwrap();
         let plain = accel::build_with(scene, scene.settings.accel, false).unwrap();
         let (on, stats_on) = render_with(scene, a.as_ref(), true);
