@@ -24,6 +24,7 @@
 //!   leaves a truncated image behind.
 
 mod atomic;
+pub mod cryptomatte;
 mod diff;
 mod exr_file;
 mod image;
