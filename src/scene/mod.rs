@@ -15,6 +15,7 @@
 //! What it touches: the scene file and the OBJ and PNG files it names (reading).
 
 pub mod camera;
+pub mod gltf;
 pub mod light;
 pub mod load;
 pub mod material;
