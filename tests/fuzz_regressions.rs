@@ -60,6 +60,26 @@ fn scene_load_corpus_replays() {
     replay(&files, |_, data| harness::scene_load(data, dir.path()));
 }
 
+#[test]
+fn gltf_load_corpus_replays() {
+    let files = inputs("gltf_load");
+    assert!(files.len() >= 10, "the gltf_load corpus is missing ({} files)", files.len());
+    let dir = tempfile::tempdir().unwrap();
+    replay(&files, |_, data| harness::gltf_load(data, dir.path()));
+}
+
+#[test]
+fn gltf_inputs_that_name_outside_files_are_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    for uri in ["/etc/passwd", "../x.bin", "a\\\\b", "%2Fetc%2Fpasswd", "file:x"] {
+        let text = format!("{{\"asset\":{{\"version\":\"2.0\"}},\"buffers\":[{{\"byteLength\":1,\"uri\":\"{uri}\"}}]}}");
+        harness::gltf_load(text.as_bytes(), dir.path());
+        assert!(!dir.path().join("asset.gltf").exists(), "{uri} was loaded");
+    }
+    harness::gltf_load(b"{\"asset\":{\"version\":\"2.0\"},\"buffers\":[{\"byteLength\":1,\"uri\":\"x.bin\"}]}", dir.path());
+    assert!(dir.path().join("asset.gltf").exists());
+}
+
 /// The parser's corpus is also a set of scenes (without files) for the loader.
 #[test]
 fn scene_parse_corpus_loads() {

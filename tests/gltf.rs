@@ -218,7 +218,7 @@ fn rotations_take_the_shortest_arc_whatever_the_stored_sign() {
     let a = animated("LINEAR", &[0.0, 1.0], &values, "rotation");
     for (tau, deg) in [(0.0, 0.0), (0.25, 22.5), (0.5, 45.0), (1.0, 90.0)] {
         let x = a.pose(tau).world_from_node(0).transform_vector3(DVec3::X);
-        let r = (deg as f64).to_radians();
+        let r = f64::to_radians(deg);
         assert_close(x, DVec3::new(r.cos(), 0.0, -r.sin()));
     }
     // A sampled spin whose stored signs alternate, 60° per key: the motion keeps going
@@ -945,5 +945,46 @@ fn corrupted_bytes_never_panic() {
                 }
             }
         }
+    }
+}
+
+/// Writes the assets of these tests into the fuzz corpus (`fuzz/corpus/gltf_load/`):
+/// `STAA_WRITE_FUZZ_SEEDS=1 cargo test --release --test gltf -- --ignored write_fuzz_seeds`.
+#[test]
+#[ignore]
+fn write_fuzz_seeds() {
+    if std::env::var_os("STAA_WRITE_FUZZ_SEEDS").is_none() {
+        return;
+    }
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus/gltf_load");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut lights = one_triangle();
+    lights.uses_extension("KHR_lights_punctual", false);
+    lights.json.insert(
+        "extensions".into(),
+        json!({ "KHR_lights_punctual": { "lights": [{ "type": "spot", "spot": {} }, { "type": "directional" }] } }),
+    );
+    lights.json["nodes"][0]["extensions"] = json!({ "KHR_lights_punctual": { "light": 0 } });
+    let mut textured = one_triangle();
+    let v = textured.view(&png(1, 1, &[10, 20, 30, 40]), None);
+    textured.push("images", json!({ "bufferView": v, "mimeType": "image/png" }));
+    textured.push("textures", json!({ "source": 0 }));
+    textured.push("materials", json!({ "pbrMetallicRoughness": { "baseColorTexture": { "index": 0 } } }));
+    textured.json["meshes"][0]["primitives"][0]["material"] = json!(0);
+    let mut spin = one_triangle();
+    let turn: Vec<f32> = (0..5).flat_map(|k| quat(DVec3::Z, k as f64 * FRAC_PI_2)).collect();
+    spin.animation("spin", &[(0, "rotation", "CUBICSPLINE", &[0.0, 1.0], &[turn[..12].to_vec(), turn[4..16].to_vec()].concat())]);
+    let assets = [
+        ("triangle", one_triangle()),
+        ("morph", morph_asset()),
+        ("skin", skin_asset()),
+        ("camera", camera_asset()),
+        ("lights", lights),
+        ("textured", textured),
+        ("spin", spin),
+    ];
+    for (name, b) in &assets {
+        std::fs::write(dir.join(format!("seed-{name}.glb")), b.to_glb()).unwrap();
+        std::fs::write(dir.join(format!("seed-{name}.gltf")), b.to_gltf_embedded()).unwrap();
     }
 }

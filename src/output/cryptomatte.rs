@@ -291,6 +291,7 @@ mod tests {
     /// `mm3hash_float_values` of the reference implementation's tests
     /// (`nuke/cryptomatte_utilities_tests.py`), compared as single precision there.
     #[test]
+    #[allow(clippy::excessive_precision)] // the reference's literals, verbatim
     fn reference_implementation_float_ids() {
         let cases: [(&str, f64); 6] = [
             ("hello", 6.0705627102400005616e-17),

@@ -206,7 +206,7 @@ fn read<T: Copy + Default, const N: usize>(
     }
     let comp = c.size() as u64;
     let elem = comp * N as u64;
-    budget.take(count * N as u64 * std::mem::size_of::<T>() as u64, what).map_err(|m| err(m))?;
+    budget.take(count * N as u64 * std::mem::size_of::<T>() as u64, what).map_err(&err)?;
     let element = |bytes: &[u8]| -> [T; N] {
         std::array::from_fn(|k| decode(&bytes[k * comp as usize..(k + 1) * comp as usize], c, a.normalized))
     };
@@ -246,7 +246,7 @@ fn read<T: Copy + Default, const N: usize>(
         if n == 0 || n > count {
             return Err(err(format!("sparse `count` {n} is not in 1..={count}")));
         }
-        budget.take(n * 4, what).map_err(|m| err(m))?;
+        budget.take(n * 4, what).map_err(&err)?;
         let Checked::Valid(IndexComponentType(ic)) = sparse.indices.component_type else {
             return Err(err("invalid sparse indices `componentType`".into()));
         };

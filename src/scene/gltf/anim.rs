@@ -205,7 +205,7 @@ mod tests {
             let want = (2.0 * u.powi(3) - 3.0 * u * u + 1.0) * 0.0
                 + (u.powi(3) - 2.0 * u * u + u) * 2.0 * 3.0
                 + (-2.0 * u.powi(3) + 3.0 * u * u) * 1.0
-                + (u.powi(3) - u * u) * 2.0 * -1.0;
+                - (u.powi(3) - u * u) * 2.0;
             assert!((at(&c, tau)[0] - want).abs() < 1e-12, "τ={tau}");
         }
         // Derivative at the start is the out-tangent: (p(h) - p(0)) / h → 3.

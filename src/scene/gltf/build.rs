@@ -16,6 +16,11 @@ pub const UNSIGNED_SHORT: u32 = 5123;
 pub const UNSIGNED_INT: u32 = 5125;
 pub const FLOAT: u32 = 5126;
 
+/// One animation channel for [`Builder::animation`]: target node, path
+/// (`translation`, `rotation`, `scale`, `weights`), interpolation, keyframe times,
+/// and the output values, flattened.
+pub type Channel<'a> = (usize, &'a str, &'a str, &'a [f32], &'a [f32]);
+
 /// A glTF document under construction and its binary buffer (buffer 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Builder {
@@ -149,7 +154,7 @@ impl Builder {
     }
 
     /// An animation with one channel per `(node, path, interpolation, times, values)`.
-    pub fn animation(&mut self, name: &str, channels: &[(usize, &str, &str, &[f32], &[f32])]) -> usize {
+    pub fn animation(&mut self, name: &str, channels: &[Channel]) -> usize {
         let mut samplers = Vec::new();
         let mut chans = Vec::new();
         for (i, (node, path, interpolation, times, values)) in channels.iter().enumerate() {

@@ -119,7 +119,9 @@ fn split_glb(bytes: &[u8]) -> std::result::Result<(&[u8], Option<&[u8]>), String
         return Err(format!("truncated binary glTF: the header declares {length} bytes, the file has {}", bytes.len()));
     }
     let bytes = &bytes[..length];
-    let chunk = |at: usize, what: &str| -> std::result::Result<Option<(u32, &[u8], usize)>, String> {
+    // (type, data, end) of the chunk starting at `at`; `None` at the end of the file.
+    type Chunk<'a> = Option<(u32, &'a [u8], usize)>;
+    let chunk = |at: usize, what: &str| -> std::result::Result<Chunk, String> {
         if at == bytes.len() {
             return Ok(None);
         }
