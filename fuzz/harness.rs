@@ -18,11 +18,18 @@
 //!   OBJ parsing, deformation topology checks and PNG decoding all run. Inputs that
 //!   reference a file outside that folder (a name containing `/` or `\`) are
 //!   skipped: the fuzzer must not read the machine's files.
+//! * `gltf_load`: a `.glb` file (input starting with `glTF`) or a `.gltf` text,
+//!   written as `asset.glb` / `asset.gltf` into the folder and loaded with
+//!   `staa::scene::gltf::Asset::load`; an asset that loads is evaluated (pose,
+//!   primitives, camera, lights, motion keys at a few times). Inputs whose buffer or
+//!   image URIs name a file outside the folder (a `/`, `\`, `%` or `:` in a URI that
+//!   is not a `data:` URI) are skipped.
 
 #![allow(dead_code)]
 
 use staa::error::Location;
 use staa::scene::material::{AlbedoSpec, MaterialRef, MaterialSpec};
+use staa::scene::gltf::{Asset, KeyRule, LoadOptions};
 use staa::scene::object::ShapeSpec;
 use staa::scene::parse::{read_document, SceneFile};
 use staa::scene::settings::{MAX_PIXELS, MAX_RESOLUTION};
@@ -256,6 +263,127 @@ pub fn check_scene(s: &Scene) {
         }
         if let LightKind::Spot { cos_half_angle } = l.kind {
             assert!((-1.0..=1.0).contains(&cos_half_angle));
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// glTF
+
+/// The JSON text of a `gltf_load` input (the JSON chunk of a `.glb`), leniently cut.
+fn gltf_json(data: &[u8]) -> &[u8] {
+    if data.starts_with(b"glTF") {
+        let len = data.get(12..16).map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+        &data[20.min(data.len())..(20usize.saturating_add(len)).min(data.len())]
+    } else {
+        data.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(data)
+    }
+}
+
+/// Whether the asset names (or might name) a file outside its folder.
+fn gltf_reaches_out(data: &[u8]) -> bool {
+    let json = gltf_json(data);
+    let Ok(v) = serde_json::from_slice::<serde_json::Value>(json) else {
+        // Unparsable for serde_json is unparsable for the loader; to be safe, only
+        // when it names no URI at all.
+        return json.windows(3).any(|w| w == b"uri");
+    };
+    let outside = |u: &serde_json::Value| match u.as_str() {
+        Some(s) => !s.starts_with("data:") && s.contains(['/', '\\', '%', ':']),
+        None => false,
+    };
+    ["buffers", "images"].iter().any(|k| {
+        v.get(k).and_then(|a| a.as_array()).is_some_and(|a| a.iter().any(|e| e.get("uri").is_some_and(outside)))
+    })
+}
+
+/// An error from loading or evaluating the asset at `file` says where it comes from.
+fn check_gltf_error(file: &Path, text_lines: usize, e: &Error) {
+    match e {
+        Error::Invalid { at: Some(Location { file: f, line }), message } => {
+            assert!(!message.trim().is_empty(), "empty message");
+            assert_eq!(f, file, "error names another file: {e}");
+            if let Some(l) = line {
+                assert!(*l >= 1 && *l <= text_lines + 1, "line {l} of a {text_lines}-line file: {e}");
+            }
+        }
+        Error::NotSupported(m) => assert!(m.starts_with(&file.display().to_string()), "no file named: {e}"),
+        other => panic!("unexpected error kind for a glTF file: {other:?}"),
+    }
+}
+
+/// Fuzz target `gltf_load`: the glTF loader from disk, then evaluation of what loads.
+pub fn gltf_load(data: &[u8], dir: &Path) {
+    if gltf_reaches_out(data) {
+        return;
+    }
+    let glb = data.starts_with(b"glTF");
+    let path = dir.join(if glb { "asset.glb" } else { "asset.gltf" });
+    std::fs::write(&path, data).expect("write fuzz file");
+    let lines = if glb { 0 } else { String::from_utf8_lossy(data).lines().count().max(1) };
+    match Asset::load(&path, &LoadOptions::default()) {
+        Ok(a) => check_asset(&a, lines),
+        Err(e) => check_gltf_error(&path, lines, &e),
+    }
+}
+
+/// What the bake step will rely on in a loaded asset, at a few times.
+pub fn check_asset(a: &Asset, lines: usize) {
+    let file = a.source().to_path_buf();
+    let (t0, t1) = a.time_range().unwrap_or((0.0, 0.0));
+    assert!(t0.is_finite() && t1.is_finite() && t0 <= t1);
+    for tau in [t0, 0.5 * (t0 + t1), t1, -1.0, 1e6] {
+        let pose = a.pose(tau);
+        for n in a.mesh_nodes() {
+            let mesh = a.mesh(a.nodes()[n].mesh.expect("a mesh node")).expect("decoded");
+            for (i, prim) in mesh.primitives.iter().enumerate() {
+                let nv = prim.positions.len();
+                assert!(prim.triangles.iter().flatten().all(|&v| (v as usize) < nv), "index out of range");
+                match a.primitive_at(&pose, n, i) {
+                    Ok(p) => {
+                        assert_eq!(p.positions.len(), nv);
+                        assert!(p.positions.iter().all(|x| x.is_finite()));
+                        if let Some(ns) = &p.normals {
+                            assert_eq!(ns.len(), nv);
+                            assert!(ns.iter().all(|x| x.is_finite() && (x.length() == 0.0 || (x.length() - 1.0).abs() < 1e-6)));
+                        }
+                    }
+                    Err(e) => check_gltf_error(&file, lines, &e),
+                }
+            }
+        }
+        match a.select_camera(None) {
+            Ok(Some(n)) => match a.camera_at(&pose, n) {
+                Ok(c) => {
+                    assert!(c.yfov > 0.0 && c.yfov < std::f64::consts::PI);
+                    let m = c.world_from_camera.matrix3;
+                    assert!((m.determinant() - 1.0).abs() < 1e-6, "camera frame not a rotation: {m}");
+                }
+                Err(e) => check_gltf_error(&file, lines, &e),
+            },
+            Ok(None) => {}
+            Err(e) => check_gltf_error(&file, lines, &e),
+        }
+        match a.lights_at(&pose) {
+            Ok(ls) => {
+                for l in ls {
+                    assert!((l.direction.length() - 1.0).abs() < 1e-6 && l.position.is_finite());
+                    assert!(l.intensity.is_finite() && l.intensity >= 0.0);
+                }
+            }
+            Err(e) => check_gltf_error(&file, lines, &e),
+        }
+    }
+    for n in a.scene_nodes().iter().take(4) {
+        match a.motion_keys(*n, 0.0, 1.0, &KeyRule::default()) {
+            Ok(k) => assert!(k.segments.is_power_of_two() && k.segments <= 128),
+            Err(e) => check_gltf_error(&file, lines, &e),
+        }
+    }
+    for m in a.materials() {
+        if let Some(t) = &m.base_color_texture {
+            assert_eq!(t.image.texels.len(), t.image.width as usize * t.image.height as usize);
+            assert!(t.image.texels.iter().flatten().all(|x| x.is_finite()));
         }
     }
 }
