@@ -96,8 +96,10 @@ fn hierarchy_composes_parent_first_and_matrices_work() {
         "nodes",
         json!({ "name": "mat", "matrix": [1, 0, 0, 0, 0, 3, 0, 0, 0, 0, 1, 0, 10, 0, 0, 1], "mesh": m2 }),
     );
+    let outside = b.push("nodes", json!({ "name": "outside", "mesh": m }));
     b.scene(&[parent, mat]);
     let a = load(&b);
+    assert!(a.primitive_at(&a.pose(0.0), outside, 0).unwrap_err().to_string().contains("not a node of the default scene"));
     assert_eq!(a.roots(), &[parent, mat]);
     assert_eq!(a.scene_nodes(), &[parent, child, mat]);
     assert_eq!(a.mesh_nodes().collect::<Vec<_>>(), vec![child, mat]);
@@ -853,6 +855,8 @@ fn unsupported_content_is_named() {
     b.uses_extension("KHR_draco_mesh_compression", true);
     b.uses_extension("KHR_mesh_quantization", true);
     b.uses_extension("EXT_meshopt_compression", true);
+    let e = load_with(&b, &LoadOptions::default()).err().unwrap().0;
+    assert!(matches!(e, Error::NotSupported(_)), "{e}");
     let m = refused(&b);
     assert!(m.contains("`KHR_draco_mesh_compression`, `EXT_meshopt_compression`") && !m.contains("`KHR_mesh_quantization`"), "{m}");
     let mut b = one_triangle();

@@ -19,6 +19,9 @@
 //! * [`merge_crops`] (in `merge.rs`) — crops back into their full frame, bit for
 //!   bit, with the checks that they belong together and tile it exactly.
 //! * [`diff`] (in `diff.rs`) — RMSE / PSNR / max difference over R, G, B.
+//! * [`cryptomatte`] — Cryptomatte building blocks: ID hashes, the manifest, header
+//!   attributes, rank channel names and per-pixel ranking (not yet written by the
+//!   renderer).
 //! * `atomic.rs` — every file is written to a temporary file in the target's
 //!   directory, fsynced and renamed over the target, so a crash or an error never
 //!   leaves a truncated image behind.

@@ -15,6 +15,7 @@
 //! What it touches: the scene file and the OBJ and PNG files it names (reading).
 
 pub mod camera;
+/// glTF 2.0 assets: read, checked and evaluated at any time into their own types.
 pub mod gltf;
 pub mod light;
 pub mod load;

@@ -142,8 +142,9 @@ impl<'a> Deform<'a> {
             if w == 0.0 {
                 continue;
             }
-            // Joint indices with a weight were checked against the skin at load.
-            let j = &joints[inf.joints[k] as usize];
+            // Joint indices with a weight were checked against the skin at load for
+            // the default scene's nodes; any other pairing skips what does not fit.
+            let Some(j) = joints.get(inf.joints[k] as usize) else { continue };
             m += j.matrix3 * w;
             t += j.translation * w;
             any = true;
@@ -228,7 +229,8 @@ impl Asset {
     /// The mesh primitive of `node` in world space at the pose's time: morph targets,
     /// then the skin (or the node's transform).
     ///
-    /// `node` must hold a mesh of the default scene and `primitive` index into it.
+    /// `node` must be a node of the default scene that holds a mesh, and `primitive`
+    /// index into it; otherwise the result is an error.
     pub fn primitive_at(&self, pose: &Pose, node: usize, primitive: usize) -> crate::Result<PrimitiveAt> {
         let prim = self.primitive(node, primitive)?;
         let world = |j: usize| pose.world[j];
@@ -254,6 +256,9 @@ impl Asset {
     }
 
     fn primitive(&self, node: usize, primitive: usize) -> crate::Result<&Primitive> {
+        if !self.in_scene.get(node).copied().unwrap_or(false) {
+            return Err(self.error(format!("node {node} is not a node of the default scene")));
+        }
         let mesh = self
             .nodes
             .get(node)

@@ -176,12 +176,17 @@ pub(super) fn load(path: &Path, options: &LoadOptions) -> Result<Asset> {
         .filter(|e| !SUPPORTED_EXTENSIONS.contains(&e.as_str()))
         .cloned()
         .collect();
+    let mut in_scene = vec![false; nodes.len()];
+    for &n in &scene_nodes {
+        in_scene[n] = true;
+    }
     Ok(Asset {
         source: path.to_path_buf(),
         nodes,
         order,
         roots,
         scene_nodes,
+        in_scene,
         meshes,
         skins,
         cameras,
@@ -476,6 +481,7 @@ fn mesh(doc: &Document, budget: &mut Budget, m: usize, user: &str) -> Result<Mes
                 return Err(doc.bad(format!("{here}: JOINTS_n and WEIGHTS_n sets do not pair up")));
             }
             let per_vertex = 4 * sets.len();
+            budget.take(n as u64 * per_vertex as u64 * 8, &attr("skin influences")).map_err(|e| doc.bad(e))?;
             let mut js = vec![0u32; n * per_vertex];
             let mut ws = vec![0f32; n * per_vertex];
             for (s, k) in sets.iter().enumerate() {
@@ -511,6 +517,7 @@ fn mesh(doc: &Document, budget: &mut Budget, m: usize, user: &str) -> Result<Mes
         if let Some(bad) = indices.iter().position(|&i| i as usize >= n) {
             return Err(doc.bad(format!("{here}: index {bad} is {}, but there are {n} vertices", indices[bad])));
         }
+        budget.take(indices.len() as u64 * 12, &attr("triangles")).map_err(|e| doc.bad(e))?;
         let triangles = match mode {
             Mode::TriangleStrip | Mode::TriangleFan if indices.len() < 3 => {
                 return Err(doc.bad(format!("{here}: a {} of {} vertices", mode_name(mode), indices.len())))

@@ -201,7 +201,7 @@ fn image(doc: &Document, index: usize, budget: &mut Budget, user: &str) -> Resul
         (None, None) => format!("image {index}"),
     };
     let what = || format!("{user}: {label}");
-    let bytes: Vec<u8> = match (&img.buffer_view, &img.uri) {
+    let bytes: std::borrow::Cow<[u8]> = match (&img.buffer_view, &img.uri) {
         (Some(v), _) => {
             let view = doc
                 .root
@@ -214,9 +214,9 @@ fn image(doc: &Document, index: usize, budget: &mut Budget, user: &str) -> Resul
             let end = start.checked_add(view.byte_length.0).filter(|&e| e <= buffer.len() as u64).ok_or_else(|| {
                 doc.bad(format!("{}: buffer view {} lies outside buffer {b} ({} bytes)", what(), v.value(), buffer.len()))
             })?;
-            buffer[start as usize..end as usize].to_vec()
+            std::borrow::Cow::Borrowed(&buffer[start as usize..end as usize])
         }
-        (None, Some(uri)) => read::read_uri(doc, uri, None, budget, &what)?,
+        (None, Some(uri)) => std::borrow::Cow::Owned(read::read_uri(doc, uri, None, budget, &what)?),
         (None, None) => return Err(doc.bad(format!("{}: neither `uri` nor `bufferView`", what()))),
     };
     decode(&bytes, label.clone(), budget).map_err(|m| {

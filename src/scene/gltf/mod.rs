@@ -243,6 +243,8 @@ pub struct Asset {
     roots: Vec<usize>,
     /// The default scene's nodes, depth first, children in order.
     scene_nodes: Vec<usize>,
+    /// Whether each node belongs to the default scene.
+    in_scene: Vec<bool>,
     /// Meshes instanced by the default scene (others are not decoded: `None`).
     meshes: Vec<Option<Mesh>>,
     /// Skins used by the default scene (others: `None`).

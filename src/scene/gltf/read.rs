@@ -73,6 +73,11 @@ const CHUNK_BIN: u32 = 0x004E_4942;
 /// [`Error::NotSupported`] naming `path`.
 pub(super) fn read(path: &Path, budget: &mut Budget) -> Result<Document> {
     let bad = |m: String| Error::invalid_at(path, None, m);
+    if let Ok(meta) = std::fs::metadata(path) {
+        if meta.is_file() && meta.len() > MAX_ASSET_BYTES {
+            return Err(bad(format!("{} bytes: an asset may use at most {} MiB", meta.len(), MAX_ASSET_BYTES >> 20)));
+        }
+    }
     let mut bytes = Vec::new();
     std::fs::File::open(path)
         .and_then(|f| f.take(MAX_ASSET_BYTES + 1).read_to_end(&mut bytes))
@@ -96,6 +101,9 @@ pub(super) fn read(path: &Path, budget: &mut Budget) -> Result<Document> {
             bad(format!("not a glTF document: {e}"))
         }
     })?;
+    if let Some(m) = unknown_required_extensions(&root) {
+        return Err(Error::NotSupported(format!("{}: {m}", path.display())));
+    }
     validate(&root).map_err(bad)?;
     let mut doc = Document { path: path.to_path_buf(), root, buffers: Vec::new() };
     doc.buffers = read_buffers(&doc, bin, budget)?;
@@ -161,26 +169,30 @@ fn split_glb(bytes: &[u8]) -> std::result::Result<(&[u8], Option<&[u8]>), String
     Ok((json_chunk, bin))
 }
 
-/// The checks of the `gltf` crate (indices in range, required fields, enum values)
-/// minus the two staa does its own way, plus the version and `extensionsRequired`.
-fn validate(root: &json::Root) -> std::result::Result<(), String> {
-    let version = root.asset.min_version.as_deref().unwrap_or(&root.asset.version);
-    if version.split('.').next() != Some("2") {
-        return Err(format!("glTF version {version}: staa reads glTF 2.x"));
-    }
+/// The `extensionsRequired` entries staa does not support, as a sentence.
+fn unknown_required_extensions(root: &json::Root) -> Option<String> {
     let unknown: Vec<&str> = root
         .extensions_required
         .iter()
         .map(String::as_str)
         .filter(|e| !SUPPORTED_EXTENSIONS.contains(e))
         .collect();
-    if !unknown.is_empty() {
-        return Err(format!(
+    (!unknown.is_empty()).then(|| {
+        format!(
             "the asset requires extension{} {} that staa does not support (it supports {})",
             if unknown.len() > 1 { "s" } else { "" },
             unknown.iter().map(|e| format!("`{e}`")).collect::<Vec<_>>().join(", "),
             SUPPORTED_EXTENSIONS.join(", ")
-        ));
+        )
+    })
+}
+
+/// The checks of the `gltf` crate (indices in range, required fields, enum values)
+/// minus the two staa does its own way, plus the version.
+fn validate(root: &json::Root) -> std::result::Result<(), String> {
+    let version = root.asset.min_version.as_deref().unwrap_or(&root.asset.version);
+    if version.split('.').next() != Some("2") {
+        return Err(format!("glTF version {version}: staa reads glTF 2.x"));
     }
     // The crate's own check of a primitive's POSITION bounds indexes the accessor
     // list without a bounds check (gltf-json 1.4.1, `primitive_validate_hook`):
