@@ -7,7 +7,7 @@
 
 use super::*;
 use crate::error::Error;
-use crate::scene::motion::normal_matrix;
+use crate::geometry::track::normal_matrix;
 
 /// Every node's world transform and morph weights at one time.
 #[derive(Debug, Clone, PartialEq)]
