@@ -261,7 +261,7 @@ pub fn check_scene(s: &Scene) {
                 assert!((k.direction.length() - 1.0).abs() < 1e-3, "{}: direction {}", l.name, k.direction);
             }
         }
-        if let LightKind::Spot { cos_half_angle } = l.kind {
+        if let LightKind::Spot { cos_half_angle, .. } = l.kind {
             assert!((-1.0..=1.0).contains(&cos_half_angle));
         }
     }

@@ -134,7 +134,7 @@ fn spot_sweep() {
     assert_eq!(fill.keys[0].direction, Vec3::Z);
     assert!((fill.keys[0].intensity.x as f64 - 0.2 * std::f64::consts::PI).abs() < 1e-6);
     let spot = s.lights.iter().find(|l| l.name == "spot").unwrap();
-    let LightKind::Spot { cos_half_angle } = spot.kind else { panic!("{:?}", spot.kind) };
+    let LightKind::Spot { cos_half_angle, .. } = spot.kind else { panic!("{:?}", spot.kind) };
     let k = spot.keys[0];
     assert!(close(k.position, DVec3::new(0.0, 0.0, -1.0), 1e-7));
     assert_eq!(k.direction, Vec3::new(0.0, 0.0, -1.0));

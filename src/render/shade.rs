@@ -155,12 +155,18 @@ pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoi
                     continue;
                 }
                 let wi = d / r2.sqrt();
-                if let LightKind::Spot { cos_half_angle } = light.kind {
-                    if (-wi).dot(state.direction) < cos_half_angle {
+                let mut e = state.intensity / r2;
+                if let LightKind::Spot { cos_half_angle, cos_inner } = light.kind {
+                    let c = (-wi).dot(state.direction);
+                    if c < cos_half_angle {
                         continue;
                     }
+                    if c < cos_inner {
+                        let a = (c - cos_half_angle) / (cos_inner - cos_half_angle);
+                        e *= a * a;
+                    }
                 }
-                (wi, state.intensity / r2, d, 1.0 - 1e-4)
+                (wi, e, d, 1.0 - 1e-4)
             }
         };
         // Light from behind the geometric surface does not reach it.
@@ -275,7 +281,7 @@ mod tests {
     fn spot_cone_is_hard_and_has_no_falloff_inside() {
         let spot = Light {
             name: "spot".into(),
-            kind: LightKind::Spot { cos_half_angle: (0.25f32).atan().cos() },
+            kind: LightKind::Spot { cos_half_angle: (0.25f32).atan().cos(), cos_inner: (0.25f32).atan().cos() },
             keys: vec![LightKey { position: Vec3::new(0.0, 0.0, -1.0), direction: -Vec3::Z, intensity: Rgb::splat(36.0 * PI) }],
             casts_shadows: true,
         };

@@ -2,6 +2,7 @@
 //! [`Camera`] they become, and the camera's motion baked into [`CameraKeys`] (render
 //! space is camera space, so every other motion is baked through these keys).
 
+use super::include::AssetLink;
 use super::load::Loader;
 use super::parse::{v3, Num, Vec3Spec};
 use super::source::KeyPath;
@@ -100,6 +101,22 @@ pub(super) struct CameraMotion {
     /// then, else `look_at` when written, else the table.
     keyed: bool,
     look_at_written: bool,
+    /// The camera on a node of an included glTF asset, in place of the track.
+    gltf: Option<(AssetLink, usize)>,
+}
+
+impl CameraMotion {
+    /// The camera on `node` of an included asset (its own keys chosen by the
+    /// asset's motion, or the include's `motion_segments`).
+    pub(super) fn from_gltf(link: AssetLink, node: usize) -> CameraMotion {
+        CameraMotion {
+            track: Track::constant(CameraKey { position: DVec3::ZERO, look_at: DVec3::NEG_Z, up: DVec3::Y }),
+            segments: 1,
+            keyed: false,
+            look_at_written: false,
+            gltf: Some((link, node)),
+        }
+    }
 }
 
 /// `[camera]` checked: the projection, and the motion to bake.
@@ -134,7 +151,8 @@ pub(super) fn load_camera(ld: &Loader, c: &CameraSpec) -> Result<(Camera, Camera
     }
     let track = Track::new(times, keys).unwrap_or_else(|| Track::constant(base));
     let segments = ld.segments(c.motion_segments, &path.key("motion_segments"))?;
-    let motion = CameraMotion { track, segments, keyed: !c.keys.is_empty(), look_at_written: c.look_at.is_some() };
+    let motion =
+        CameraMotion { track, segments, keyed: !c.keys.is_empty(), look_at_written: c.look_at.is_some(), gltf: None };
     Ok((Camera { fov_y }, motion))
 }
 
@@ -142,6 +160,15 @@ impl CameraMotion {
     /// `camera_from_world` at the camera's own keys over `shutter`.
     pub(super) fn bake(&self, ld: &Loader, shutter: &Shutter) -> Result<CameraKeys> {
         let path = KeyPath::root().key("camera");
+        if let Some((link, node)) = &self.gltf {
+            let segments = link.segments(*node, shutter)?;
+            let mut samples = Vec::with_capacity(segments as usize + 1);
+            for s in shutter.key_times(segments) {
+                let pose = link.asset.pose(link.tau(s));
+                samples.push(link.asset.camera_at(&pose, *node)?.camera_from_world());
+            }
+            return CameraKeys::new(samples).ok_or_else(|| Error::Internal("a camera without keys".into()));
+        }
         let mut samples = Vec::with_capacity(self.segments as usize + 1);
         for s in shutter.key_times(self.segments) {
             let m = self.track.at(s).camera_from_world().map_err(|reason| {

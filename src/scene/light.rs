@@ -3,6 +3,8 @@
 //! into the render-space [`Light`] of one frame (through the same [`Bake`] step as
 //! objects).
 
+use super::gltf::{Light as GltfLight, LightKind as GltfLightKind};
+use super::include::AssetLink;
 use super::load::{Baker, Loader};
 use super::parse::{v3, Num, Splat3, Vec3Spec};
 use super::source::KeyPath;
@@ -30,8 +32,12 @@ pub enum LightKind {
     Sun,
     /// An isotropic point light, `1/r²` falloff.
     Point,
-    /// A point light inside a hard cone of `cos_half_angle` around its axis.
-    Spot { cos_half_angle: f32 },
+    /// A point light inside a cone of `cos_half_angle` around its axis. Between
+    /// the inner cone (`cos_inner >= cos_half_angle`) and the edge its intensity falls
+    /// smoothly, by `a²` with `a = (cos θ - cos_half_angle) / (cos_inner -
+    /// cos_half_angle)` (the falloff `KHR_lights_punctual` recommends); `cos_inner ==
+    /// cos_half_angle` is a hard edge.
+    Spot { cos_half_angle: f32, cos_inner: f32 },
 }
 
 /// A delta light with uniform keys over the shutter (like a mesh's keys).
@@ -126,7 +132,7 @@ pub struct PointKeySpec {
     pub intensity: Option<Splat3>,
 }
 
-/// A point light inside a hard cone.
+/// A point light inside a cone.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpotSpec {
@@ -136,6 +142,9 @@ pub struct SpotSpec {
     pub axis: Option<Vec3Spec>,
     /// Degrees, in (0, 180).
     pub half_angle: Option<Num>,
+    /// Degrees, in `[0, half_angle]`: the intensity falls smoothly from here to the
+    /// edge. Default `half_angle` (a hard edge).
+    pub inner_angle: Option<Num>,
     pub intensity: Option<Splat3>,
     pub color: Option<Splat3>,
     pub casts_shadows: Option<bool>,
@@ -284,11 +293,35 @@ pub(super) struct LightMotion {
     path: KeyPath,
     name: String,
     kind: LightKind,
-    /// The key of its direction (`direction`, `axis`), when it has one.
-    direction_key: Option<&'static str>,
-    track: Track<LightState>,
-    segments: u32,
+    source: LightSource,
     casts_shadows: bool,
+}
+
+/// Where a light's motion comes from.
+#[derive(Debug, Clone)]
+enum LightSource {
+    /// The scene file: a track in scene time sampled at `segments` keys;
+    /// `direction_key` is the key of its direction (`direction`, `axis`), when it
+    /// has one.
+    Toml { direction_key: Option<&'static str>, track: Track<LightState>, segments: u32 },
+    /// A `KHR_lights_punctual` light on a node of a glTF asset.
+    Gltf { link: AssetLink, node: usize },
+}
+
+impl LightMotion {
+    /// The light on `node` of an included glTF asset (`light` = its
+    /// `KHR_lights_punctual` entry), see [`super::include`] for the mapping.
+    pub(super) fn from_gltf(path: KeyPath, name: String, link: AssetLink, node: usize, light: &GltfLight, casts_shadows: bool) -> LightMotion {
+        let kind = match light.kind {
+            GltfLightKind::Directional => LightKind::Sun,
+            GltfLightKind::Point => LightKind::Point,
+            GltfLightKind::Spot { inner_cone_angle, outer_cone_angle } => {
+                let cos_half_angle = outer_cone_angle.cos() as f32;
+                LightKind::Spot { cos_half_angle, cos_inner: (inner_cone_angle.cos() as f32).max(cos_half_angle) }
+            }
+        };
+        LightMotion { path, name, kind, source: LightSource::Gltf { link, node }, casts_shadows }
+    }
 }
 
 /// Loads light `i`: every key's state complete and checked.
@@ -311,7 +344,20 @@ pub(super) fn load_light(ld: &Loader, i: usize, spec: &LightSpec) -> Result<Ligh
             if !(h.0 > 0.0 && h.0 < 180.0) {
                 return Err(ld.err(&path.key("half_angle"), format!("{}°: must be in (0, 180)", h.0)));
             }
-            LightKind::Spot { cos_half_angle: h.0.to_radians().cos() as f32 }
+            let cos_half_angle = h.0.to_radians().cos() as f32;
+            let cos_inner = match spec {
+                LightSpec::Spot(SpotSpec { inner_angle: Some(i), .. }) => {
+                    if !(i.0 >= 0.0 && i.0 <= h.0) {
+                        return Err(ld.err(
+                            &path.key("inner_angle"),
+                            format!("{}°: must be in [0, half_angle = {}]", i.0, h.0),
+                        ));
+                    }
+                    (i.0.to_radians().cos() as f32).max(cos_half_angle)
+                }
+                _ => cos_half_angle,
+            };
+            LightKind::Spot { cos_half_angle, cos_inner }
         }
     };
 
@@ -347,7 +393,7 @@ pub(super) fn load_light(ld: &Loader, i: usize, spec: &LightSpec) -> Result<Ligh
         .ok_or_else(|| Error::Internal("a light track without keys".into()))?;
     let segments = ld.segments(p.motion_segments, &path.key("motion_segments"))?;
     let (direction_key, casts_shadows) = (p.direction_key, p.casts_shadows.unwrap_or(true));
-    Ok(LightMotion { path, name, kind, direction_key, track, segments, casts_shadows })
+    Ok(LightMotion { path, name, kind, source: LightSource::Toml { direction_key, track, segments }, casts_shadows })
 }
 
 // ---------------------------------------------------------------------------
@@ -358,24 +404,52 @@ impl LightMotion {
     pub(super) fn bake(&self, bk: &Baker<'_>) -> Result<Light> {
         let (path, name) = (&self.path, &self.name);
         let kp = path.key("keys");
-        let mut samples = Vec::with_capacity(self.segments as usize + 1);
-        for s in bk.shutter.key_times(self.segments) {
-            let mut st = self.track.at(s);
-            if let Some(key) = self.direction_key {
-                let l = st.direction.length();
-                if l < 1e-12 {
-                    return Err(bk.ld.err(&kp, format!("the {key} interpolates to zero at scene time {s}")));
+        let (segments, mut samples) = match &self.source {
+            LightSource::Toml { direction_key, track, segments } => {
+                let mut samples = Vec::with_capacity(*segments as usize + 1);
+                for s in bk.shutter.key_times(*segments) {
+                    let mut st = track.at(s);
+                    if let Some(key) = direction_key {
+                        let l = st.direction.length();
+                        if l < 1e-12 {
+                            return Err(bk.ld.err(&kp, format!("the {key} interpolates to zero at scene time {s}")));
+                        }
+                        st.direction /= l;
+                    }
+                    samples.push(st);
                 }
-                st.direction /= l;
+                (*segments, samples)
             }
-            samples.push(st);
-        }
+            LightSource::Gltf { link, node } => {
+                let segments = link.segments(*node, &bk.shutter)?;
+                let mut samples = Vec::with_capacity(segments as usize + 1);
+                for s in bk.shutter.key_times(segments) {
+                    let pose = link.asset.pose(link.tau(s));
+                    let lights = link.asset.lights_at(&pose)?;
+                    let Some(l) = lights.iter().find(|l| l.node == *node) else {
+                        return Err(Error::Internal(format!("light `{name}`: its node holds no light")));
+                    };
+                    let color = DVec3::from_array(l.color) * l.intensity;
+                    samples.push(LightState {
+                        position: if self.kind == LightKind::Sun { DVec3::ZERO } else { l.position },
+                        // A sun's direction is towards the light; a spot's, its axis.
+                        direction: match self.kind {
+                            LightKind::Sun => -l.direction,
+                            LightKind::Point => DVec3::ZERO,
+                            LightKind::Spot { .. } => l.direction,
+                        },
+                        intensity: color,
+                    });
+                }
+                (segments, samples)
+            }
+        };
         let light_moving = samples.iter().any(|s| *s != samples[0]);
         if !light_moving {
             samples.truncate(1);
         }
         let cam = bk.camera;
-        let bake = Bake::new(self.segments, light_moving, cam).map_err(|TooManyKeys { own, camera, segments: k }| {
+        let bake = Bake::new(segments, light_moving, cam).map_err(|TooManyKeys { own, camera, segments: k }| {
             bk.ld.err(
                 &path.key("motion_segments"),
                 format!(
@@ -422,7 +496,7 @@ mod tests {
         assert_eq!(spot.keys[0].position, Vec3::new(0.0, 0.0, -1.0));
         assert_eq!(spot.keys[0].direction, Vec3::new(0.0, 0.0, -1.0));
         assert_eq!(spot.keys[0].intensity, Vec3::new(2.0, 1.0, 0.0));
-        assert!(matches!(spot.kind, LightKind::Spot { cos_half_angle } if (cos_half_angle - 0.5).abs() < 1e-7));
+        assert!(matches!(spot.kind, LightKind::Spot { cos_half_angle, cos_inner } if (cos_half_angle - 0.5).abs() < 1e-7 && cos_inner == cos_half_angle));
         let sun = &s.lights[1];
         assert_eq!(sun.keys.len(), 3);
         assert_eq!(sun.keys[1].intensity, Vec3::splat(2.0));

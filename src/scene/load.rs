@@ -19,6 +19,8 @@
 //! read is an [`Error::Io`]. This module reads files; it writes nothing.
 
 use super::camera::{load_camera, Camera, CameraMotion, RelativeShutter};
+use super::gltf::{Asset, LoadOptions};
+use super::include::{camera_table_key, load_include};
 use super::light::{load_light, LightMotion};
 use super::material::load_material;
 use super::object::{load_object, ObjectMotion};
@@ -118,6 +120,11 @@ pub fn load_scene_str(path: &Path, text: &str, overrides: &[(String, String)]) -
     SceneDescription::from_str(path, text, &Overrides::set(overrides))?.bake(None)
 }
 
+/// Whether `path` names a glTF asset (`.glb`, `.gltf`, any case).
+pub fn is_gltf(path: &Path) -> bool {
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"))
+}
+
 /// Reads at most `limit` bytes of `path`: `None` if it has more. A scene may come
 /// from a pipe (`/dev/stdin`), so this does not ask for a regular file, but a
 /// device that never ends (`/dev/zero`) stops at the limit.
@@ -144,6 +151,11 @@ pub(super) struct Loader {
     pub(super) src: Source,
     textures: HashMap<PathBuf, Arc<Texture>>,
     objs: HashMap<PathBuf, Arc<LocalMesh>>,
+    /// glTF assets by file and the animation chosen.
+    assets: HashMap<(PathBuf, Option<String>), Arc<Asset>>,
+    /// The scene is a `.glb`/`.gltf` rendered directly: its errors name the asset
+    /// alone (the `[include]` around it is staa's, not the user's).
+    direct: bool,
 }
 
 impl Loader {
@@ -228,6 +240,20 @@ impl Loader {
         Ok(t)
     }
 
+    /// The glTF asset `name` (relative to the scene) with `animation` chosen, read once.
+    pub(super) fn gltf(&mut self, name: &str, animation: Option<&str>, path: &KeyPath) -> Result<Arc<Asset>> {
+        let file = self.src.resolve(name);
+        let key = (file.clone(), animation.map(str::to_string));
+        if let Some(a) = self.assets.get(&key) {
+            return Ok(a.clone());
+        }
+        let options = LoadOptions { animation: animation.map(str::to_string) };
+        let asset = Asset::load(&file, &options).map_err(|e| if self.direct { e } else { self.err(path, e) })?;
+        let asset = Arc::new(asset);
+        self.assets.insert(key, asset.clone());
+        Ok(asset)
+    }
+
     /// The OBJ mesh `name` (relative to the scene), read once.
     pub(super) fn obj(&mut self, name: &str, path: &KeyPath) -> Result<Arc<LocalMesh>> {
         let file = self.src.resolve(name);
@@ -276,6 +302,13 @@ pub struct SceneDescription {
 impl SceneDescription {
     /// Reads and loads the scene file at `path` with the command line's `overrides`.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<SceneDescription> {
+        if is_gltf(path) {
+            // A glTF asset alone: the scene `[include] file = "<it>"` (so every
+            // `--set` works on it), with the asset's own messages.
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let text = format!("[include]\nfile = {}\n", toml_edit::Value::from(name));
+            return SceneDescription::from_text(path, &text, overrides, true);
+        }
         let bytes = read_capped(path, MAX_SCENE_BYTES).map_err(|e| Error::io(path, e))?;
         let Some(bytes) = bytes else {
             return Err(Error::invalid_at(
@@ -295,33 +328,62 @@ impl SceneDescription {
     /// Loads scene `text` as if read from `path` (which names it in messages and
     /// anchors relative OBJ/PNG paths).
     pub fn from_str(path: &Path, text: &str, overrides: &Overrides) -> Result<SceneDescription> {
+        SceneDescription::from_text(path, text, overrides, false)
+    }
+
+    fn from_text(path: &Path, text: &str, overrides: &Overrides, direct: bool) -> Result<SceneDescription> {
         let (mut doc, mut src) = read_document(path, text, &overrides.set)?;
         overrides.apply(&mut doc, &mut src);
-        let mut ld = Loader { src, textures: HashMap::new(), objs: HashMap::new() };
+        let mut ld = Loader { src, textures: HashMap::new(), objs: HashMap::new(), assets: HashMap::new(), direct };
         let root = KeyPath::root();
         let settings = load_settings(&ld, &doc.render, &root.key("render"))?;
         let shutter = RelativeShutter::load(&ld, &doc.shutter)?;
-        let (camera, camera_motion) = load_camera(&ld, &doc.camera)?;
+        super::include::fps(&ld, &doc)?;
+        let included = match &doc.include {
+            Some(inc) => Some(load_include(&mut ld, &doc, inc)?),
+            None => None,
+        };
+        let (camera, camera_motion) = match included.as_ref().and_then(|i| i.camera.clone()) {
+            Some(c) => {
+                if let Some(key) = camera_table_key(&doc) {
+                    return Err(ld.err(
+                        &root.key("camera").key(key),
+                        "the scene renders through the included glTF camera: `[camera]` must be empty \
+                         (or set `include.use_camera = false`)",
+                    ));
+                }
+                c
+            }
+            None => load_camera(&ld, &doc.camera)?,
+        };
+        let (inc_objects, inc_lights) = match included {
+            Some(i) => (i.objects, i.lights),
+            None => (Vec::new(), Vec::new()),
+        };
 
         // Every named material is checked (and its texture read), used or not.
         for (name, spec) in &doc.materials {
             load_material(&mut ld, spec, &root.key("materials").key(name), None, None)?;
         }
 
-        let mut objects = Vec::with_capacity(doc.objects.len());
-        let mut names: HashMap<String, usize> = HashMap::new();
+        // The included asset's objects first (in its scene order), then the file's.
+        let mut names: HashMap<String, String> = HashMap::new();
+        for o in &inc_objects {
+            names.insert(o.name().to_string(), "the included asset".into());
+        }
+        let mut objects = inc_objects;
         for (i, spec) in doc.objects.iter().enumerate() {
             let obj = load_object(&mut ld, &doc, i, spec)?;
-            if let Some(first) = names.insert(obj.name().to_string(), i) {
+            if let Some(first) = names.insert(obj.name().to_string(), format!("object {i}")) {
                 return Err(ld.err(
                     &root.key("objects").index(i).key("name"),
-                    format!("object name `{}` is already used by object {first}", obj.name()),
+                    format!("object name `{}` is already used by {first}", obj.name()),
                 ));
             }
             objects.push(obj);
         }
 
-        let mut lights = Vec::with_capacity(doc.lights.len());
+        let mut lights = inc_lights;
         for (i, spec) in doc.lights.iter().enumerate() {
             lights.push(load_light(&ld, i, spec)?);
         }

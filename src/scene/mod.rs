@@ -10,13 +10,16 @@
 //!   [`settings`] (`[render]`, `[output]`), [`camera`] (`[camera]`, `[shutter]`),
 //!   [`material`], [`object`], [`light`].
 //! * The data behind objects: [`shapes`] (built-in primitives), [`obj`] (Wavefront
-//!   OBJ files), [`texture`] (PNG textures).
+//!   OBJ files), [`texture`] (PNG textures), [`gltf`] (glTF 2.0 assets) and
+//!   [`include`] (how a scene takes a glTF asset: `[include]`, a glTF `shape`, a
+//!   `.glb` rendered directly).
 //!
-//! What it touches: the scene file and the OBJ and PNG files it names (reading).
+//! What it touches: the scene file and the OBJ, PNG and glTF files it names (reading).
 
 pub mod camera;
 /// glTF 2.0 assets: read, checked and evaluated at any time into their own types.
 pub mod gltf;
+pub mod include;
 pub mod light;
 pub mod load;
 pub mod material;

@@ -10,6 +10,7 @@
 //! interpolated linearly between its own samples where `t_k` falls between them. A
 //! mesh whose render-space keys are all identical keeps a single key.
 
+use super::include::AssetLink;
 use super::load::{Baker, Loader, GIB};
 use super::material::{load_material, ForObject, Material, MaterialRef};
 use super::parse::{first_key, no_second_key, v3, Num, Splat3, Vec3Spec};
@@ -73,6 +74,16 @@ pub struct SphereSpec {
     pub sectors: Option<u32>,
 }
 
+/// `gltf = "asset.glb", node = "Name"`: the mesh of one node of a glTF asset, with
+/// its glTF animation (transforms, morph targets, skin), in the asset's world space.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GltfShapeSpec {
+    /// The asset, relative to the scene file.
+    pub file: String,
+    /// The node's name (or label, `node<i>`).
+    pub node: Option<String>,
+}
+
 /// An object's `shape`.
 #[derive(Debug, Clone)]
 pub enum ShapeSpec {
@@ -81,19 +92,39 @@ pub enum ShapeSpec {
     Sphere(SphereSpec),
     /// A Wavefront OBJ file, relative to the scene file.
     Mesh(String),
+    /// A node of a glTF asset.
+    Gltf(GltfShapeSpec),
 }
 
-const SHAPES: &[&str] = &["quad", "box", "sphere", "mesh"];
+const SHAPES: &[&str] = &["quad", "box", "sphere", "mesh", "gltf"];
 
 struct ShapeVisitor;
 
 impl<'de> Visitor<'de> for ShapeVisitor {
     type Value = ShapeSpec;
     fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        write!(f, "a shape table: {{ quad = {{ .. }} }}, {{ box = {{ .. }} }}, {{ sphere = {{ .. }} }} or {{ mesh = \"file.obj\" }}")
+        write!(f, "a shape table: {{ quad = {{ .. }} }}, {{ box = {{ .. }} }}, {{ sphere = {{ .. }} }}, {{ mesh = \"file.obj\" }} or {{ gltf = \"file.glb\", node = \"name\" }}")
     }
     fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ShapeSpec, A::Error> {
         let kind = first_key(&mut map, "shape", SHAPES)?;
+        if kind == "gltf" || kind == "node" {
+            // The one shape with two keys, in either order.
+            let (mut file, mut node) = (None, None);
+            let mut key = Some(kind);
+            while let Some(k) = key {
+                match k.as_str() {
+                    "gltf" if file.is_none() => file = Some(map.next_value::<String>()?),
+                    "node" if node.is_none() => node = Some(map.next_value::<String>()?),
+                    "gltf" | "node" => return Err(de::Error::custom(format!("`shape` has `{k}` twice"))),
+                    other => return Err(de::Error::unknown_field(other, &["gltf", "node"])),
+                }
+                key = map.next_key::<String>()?;
+            }
+            let Some(file) = file else {
+                return Err(de::Error::custom("a glTF shape needs `gltf = \"file.glb\"` besides `node`"));
+            };
+            return Ok(ShapeSpec::Gltf(GltfShapeSpec { file, node }));
+        }
         let shape = match kind.as_str() {
             "quad" => ShapeSpec::Quad(map.next_value()?),
             "box" => ShapeSpec::Box(map.next_value()?),
@@ -161,22 +192,55 @@ pub struct ObjectSpec {
 /// An object loaded and checked, its motion still in scene time: baked per frame.
 #[derive(Debug, Clone)]
 pub(super) struct ObjectMotion {
-    /// `objects.<i>`, for messages.
+    /// `objects.<i>` (or the `include`), for messages.
     path: KeyPath,
     name: String,
-    /// Local pose keys in scene time: one shape, or OBJ deformation keys with one
-    /// topology.
-    deform_times: Vec<f64>,
-    meshes: Vec<Arc<LocalMesh>>,
-    track: Track<TransformKey>,
-    segments: u32,
+    /// The local mesh whose topology, rest positions, normals (whether there are
+    /// any) and uvs the render-space mesh takes.
+    first: Arc<LocalMesh>,
+    source: ObjectSource,
     material: Material,
     casts_shadows: bool,
+}
+
+/// Where an object's motion comes from.
+#[derive(Debug, Clone)]
+enum ObjectSource {
+    /// The scene file: local pose keys in scene time (one shape, or OBJ deformation
+    /// keys with one topology) and a transform track, sampled at `segments` keys.
+    Toml { deform_times: Vec<f64>, meshes: Vec<Arc<LocalMesh>>, track: Track<TransformKey>, segments: u32 },
+    /// A node of a glTF asset (its primitives merged), evaluated in the asset's world
+    /// space and placed by `placement` (a `[[objects]]` transform; `None` for an
+    /// `include`).
+    Gltf { link: AssetLink, node: usize, primitives: Vec<usize>, placement: Option<Track<TransformKey>> },
 }
 
 impl ObjectMotion {
     pub(super) fn name(&self) -> &str {
         &self.name
+    }
+
+    /// An object of an `include`: node `node`'s `primitives` as one mesh (`first`, in
+    /// bind pose), with the asset's motion.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn from_gltf(
+        path: KeyPath,
+        name: String,
+        first: Arc<LocalMesh>,
+        link: AssetLink,
+        node: usize,
+        primitives: Vec<usize>,
+        material: Material,
+        casts_shadows: bool,
+    ) -> ObjectMotion {
+        ObjectMotion {
+            path,
+            name,
+            first,
+            source: ObjectSource::Gltf { link, node, primitives, placement: None },
+            material,
+            casts_shadows,
+        }
     }
 }
 
@@ -184,14 +248,33 @@ impl ObjectMotion {
 pub(super) fn load_object(ld: &mut Loader, doc: &SceneFile, i: usize, spec: &ObjectSpec) -> Result<ObjectMotion> {
     let path = KeyPath::root().key("objects").index(i);
     let name = spec.name.clone().unwrap_or_else(|| format!("object{i}"));
-    let Geometry { times: deform_times, meshes, quad_half } = geometry(ld, spec, &path)?;
     let track = transform_track(ld, spec, &path)?;
     let segments = ld.segments(spec.motion_segments, &path.key("motion_segments"))?;
-    let has_uvs = meshes[0].uvs.is_some();
+    let (first, source, quad_half, gltf_material) = match &spec.shape {
+        Some(ShapeSpec::Gltf(g)) if spec.deform.is_none() => {
+            let spath = path.key("shape");
+            let fps = super::include::fps(ld, doc)?;
+            let asset = ld.gltf(&g.file, None, &spath.key("gltf"))?;
+            let node = super::include::mesh_node(ld, &asset, g.node.as_deref(), &spath)?;
+            let (mesh, primitives, material) = super::include::node_mesh(ld, &asset, node, &spath)?;
+            let link = AssetLink::new(asset, fps, spec.motion_segments.map(|_| segments));
+            let placement = if spec.translate.is_none() && spec.rotate.is_none() && spec.scale.is_none() && spec.keys.is_empty() {
+                None
+            } else {
+                Some(track)
+            };
+            (Arc::new(mesh), ObjectSource::Gltf { link, node, primitives, placement }, None, material)
+        }
+        _ => {
+            let Geometry { times: deform_times, meshes, quad_half } = geometry(ld, spec, &path)?;
+            (meshes[0].clone(), ObjectSource::Toml { deform_times, meshes, track, segments }, quad_half, None)
+        }
+    };
+    let has_uvs = first.uvs.is_some();
     let for_object = || ForObject { path: &path, name: &name, has_uvs };
 
     let material = match &spec.material {
-        None => Material::default(),
+        None => gltf_material.unwrap_or_default(),
         Some(MaterialRef::Named(m)) => match doc.materials.get(m) {
             Some(ms) => {
                 let mpath = KeyPath::root().key("materials").key(m);
@@ -212,7 +295,7 @@ pub(super) fn load_object(ld: &mut Loader, doc: &SceneFile, i: usize, spec: &Obj
         Some(MaterialRef::Inline(ms)) => load_material(ld, ms, &path.key("material"), quad_half, Some(for_object()))?,
     };
     let casts_shadows = spec.casts_shadows.unwrap_or(true);
-    Ok(ObjectMotion { path, name, deform_times, meshes, track, segments, material, casts_shadows })
+    Ok(ObjectMotion { path, name, first, source, material, casts_shadows })
 }
 
 /// An object's local mesh keys in scene time (one for a rigid shape).
@@ -276,6 +359,7 @@ fn shape(ld: &mut Loader, shape: &ShapeSpec, path: &KeyPath) -> Result<(Arc<Loca
             (Arc::new(shapes::sphere(s.radius.0, rings, sectors)), None)
         }
         ShapeSpec::Mesh(name) => (ld.obj(name, &path.key("mesh"))?, None),
+        ShapeSpec::Gltf(_) => return Err(ld.err(path, "a glTF shape has no `deform` keys (its motion is the asset's)")),
     })
 }
 
@@ -390,15 +474,31 @@ impl ObjectMotion {
     /// The render-space object over `bk`'s shutter, seen by its camera; counts its
     /// geometry against the scene's budget.
     pub(super) fn bake(&self, bk: &mut Baker<'_>) -> Result<Object> {
-        let (path, name, meshes, segments) = (&self.path, &self.name, &self.meshes, self.segments);
+        match &self.source {
+            ObjectSource::Toml { deform_times, meshes, track, segments } => {
+                self.bake_toml(bk, deform_times, meshes, track, *segments)
+            }
+            ObjectSource::Gltf { link, node, primitives, placement } => {
+                self.bake_gltf(bk, link, *node, primitives, placement.as_ref())
+            }
+        }
+    }
+
+    fn bake_toml(
+        &self,
+        bk: &mut Baker<'_>,
+        deform_times: &[f64],
+        meshes: &[Arc<LocalMesh>],
+        track: &Track<TransformKey>,
+        segments: u32,
+    ) -> Result<Object> {
         let shutter = bk.shutter;
-        let first = meshes[0].clone();
 
         // The object sampled at its own keys: world_from_object and the local pose.
-        let local_at = |s: f64| -> (usize, f64) { locate(&self.deform_times, s) };
+        let local_at = |s: f64| -> (usize, f64) { locate(deform_times, s) };
         let world_at = |j: u32| -> (DAffine3, (usize, f64)) {
             let s = shutter.scene_time(j as f64 / segments as f64);
-            (self.track.at(s), local_at(s))
+            (track.at(s), local_at(s))
         };
         let obj_samples: Vec<(DAffine3, (usize, f64))> = (0..=segments).map(world_at).collect();
         let local_positions = |(a, u): (usize, f64), v: usize| -> DVec3 {
@@ -416,7 +516,7 @@ impl ObjectMotion {
                 Some(lerp3(n0, meshes[a + 1].normals.as_ref()?[v], u))
             }
         };
-        let nv = first.positions.len();
+        let nv = self.first.positions.len();
         let world_pos = |j: usize, v: usize| obj_samples[j].0.transform_point3(local_positions(obj_samples[j].1, v));
         let world_nrm = |j: usize, v: usize| -> Option<DVec3> {
             let n = local_normal(obj_samples[j].1, v)?;
@@ -430,7 +530,74 @@ impl ObjectMotion {
                             || local_normal(obj_samples[j].1, v) != local_normal(obj_samples[0].1, v)
                     }))
         });
+        // A mirroring transform flips the winding: restore counter-clockwise fronts.
+        let mirrored = obj_samples[0].0.matrix3.determinant() < 0.0;
+        self.finish(bk, segments, obj_moving, world_pos, world_nrm, mirrored)
+    }
 
+    /// A glTF node: its primitives in the asset's world space at the object's own
+    /// keys (glTF time = scene time / fps), then placed.
+    fn bake_gltf(
+        &self,
+        bk: &mut Baker<'_>,
+        link: &AssetLink,
+        node: usize,
+        primitives: &[usize],
+        placement: Option<&Track<TransformKey>>,
+    ) -> Result<Object> {
+        let shutter = bk.shutter;
+        let asset = &link.asset;
+        let segments = link.segments(node, &shutter)?;
+        let mut positions: Vec<Vec<DVec3>> = Vec::with_capacity(segments as usize + 1);
+        let mut normals: Vec<Option<Vec<DVec3>>> = Vec::with_capacity(segments as usize + 1);
+        let mut mirrored = false;
+        for j in 0..=segments {
+            let s = shutter.scene_time(j as f64 / segments as f64);
+            let pose = asset.pose(link.tau(s));
+            let place = placement.map(|t| t.at(s));
+            let mut p = Vec::with_capacity(self.first.positions.len());
+            let mut n = self.first.normals.as_ref().map(|_| Vec::with_capacity(self.first.positions.len()));
+            for &prim in primitives {
+                let at = asset.primitive_at(&pose, node, prim)?;
+                match place {
+                    None => p.extend(at.positions),
+                    Some(m) => p.extend(at.positions.iter().map(|&x| m.transform_point3(x))),
+                }
+                if let (Some(n), Some(an)) = (n.as_mut(), at.normals) {
+                    match place {
+                        None => n.extend(an),
+                        Some(m) => {
+                            let nm = normal_matrix(&m.matrix3);
+                            n.extend(an.iter().map(|&x| (nm * x).normalize_or_zero()))
+                        }
+                    }
+                }
+            }
+            if j == 0 {
+                mirrored = asset.front_is_clockwise(&pose, node) != place.is_some_and(|m| m.matrix3.determinant() < 0.0);
+            }
+            positions.push(p);
+            normals.push(n);
+        }
+        let moving = positions.iter().any(|p| *p != positions[0]) || normals.iter().any(|n| *n != normals[0]);
+        let world_pos = |j: usize, v: usize| positions[j][v];
+        let world_nrm = |j: usize, v: usize| normals[j].as_ref().map(|n| n[v]);
+        self.finish(bk, segments, moving, world_pos, world_nrm, mirrored)
+    }
+
+    /// The render-space mesh from world positions (and normals) at the object's own
+    /// `segments + 1` keys, through the [`Bake`] step.
+    fn finish(
+        &self,
+        bk: &mut Baker<'_>,
+        segments: u32,
+        obj_moving: bool,
+        world_pos: impl Fn(usize, usize) -> DVec3,
+        world_nrm: impl Fn(usize, usize) -> Option<DVec3>,
+        mirrored: bool,
+    ) -> Result<Object> {
+        let (path, name, first) = (&self.path, &self.name, &self.first);
+        let nv = first.positions.len();
         let cam = bk.camera;
         let bake = Bake::new(segments, obj_moving, cam).map_err(|TooManyKeys { own, camera, segments: k }| {
             bk.ld.err(
@@ -444,7 +611,6 @@ impl ObjectMotion {
             )
         })?;
         let k = bake.segments();
-
         // What the render-space mesh will take, checked before it is built.
         let per_vertex = (k as u64 + 1) * if first.normals.is_some() { 24 } else { 12 }
             + 12
@@ -513,8 +679,6 @@ impl ObjectMotion {
             ));
         }
 
-        // A mirroring transform flips the winding: restore counter-clockwise fronts.
-        let mirrored = obj_samples[0].0.matrix3.determinant() < 0.0;
         let triangles =
             if mirrored { first.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect() } else { first.triangles.clone() };
 

@@ -181,6 +181,8 @@ pub struct SceneFile {
     pub lights: Vec<LightSpec>,
     #[serde(default)]
     pub output: OutputSpec,
+    /// A glTF asset whose default scene joins this one.
+    pub include: Option<super::include::IncludeSpec>,
 }
 
 // ---------------------------------------------------------------------------

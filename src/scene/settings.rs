@@ -287,6 +287,9 @@ pub struct RenderSpec {
     /// The frame being rendered (scene time of its start); the shutter is relative
     /// to it. `staa render --frames` renders other frames of the same loaded scene.
     pub frame: Option<Num>,
+    /// Scene frames per second of glTF time (default 24): glTF time `τ` is scene
+    /// time `τ · fps`.
+    pub fps: Option<Num>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
