@@ -139,6 +139,9 @@ enum AovArg {
     Id,
     Coverage,
     Samples,
+    Cryptomatte,
+    #[value(name = "cryptomatte_material")]
+    CryptomatteMaterial,
 }
 
 impl From<AovArg> for Aov {
@@ -149,6 +152,8 @@ impl From<AovArg> for Aov {
             AovArg::Id => Aov::Id,
             AovArg::Coverage => Aov::Coverage,
             AovArg::Samples => Aov::Samples,
+            AovArg::Cryptomatte => Aov::Cryptomatte,
+            AovArg::CryptomatteMaterial => Aov::CryptomatteMaterial,
         }
     }
 }
@@ -314,6 +319,10 @@ impl Job<'_> {
 
         let t = Instant::now();
         let mut image = to_image(&scene, accel.name(), &out, frame);
+        for layer in render::CryptoLayer::list(&scene, aovs) {
+            let attrs = output::cryptomatte::header_attributes(layer.type_name, &layer.manifest);
+            image.attributes.extend(attrs.into_iter().map(|(k, v)| (k, AttrValue::Text(v))));
+        }
         if let Some(p) = &args.heatmap {
             write_heatmap(&path_for(p, frame)?, &image)?;
         }

@@ -59,7 +59,7 @@
 use super::adaptive::{completion_measures, shading_refine, temporal_split, visibility_refine, Contribution, ShadingRefine};
 use super::camera::Projection;
 use super::closest::pull_to_triangle;
-use super::film::{Rect, RegionSamples, Sample};
+use super::film::{Matte, Rect, RegionSamples, Sample};
 use super::shade::{self, surface_point};
 use super::visibility::{Span, VisStats, Visibility, VisibleList};
 use super::counters::{AnalyticCounters, Merge};
@@ -580,6 +580,8 @@ impl RegionSampler for Analytic<'_> {
         for (px, py) in region.pixels() {
             let Some(i) = at(px, py) else { continue };
             let mut extra_samples = Vec::new();
+            // For Cryptomatte: the visibility position each extra sample borrowed.
+            let mut extra_borrowed: Vec<usize> = Vec::new();
             let mut extra_evals = 0u32;
             // The pixel's own positions, refined in time below (into this copy: the
             // neighbours' decisions read the initial shading only).
@@ -651,6 +653,7 @@ impl RegionSampler for Analytic<'_> {
                         extra_evals += sh.evaluations;
                         aov_seconds += sh.aov_seconds;
                         extra_samples.push(Sample { x: x as f32, y: y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion });
+                        extra_borrowed.push(nearest);
                     }
                     extra_positions_total += count as u64;
                 }
@@ -674,6 +677,21 @@ impl RegionSampler for Analytic<'_> {
             aov_seconds += own.iter().map(|sh| sh.aov_seconds).sum::<f64>();
             let evals: u32 = own.iter().map(|sh| sh.evaluations).sum::<u32>() + extra_evals;
             samples.extend(extra_samples);
+            // Cryptomatte: each sample's exact per-object visible time (τ_l of its
+            // visible list; an extra shading position's borrowed list).
+            let mattes = self.aovs.any_cryptomatte().then(|| {
+                let lists = (0..w.vis.len()).chain(extra_borrowed.iter().copied());
+                lists
+                    .enumerate()
+                    .flat_map(|(k, j)| {
+                        w.vis[j].list.objects.iter().map(move |&(object, tau)| Matte {
+                            sample: k as u32,
+                            object,
+                            coverage: tau as f32,
+                        })
+                    })
+                    .collect::<Vec<_>>()
+            });
             if core.contains(px, py) && w.vis.iter().any(|v| !v.list.spans.is_empty()) {
                 stats.0 += 1;
                 stats.1 += n_vis as u64;
@@ -684,6 +702,7 @@ impl RegionSampler for Analytic<'_> {
                 cell.visibility_samples = n_vis;
                 cell.shading_samples = evals;
                 cell.coverage_samples = n_vis;
+                cell.mattes = mattes;
             }
         }
         counters.merge(&AnalyticCounters {

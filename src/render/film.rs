@@ -10,9 +10,16 @@
 //!
 //! AOVs come from the pixel's own samples only: `Z` is the front-most depth, `id`
 //! and `motion` belong to the sample with that depth, `coverage` is the mean alpha.
+//!
+//! Cryptomatte layers ([`CryptoLayer`], [`reconstruct_mattes`]) are filtered like
+//! colour: each object's coverage of each sample (the analytic method's exact
+//! visible time per object, [`PixelSamples::mattes`]; a hit's object with coverage
+//! 1 for the stochastic methods) weighted by the pixel filter, divided by the
+//! pixel's total weight, ranked. Their channels follow [`Channel::list`]'s.
 
 use crate::math::filter::Spatial;
-use crate::scene::{Aovs, Rgb};
+use crate::output::cryptomatte::{channel_names, CryptoId, Manifest, PixelCoverage};
+use crate::scene::{Aovs, Rgb, Scene};
 use glam::Vec2;
 
 /// One reconstructed sample.
@@ -50,6 +57,96 @@ pub struct PixelSamples {
     /// How many leading `samples` carry their own visibility (the coverage AOV
     /// averages only those); 0 means all of them.
     pub coverage_samples: u32,
+    /// Per-object coverage of the samples, for Cryptomatte: `(sample index,
+    /// object, coverage)`, kept only when a layer is asked for. `None`: each
+    /// sample covers its `id` object by its `alpha` (the stochastic methods).
+    pub mattes: Option<Vec<Matte>>,
+}
+
+/// One object's coverage of one sample (the analytic method: its visible time,
+/// temporal-filter weighted, `τ_l`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Matte {
+    pub sample: u32,
+    pub object: u32,
+    pub coverage: f32,
+}
+
+/// One Cryptomatte layer of a render: its type name, the ID of each object's name
+/// (objects by index), the manifest and the rank count.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CryptoLayer {
+    /// `CryptoObject` or `CryptoMaterial`.
+    pub type_name: &'static str,
+    /// Per object of the scene.
+    pub ids: Vec<CryptoId>,
+    pub manifest: Manifest,
+    pub ranks: usize,
+}
+
+impl CryptoLayer {
+    /// The layers `aovs` asks for over `scene`'s objects.
+    pub fn list(scene: &Scene, aovs: Aovs) -> Vec<CryptoLayer> {
+        let ranks = scene.outputs.cryptomatte_ranks;
+        let layer = |type_name: &'static str, names: Vec<&str>| {
+            let mut manifest = Manifest::new();
+            let ids = names.into_iter().map(|n| manifest.insert(n)).collect();
+            CryptoLayer { type_name, ids, manifest, ranks }
+        };
+        let mut out = Vec::new();
+        if aovs.cryptomatte {
+            out.push(layer("CryptoObject", scene.objects.iter().map(|o| o.name.as_str()).collect()));
+        }
+        if aovs.cryptomatte_material {
+            let names = &scene.outputs.material_names;
+            out.push(layer(
+                "CryptoMaterial",
+                (0..scene.objects.len()).map(|i| names.get(i).map_or("default", String::as_str)).collect(),
+            ));
+        }
+        out
+    }
+
+    /// `<type>00.R`, … (four per two ranks).
+    pub fn channel_names(&self) -> Vec<String> {
+        channel_names(self.type_name, self.ranks)
+    }
+}
+
+/// The layer's channel values of pixel `(px, py)` ([`CryptoLayer::channel_names`]
+/// order): the same filter weights as colour in [`reconstruct`].
+pub fn reconstruct_mattes(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32, layer: &CryptoLayer) -> Vec<f32> {
+    let apron = filter.apron();
+    let cx = px as f32 + 0.5;
+    let cy = py as f32 + 0.5;
+    let mut acc = PixelCoverage::new();
+    let mut sum_w = 0.0f64;
+    let id = |object: u32| layer.ids.get(object as usize).copied();
+    for qy in py.saturating_sub(apron)..=py + apron {
+        for qx in px.saturating_sub(apron)..=px + apron {
+            let Some(cell) = samples.get(qx, qy) else { continue };
+            let weights: Vec<f32> = cell.samples.iter().map(|s| filter.eval(s.x - cx, s.y - cy)).collect();
+            sum_w += weights.iter().map(|&w| w as f64).sum::<f64>();
+            match &cell.mattes {
+                Some(mattes) => {
+                    for m in mattes {
+                        let w = weights.get(m.sample as usize).copied().unwrap_or(0.0);
+                        if let (Some(i), true) = (id(m.object), w != 0.0) {
+                            acc.add(i, w as f64 * m.coverage as f64);
+                        }
+                    }
+                }
+                None => {
+                    for (s, &w) in cell.samples.iter().zip(&weights) {
+                        if let (Some(i), true) = (u32::try_from(s.id).ok().and_then(id), w != 0.0) {
+                            acc.add(i, w as f64 * s.alpha as f64);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    acc.channel_values(sum_w, layer.ranks)
 }
 
 impl RegionSamples {

@@ -29,14 +29,14 @@ pub mod stochastic;
 pub mod visibility;
 
 pub use counters::Counters;
-pub use film::Channel;
+pub use film::{Channel, CryptoLayer};
 
 use crate::accel::Accel;
 use crate::math::filter::Spatial;
 use crate::scene::{Aovs, Method, Scene};
 use crate::{Error, Result};
 use counters::Merge;
-use film::{PixelValue, Rect, RegionSamples};
+use film::{CryptoLayer as Layer, PixelValue, Rect, RegionSamples};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -193,12 +193,18 @@ pub fn run_tiles<S: RegionSampler>(scene: &Scene, sampler: &S, opts: &RenderOpti
     }
 
     let channels = Channel::list(opts.aovs);
+    let layers = Layer::list(scene, opts.aovs);
     let npix = window.area();
     let frame = Mutex::new(Frame {
         window,
         full_width: s.width,
         full_height: s.height,
-        channels: channels.iter().map(|c| (c.name().to_string(), vec![0.0f32; npix])).collect(),
+        channels: channels
+            .iter()
+            .map(|c| c.name().to_string())
+            .chain(layers.iter().flat_map(Layer::channel_names))
+            .map(|n| (n, vec![0.0f32; npix]))
+            .collect(),
     });
     let totals = Mutex::new(S::Counters::default());
     let done = AtomicUsize::new(0);
@@ -221,9 +227,14 @@ pub fn run_tiles<S: RegionSampler>(scene: &Scene, sampler: &S, opts: &RenderOpti
             let mut counters = S::Counters::default();
             sampler.sample_region(region, *tile, &mut samples, &mut counters);
             let values: Vec<PixelValue> = tile.pixels().map(|(px, py)| film::reconstruct(&filter, &samples, px, py)).collect();
+            let mattes: Vec<Vec<Vec<f32>>> = layers
+                .iter()
+                .map(|l| tile.pixels().map(|(px, py)| film::reconstruct_mattes(&filter, &samples, px, py, l)).collect())
+                .collect();
             {
                 let mut f = frame.lock().unwrap_or_else(|p| p.into_inner());
                 write_tile(&mut f, *tile, &values, &channels);
+                write_mattes(&mut f, *tile, &mattes, &layers, channels.len());
             }
             totals.lock().unwrap_or_else(|p| p.into_inner()).merge(&counters);
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
@@ -247,6 +258,26 @@ pub fn run_tiles<S: RegionSampler>(scene: &Scene, sampler: &S, opts: &RenderOpti
             threads: used_threads,
         },
     })
+}
+
+/// Writes a tile's Cryptomatte values (per layer, per pixel, the layer's channels)
+/// into the frame's channels from `first` on.
+fn write_mattes(frame: &mut Frame, tile: Rect, mattes: &[Vec<Vec<f32>>], layers: &[Layer], first: usize) {
+    let window = frame.window;
+    let w = window.width() as usize;
+    let mut c0 = first;
+    for (layer, l) in mattes.iter().zip(layers) {
+        let n = 4 * l.ranks.div_ceil(2);
+        for ((px, py), v) in tile.pixels().zip(layer) {
+            let at = (py - window.y0) as usize * w + (px - window.x0) as usize;
+            for (k, &x) in v.iter().enumerate() {
+                if let Some(ch) = frame.channels.get_mut(c0 + k) {
+                    ch.1[at] = x;
+                }
+            }
+        }
+        c0 += n;
+    }
 }
 
 /// Writes a tile's pixel values into the frame, `channels` in the frame's order.

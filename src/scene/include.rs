@@ -191,7 +191,7 @@ pub(super) fn node_mesh(
     asset: &Asset,
     node: usize,
     path: &KeyPath,
-) -> Result<(LocalMesh, Vec<usize>, Option<Material>)> {
+) -> Result<(LocalMesh, Vec<usize>, (Material, String))> {
     let Some(mesh) = asset.nodes()[node].mesh.and_then(|m| asset.mesh(m)) else {
         return Err(ld.err(path, format!("node `{}` holds no mesh", asset.nodes()[node].label)));
     };
@@ -199,7 +199,16 @@ pub(super) fn node_mesh(
     let first = asset.material_of(&mesh.primitives[0]);
     let m = merged_mesh(asset, node, &prims, texcoord_set(&first));
     let material = material(ld, asset, &first, m.uvs.is_some(), &asset.nodes()[node].label, path)?;
-    Ok((m, prims, Some(material)))
+    Ok((m, prims, (material, material_name(asset, mesh.primitives[0].material))))
+}
+
+/// The name of glTF material `index` (`material<i>` without one, `default` for
+/// the glTF default material).
+fn material_name(asset: &Asset, index: Option<usize>) -> String {
+    match index {
+        None => "default".into(),
+        Some(i) => asset.materials().get(i).and_then(|m| m.name.clone()).unwrap_or_else(|| format!("material{i}")),
+    }
 }
 
 /// staa's material for a glTF one (see the module docs for the mapping).
@@ -309,7 +318,7 @@ pub(super) fn load_include(ld: &mut Loader, doc: &SceneFile, inc: &IncludeSpec) 
                 link.clone(),
                 node,
                 vec![i],
-                material,
+                (material, material_name(&asset, p.material)),
                 casts_shadows,
             ));
         }

@@ -392,7 +392,8 @@ impl SceneDescription {
             Some(b) => ld.non_negative3(b.dvec3(), &root.key("background"))?,
             None => DVec3::ZERO,
         };
-        let outputs = load_outputs(&ld, &doc.output);
+        let mut outputs = load_outputs(&ld, &doc.output)?;
+        outputs.material_names = objects.iter().map(|o| o.material_name().to_string()).collect();
         let frame = doc.render.frame.map_or(0.0, |n| n.0);
         Ok(SceneDescription {
             ld,

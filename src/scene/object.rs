@@ -200,6 +200,8 @@ pub(super) struct ObjectMotion {
     first: Arc<LocalMesh>,
     source: ObjectSource,
     material: Material,
+    /// For the `CryptoMaterial` layer.
+    material_name: String,
     casts_shadows: bool,
 }
 
@@ -220,6 +222,10 @@ impl ObjectMotion {
         &self.name
     }
 
+    pub(super) fn material_name(&self) -> &str {
+        &self.material_name
+    }
+
     /// An object of an `include`: node `node`'s `primitives` as one mesh (`first`, in
     /// bind pose), with the asset's motion.
     #[allow(clippy::too_many_arguments)]
@@ -230,7 +236,7 @@ impl ObjectMotion {
         link: AssetLink,
         node: usize,
         primitives: Vec<usize>,
-        material: Material,
+        (material, material_name): (Material, String),
         casts_shadows: bool,
     ) -> ObjectMotion {
         ObjectMotion {
@@ -239,6 +245,7 @@ impl ObjectMotion {
             first,
             source: ObjectSource::Gltf { link, node, primitives, placement: None },
             material,
+            material_name,
             casts_shadows,
         }
     }
@@ -263,7 +270,7 @@ pub(super) fn load_object(ld: &mut Loader, doc: &SceneFile, i: usize, spec: &Obj
             } else {
                 Some(track)
             };
-            (Arc::new(mesh), ObjectSource::Gltf { link, node, primitives, placement }, None, material)
+            (Arc::new(mesh), ObjectSource::Gltf { link, node, primitives, placement }, None, Some(material))
         }
         _ => {
             let Geometry { times: deform_times, meshes, quad_half } = geometry(ld, spec, &path)?;
@@ -273,8 +280,13 @@ pub(super) fn load_object(ld: &mut Loader, doc: &SceneFile, i: usize, spec: &Obj
     let has_uvs = first.uvs.is_some();
     let for_object = || ForObject { path: &path, name: &name, has_uvs };
 
+    let material_name = match &spec.material {
+        None => gltf_material.as_ref().map_or_else(|| "default".to_string(), |(_, n)| n.clone()),
+        Some(MaterialRef::Named(m)) => m.clone(),
+        Some(MaterialRef::Inline(_)) => format!("{name}.material"),
+    };
     let material = match &spec.material {
-        None => gltf_material.unwrap_or_default(),
+        None => gltf_material.map(|(m, _)| m).unwrap_or_default(),
         Some(MaterialRef::Named(m)) => match doc.materials.get(m) {
             Some(ms) => {
                 let mpath = KeyPath::root().key("materials").key(m);
@@ -295,7 +307,7 @@ pub(super) fn load_object(ld: &mut Loader, doc: &SceneFile, i: usize, spec: &Obj
         Some(MaterialRef::Inline(ms)) => load_material(ld, ms, &path.key("material"), quad_half, Some(for_object()))?,
     };
     let casts_shadows = spec.casts_shadows.unwrap_or(true);
-    Ok(ObjectMotion { path, name, first, source, material, casts_shadows })
+    Ok(ObjectMotion { path, name, first, source, material, material_name, casts_shadows })
 }
 
 /// An object's local mesh keys in scene time (one for a rigid shape).

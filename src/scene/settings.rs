@@ -202,6 +202,12 @@ pub enum Aov {
     Coverage,
     #[serde(rename = "samples")]
     Samples,
+    /// Cryptomatte ID mattes of object names (`CryptoObject00.R` …).
+    #[serde(rename = "cryptomatte")]
+    Cryptomatte,
+    /// Cryptomatte ID mattes of material names (`CryptoMaterial00.R` …).
+    #[serde(rename = "cryptomatte_material")]
+    CryptomatteMaterial,
 }
 
 /// Which output variables are asked for.
@@ -217,6 +223,10 @@ pub struct Aovs {
     pub coverage: bool,
     /// `samples.visibility`, `samples.shading`: sample counts per pixel.
     pub samples: bool,
+    /// `CryptoObject00.R` …: Cryptomatte ranks of object names.
+    pub cryptomatte: bool,
+    /// `CryptoMaterial00.R` …: Cryptomatte ranks of material names.
+    pub cryptomatte_material: bool,
 }
 
 impl Aovs {
@@ -228,16 +238,41 @@ impl Aovs {
             Aov::Id => self.id = true,
             Aov::Coverage => self.coverage = true,
             Aov::Samples => self.samples = true,
+            Aov::Cryptomatte => self.cryptomatte = true,
+            Aov::CryptomatteMaterial => self.cryptomatte_material = true,
         }
+    }
+
+    /// Whether a Cryptomatte layer is asked for (the methods then keep each
+    /// sample's per-object coverage).
+    pub fn any_cryptomatte(&self) -> bool {
+        self.cryptomatte || self.cryptomatte_material
     }
 }
 
 /// The `[output]` table.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
     /// Default EXR path (the command line's `-o` wins).
     pub path: Option<PathBuf>,
     pub aovs: Aovs,
+    /// Ranks of each Cryptomatte layer (`output.cryptomatte_ranks`, default 6).
+    pub cryptomatte_ranks: usize,
+    /// Per object of the scene, its material's name (the `CryptoMaterial` layer's
+    /// names): a `[materials]` name, `<object>.material` for an inline material,
+    /// the glTF material's name, `default` for an object without one.
+    pub material_names: Vec<String>,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        Outputs {
+            path: None,
+            aovs: Aovs::default(),
+            cryptomatte_ranks: crate::output::cryptomatte::DEFAULT_RANKS,
+            material_names: Vec::new(),
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -297,6 +332,8 @@ pub struct RenderSpec {
 pub struct OutputSpec {
     pub path: Option<String>,
     pub aovs: Option<Vec<Aov>>,
+    /// Ranks per Cryptomatte layer, 1 to 128 (default 6).
+    pub cryptomatte_ranks: Option<u32>,
 }
 
 // ---------------------------------------------------------------------------
@@ -485,12 +522,28 @@ fn curve(ld: &Loader, points: &[[Num; 2]], path: &KeyPath) -> Result<Vec<(f32, f
 }
 
 /// `[output]`: the default path (relative to the scene file) and the AOVs.
-pub(super) fn load_outputs(ld: &Loader, o: &OutputSpec) -> Outputs {
+pub(super) fn load_outputs(ld: &Loader, o: &OutputSpec) -> Result<Outputs> {
+    use crate::output::cryptomatte::{DEFAULT_RANKS, MAX_RANKS};
     let mut aovs = Aovs::default();
     for a in o.aovs.iter().flatten() {
         aovs.add(*a);
     }
-    Outputs { path: o.path.as_deref().map(|p| ld.src.resolve(p)), aovs }
+    let cryptomatte_ranks = match o.cryptomatte_ranks {
+        None => DEFAULT_RANKS,
+        Some(n) if n >= 1 && n as usize <= MAX_RANKS => n as usize,
+        Some(n) => {
+            return Err(ld.err(
+                &KeyPath::root().key("output").key("cryptomatte_ranks"),
+                format!("{n} ranks: a Cryptomatte layer has 1 to {MAX_RANKS}"),
+            ))
+        }
+    };
+    Ok(Outputs {
+        path: o.path.as_deref().map(|p| ld.src.resolve(p)),
+        aovs,
+        cryptomatte_ranks,
+        material_names: Vec::new(),
+    })
 }
 
 #[cfg(test)]
