@@ -217,3 +217,75 @@ fn bad_gltf_is_exit_2_with_a_clear_message() {
     let e = fails(&write(d, "gone.toml", b"[include]\nfile = \"gone.glb\"\n"), d);
     assert!(e.contains("gone.toml:2:") && e.contains("gone.glb"), "{e}");
 }
+
+/// A `.glb` loaded as a scene: each node's render-space keys are the asset
+/// evaluated at the key's glTF time (`τ = scene time / fps`), rigid or deforming;
+/// the key count follows the motion; lights and camera map as documented.
+#[test]
+fn baked_keys_follow_the_asset_at_each_key_time() {
+    use staa::scene::gltf::{Asset, LoadOptions};
+    use staa::scene::{LightKind, Overrides, SceneDescription};
+    let mut b = Builder::new();
+    b.uses_extension("KHR_lights_punctual", false);
+    let spin_mesh = quad(&mut b, 0);
+    b.push("materials", json!({ "name": "m" }));
+    // A morphing triangle: target 0 lifts vertex 2.
+    let pos = b.floats("VEC3", &[-1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    let delta = b.floats("VEC3", &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.5]);
+    let blob_mesh = b.push("meshes", json!({ "primitives": [{ "attributes": { "POSITION": pos }, "targets": [{ "POSITION": delta }] }], "weights": [0.0] }));
+    b.push("cameras", json!({ "type": "perspective", "perspective": { "yfov": 0.5, "znear": 0.1 } }));
+    b.json.insert(
+        "extensions".into(),
+        json!({ "KHR_lights_punctual": { "lights": [
+            { "type": "spot", "intensity": 4.0, "color": [1.0, 0.5, 0.25], "spot": { "innerConeAngle": 0.25, "outerConeAngle": 0.5 } },
+            { "type": "directional", "intensity": 3.0 }
+        ] } }),
+    );
+    let cam = b.push("nodes", json!({ "name": "Cam", "camera": 0, "translation": [0.0, 0.0, 5.0] }));
+    let spin = b.push("nodes", json!({ "name": "Spin", "mesh": spin_mesh, "translation": [-1.5, 0.0, 0.0] }));
+    let blob = b.push("nodes", json!({ "name": "Blob", "mesh": blob_mesh, "translation": [1.5, 0.0, 0.0] }));
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    let spot = b.push("nodes", json!({ "name": "Spot", "translation": [0.0, 3.0, 0.0], "rotation": [-s, 0.0, 0.0, s], "extensions": { "KHR_lights_punctual": { "light": 0 } } }));
+    let sun = b.push("nodes", json!({ "name": "Sun", "extensions": { "KHR_lights_punctual": { "light": 1 } } }));
+    b.animation("go", &[
+        (spin, "rotation", "LINEAR", &[0.0, 1.0], &[0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0]),
+        (blob, "weights", "LINEAR", &[0.0, 1.0], &[0.0, 1.0]),
+    ]);
+    b.scene(&[cam, spin, blob, spot, sun]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "a.glb", &b.to_glb());
+    let set = vec![("shutter.close".to_string(), "24".to_string())];
+    let scene = SceneDescription::load(&path, &Overrides::set(&set)).unwrap().bake(None).unwrap();
+    let asset = Asset::load(&path, &LoadOptions::default()).unwrap();
+
+    assert_eq!(scene.objects.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(), ["Spin", "Blob"]);
+    assert_eq!(scene.camera.fov_y, 0.5);
+    for (o, node) in scene.objects.iter().zip([spin, blob]) {
+        let m = &o.mesh;
+        let k = m.segments();
+        // 180° needs several segments; the linear morph is exact with one.
+        if node == spin {
+            assert!(k >= 8 && k.is_power_of_two(), "spin: {k} segments");
+        } else {
+            assert_eq!(k, 1, "blob");
+        }
+        for key in 0..=k {
+            let tau = key as f64 / k as f64; // scene time 24 · t at 24 fps
+            let want = asset.primitive_at(&asset.pose(tau), node, 0).unwrap().positions;
+            for (v, w) in want.iter().enumerate() {
+                let w = (*w - glam::DVec3::new(0.0, 0.0, 5.0)).as_vec3();
+                assert!((m.keys()[key as usize][v] - w).abs().max_element() < 1e-5, "{} key {key} vertex {v}", o.name);
+            }
+        }
+    }
+    // Spot: cones; intensity × colour in W/sr; axis = the node's −Z (turned to −Y).
+    let l = &scene.lights[0];
+    assert_eq!(l.kind, LightKind::Spot { cos_half_angle: (0.5f64).cos() as f32, cos_inner: (0.25f64).cos() as f32 });
+    assert_eq!(l.keys[0].intensity, glam::Vec3::new(4.0, 2.0, 1.0));
+    assert!((l.keys[0].direction - glam::Vec3::NEG_Y).length() < 1e-6);
+    assert!((l.keys[0].position - glam::Vec3::new(0.0, 3.0, -5.0)).length() < 1e-6);
+    // Sun: irradiance = intensity; direction towards it = the node's +Z.
+    let l = &scene.lights[1];
+    assert_eq!(l.kind, LightKind::Sun);
+    assert_eq!((l.keys[0].intensity, l.keys[0].direction), (glam::Vec3::splat(3.0), glam::Vec3::Z));
+}

@@ -299,4 +299,32 @@ mod tests {
         sp.position = Vec3::new(0.74, 0.0, -4.0);
         assert!(shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5).x > 3.0);
     }
+
+    #[test]
+    fn spot_falls_off_smoothly_between_its_cones() {
+        // Outer cone 40°, inner 20° (KHR_lights_punctual's falloff): full inside the
+        // inner cone, a² between, with a linear in cos θ from the outer to the inner.
+        let (outer, inner) = (40f32.to_radians(), 20f32.to_radians());
+        let spot = Light {
+            name: "spot".into(),
+            kind: LightKind::Spot { cos_half_angle: outer.cos(), cos_inner: inner.cos() },
+            keys: vec![LightKey { position: Vec3::new(0.0, 0.0, -1.0), direction: -Vec3::Z, intensity: Rgb::splat(PI) }],
+            casts_shadows: false,
+        };
+        let scene = plane_scene(Albedo::Constant(Rgb::ONE), vec![spot]);
+        let accel = BruteForce::new(&scene);
+        let wo = Vec3::Z;
+        let mut sp = surface_point(&scene, 0, 0, 0.5, [0.2, 0.3, 0.5], None, wo);
+        for deg in [0.0f32, 10.0, 19.9, 25.0, 30.0, 35.0, 39.9, 40.1, 60.0] {
+            let th = deg.to_radians();
+            // A point on the plane z = -4 (3 below the spot) at angle θ off the axis.
+            sp.position = Vec3::new(3.0 * th.tan(), 0.0, -4.0);
+            let d2 = 9.0 / th.cos().powi(2);
+            let full = th.cos() / d2; // E/π with I = π: cos θ / r²
+            let a = ((th.cos() - outer.cos()) / (inner.cos() - outer.cos())).clamp(0.0, 1.0);
+            let want = if deg > 40.0 { 0.0 } else { full * a * a };
+            let l = shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5).x;
+            assert!((l - want).abs() <= 1e-5 * full, "{deg}°: {l} vs {want}");
+        }
+    }
 }
