@@ -289,3 +289,20 @@ fn baked_keys_follow_the_asset_at_each_key_time() {
     assert_eq!(l.kind, LightKind::Sun);
     assert_eq!((l.keys[0].intensity, l.keys[0].direction), (glam::Vec3::splat(3.0), glam::Vec3::Z));
 }
+
+/// `scenes/turntable.glb` is what `cargo run --example gltf_sample` writes, and it
+/// renders (animated: frames differ; the camera's dolly included).
+#[test]
+fn the_shipped_sample_scene_is_the_generated_one() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let shipped = std::fs::read(root.join("scenes/turntable.glb")).unwrap();
+    assert!(
+        shipped == staa::scene::gltf::build::sample_scene().to_glb(),
+        "scenes/turntable.glb is stale: cargo run --release --example gltf_sample -- scenes/turntable.glb"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    render(&root.join("scenes/turntable.glb"), &d.join("t.####.exr"), &["--frames", "6,30"]);
+    let r = |p: &str| read_exr(&d.join(p)).unwrap().channels.into_iter().find(|c| c.name == "R").unwrap().data;
+    assert_ne!(r("t.0006.exr"), r("t.0030.exr"));
+}

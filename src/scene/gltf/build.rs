@@ -233,3 +233,135 @@ impl Builder {
         (text, self.bin.clone())
     }
 }
+
+/// The animated sample scene shipped as `scenes/turntable.glb` (`cargo run --release
+/// --example gltf_sample -- scenes/turntable.glb` writes it; a test checks the
+/// shipped file is this): a floor, a cube that spins a full turn about a tilted axis
+/// while it slides (rotation keys every quarter turn, `LINEAR`), a flag that waves
+/// through a morph target (`CUBICSPLINE` weights), a camera that dollies in, a spot
+/// light with a soft edge and a sun. Two seconds, so 48 frames at 24 fps.
+pub fn sample_scene() -> Builder {
+    let mut b = Builder::new();
+    b.json.insert("asset".into(), json!({ "version": "2.0", "generator": "staa gltf::build::sample_scene" }));
+    b.uses_extension("KHR_lights_punctual", false);
+    b.uses_extension("KHR_materials_specular", false);
+    let floor_m = b.push(
+        "materials",
+        json!({ "name": "floor", "pbrMetallicRoughness": { "baseColorFactor": [0.6, 0.6, 0.6, 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0 },
+                "extensions": { "KHR_materials_specular": { "specularFactor": 0.0 } } }),
+    );
+    let cube_m = b.push(
+        "materials",
+        json!({ "name": "orange", "pbrMetallicRoughness": { "baseColorFactor": [0.9, 0.35, 0.08, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.4 } }),
+    );
+    let flag_m = b.push(
+        "materials",
+        json!({ "name": "blue", "doubleSided": true, "pbrMetallicRoughness": { "baseColorFactor": [0.1, 0.3, 0.85, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.8 } }),
+    );
+
+    // Floor: a 12 × 12 quad in the y = 0 plane, facing +Y.
+    let floor = b.triangles(
+        &[[-6.0, 0.0, 6.0], [6.0, 0.0, 6.0], [6.0, 0.0, -6.0], [-6.0, 0.0, -6.0]],
+        Some(&[[0.0, 1.0, 0.0]; 4]),
+        &[0, 1, 2, 0, 2, 3],
+        Some(floor_m),
+    );
+    // Cube: 24 vertices, a normal per face.
+    let mut pos = Vec::new();
+    let mut nrm = Vec::new();
+    let mut idx = Vec::new();
+    for axis in 0..3 {
+        for sign in [-1.0f32, 1.0] {
+            let mut n = [0.0f32; 3];
+            n[axis] = sign;
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            let base = pos.len() as u32;
+            for (a, c) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+                let mut p = [0.0f32; 3];
+                p[axis] = 0.5 * sign;
+                p[u] = 0.5 * a;
+                p[v] = 0.5 * c;
+                pos.push(p);
+                nrm.push(n);
+            }
+            // Counter-clockwise seen from outside.
+            if sign > 0.0 {
+                idx.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+            } else {
+                idx.extend([base, base + 2, base + 1, base, base + 3, base + 2]);
+            }
+        }
+    }
+    let cube = b.triangles(&pos, Some(&nrm), &idx, Some(cube_m));
+    // Flag: a 6 × 3 grid in the x-y plane; the morph target bends it along x.
+    let (nx, ny) = (7usize, 4usize);
+    let mut fpos = Vec::new();
+    let mut fdelta = Vec::new();
+    let mut fidx = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            let x = i as f32 * 0.25;
+            fpos.push([x, j as f32 * 0.25, 0.0]);
+            fdelta.push([0.0, 0.0, 0.35 * (x * 4.0).sin() * x]);
+        }
+    }
+    for j in 0..ny - 1 {
+        for i in 0..nx - 1 {
+            let a = (j * nx + i) as u32;
+            fidx.extend([a, a + 1, a + nx as u32 + 1, a, a + nx as u32 + 1, a + nx as u32]);
+        }
+    }
+    let fp = b.floats("VEC3", fpos.as_flattened());
+    let fd = b.floats("VEC3", fdelta.as_flattened());
+    let fi: Vec<i64> = fidx.iter().map(|&i| i as i64).collect();
+    let fi = b.ints("SCALAR", UNSIGNED_INT, &fi, false);
+    let flag = b.push(
+        "meshes",
+        json!({ "name": "flag", "primitives": [{ "attributes": { "POSITION": fp }, "indices": fi, "material": flag_m, "targets": [{ "POSITION": fd }] }], "weights": [0.0] }),
+    );
+
+    b.push("cameras", json!({ "name": "Lens", "type": "perspective", "perspective": { "yfov": 0.6, "znear": 0.1 } }));
+    b.json.insert(
+        "extensions".into(),
+        json!({ "KHR_lights_punctual": { "lights": [
+            { "name": "key", "type": "spot", "intensity": 120.0, "color": [1.0, 0.95, 0.85], "spot": { "innerConeAngle": 0.35, "outerConeAngle": 0.6 } },
+            { "name": "sky", "type": "directional", "intensity": 1.2, "color": [0.75, 0.85, 1.0] }
+        ] } }),
+    );
+    // Camera: looks down −Z, tilted 15° down, dollies from z = 9 to z = 7.
+    let (st, ct) = ((-7.5f32).to_radians().sin(), (-7.5f32).to_radians().cos());
+    let camera = b.push("nodes", json!({ "name": "Camera", "camera": 0, "translation": [0.0, 2.5, 9.0], "rotation": [st, 0.0, 0.0, ct] }));
+    let floor_n = b.push("nodes", json!({ "name": "Floor", "mesh": floor }));
+    let cube_n = b.push("nodes", json!({ "name": "Cube", "mesh": cube, "translation": [-2.0, 1.0, 0.0] }));
+    let flag_n = b.push("nodes", json!({ "name": "Flag", "mesh": flag, "translation": [1.0, 0.5, -1.0] }));
+    // Spot above the front, pointing down at the cube's path (its −Z turned down 60°).
+    let (ss, cs) = ((-30f32).to_radians().sin(), (-30f32).to_radians().cos());
+    let spot = b.push("nodes", json!({ "name": "Key", "translation": [0.0, 6.0, 4.0], "rotation": [ss, 0.0, 0.0, cs], "extensions": { "KHR_lights_punctual": { "light": 0 } } }));
+    // Sun: shining down and back (−Z turned to point downwards at 50°).
+    let (us, uc) = ((-25f32).to_radians().sin(), (-25f32).to_radians().cos());
+    let sun = b.push("nodes", json!({ "name": "Sky", "rotation": [us, 0.0, 0.0, uc], "extensions": { "KHR_lights_punctual": { "light": 1 } } }));
+
+    // A full turn about the axis (1, 1, 0)/√2 in quarter-turn keys, 2 s.
+    let axis = [std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::FRAC_1_SQRT_2, 0.0];
+    let times = [0.0f32, 0.5, 1.0, 1.5, 2.0];
+    let mut rot = Vec::new();
+    for k in 0..5 {
+        let half = (k as f32 * 0.25 * std::f32::consts::TAU) / 2.0;
+        rot.extend([axis[0] * half.sin(), axis[1] * half.sin(), 0.0, half.cos()]);
+    }
+    let slide = [-2.0f32, 1.0, 0.0, -0.5, 1.0, 0.5, 0.5, 1.0, 0.0, -0.5, 1.0, -0.5, -2.0, 1.0, 0.0];
+    // Flag weights: a cubic spline through 0, 1, -1, 1, 0 with zero tangents.
+    let wave = [0.0f32, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
+    let cam_move = [0.0f32, 2.5, 9.0, 0.0, 2.5, 7.0];
+    b.animation(
+        "Action",
+        &[
+            (cube_n, "rotation", "LINEAR", &times, &rot),
+            (cube_n, "translation", "LINEAR", &times, &slide),
+            (flag_n, "weights", "CUBICSPLINE", &times, &wave),
+            (camera, "translation", "LINEAR", &[0.0, 2.0], &cam_move),
+        ],
+    );
+    b.scene(&[camera, floor_n, cube_n, flag_n, spot, sun]);
+    b
+}
