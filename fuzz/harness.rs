@@ -21,7 +21,8 @@
 //! * `gltf_load`: a `.glb` file (input starting with `glTF`) or a `.gltf` text,
 //!   written as `asset.glb` / `asset.gltf` into the folder and loaded with
 //!   `staa::scene::gltf::Asset::load`; an asset that loads is evaluated (pose,
-//!   primitives, camera, lights, motion keys at a few times). Inputs whose buffer or
+//!   primitives, camera, lights, motion keys at a few times), then loaded as
+//!   `staa render asset.glb` loads it and baked at two frames. Inputs whose buffer or
 //!   image URIs name a file outside the folder (a `/`, `\`, `%` or `:` in a URI that
 //!   is not a `data:` URI) are skipped.
 
@@ -34,7 +35,7 @@ use staa::scene::object::ShapeSpec;
 use staa::scene::parse::{read_document, SceneFile};
 use staa::scene::settings::{MAX_PIXELS, MAX_RESOLUTION};
 use staa::geometry::MAX_TIME_STEPS;
-use staa::scene::{load_scene, LightKind, Scene};
+use staa::scene::{load_scene, LightKind, Overrides, Scene, SceneDescription};
 use staa::Error;
 use std::path::Path;
 
@@ -322,8 +323,28 @@ pub fn gltf_load(data: &[u8], dir: &Path) {
     std::fs::write(&path, data).expect("write fuzz file");
     let lines = if glb { 0 } else { String::from_utf8_lossy(data).lines().count().max(1) };
     match Asset::load(&path, &LoadOptions::default()) {
-        Ok(a) => check_asset(&a, lines),
+        Ok(a) => {
+            check_asset(&a, lines);
+            check_gltf_scene(&path);
+        }
         Err(e) => check_gltf_error(&path, lines, &e),
+    }
+}
+
+/// The asset as `staa render asset.glb` takes it (the `[include]`, then the bake of
+/// two frames): anything refused is a user error (exit code 2), never a panic or an
+/// internal error.
+fn check_gltf_scene(path: &Path) {
+    match SceneDescription::load(path, &Overrides::default()) {
+        Ok(d) => {
+            for frame in [0, 30] {
+                match d.bake(Some(frame)) {
+                    Ok(s) => check_scene(&s),
+                    Err(e) => assert_eq!(e.exit_code(), 2, "frame {frame}: {e:?}"),
+                }
+            }
+        }
+        Err(e) => assert_eq!(e.exit_code(), 2, "{e:?}"),
     }
 }
 

@@ -95,7 +95,7 @@ fn ranks_sum_to_alpha_and_a_decoded_matte_is_the_object_alone() {
         let im = render(&scene, &d.join("c.exr"), &["--aov", "cryptomatte,cryptomatte_material", "--set", &set]);
         let alpha = channel(&im, "A");
         let (mut checked, mut overlapping) = (0, 0);
-        for p in 0..im.width * im.height {
+        for (p, &a) in alpha.iter().enumerate() {
             let v = layer_values(&im, "CryptoObject", ranks, p);
             let present = v.chunks(2).filter(|r| r[1] != 0.0).count();
             overlapping += (present >= 2) as usize;
@@ -103,7 +103,7 @@ fn ranks_sum_to_alpha_and_a_decoded_matte_is_the_object_alone() {
             // of them; with 2, the pixels where fewer than 2 appear.
             if present < ranks || ranks >= 3 {
                 let sum: f32 = v.chunks(2).map(|r| r[1]).sum();
-                assert!((sum - alpha[p]).abs() <= 2e-6 * (1.0 + alpha[p].abs()), "pixel {p}: ranks sum {sum}, alpha {}", alpha[p]);
+                assert!((sum - a).abs() <= 2e-6 * (1.0 + a.abs()), "pixel {p}: ranks sum {sum}, alpha {a}");
                 checked += 1;
             }
             // Ranked by coverage, largest first.
@@ -128,10 +128,10 @@ fn ranks_sum_to_alpha_and_a_decoded_matte_is_the_object_alone() {
         let a = render(&write_scene(d, "alone.toml", &scene_of(&[name])), &d.join("alone.exr"), &[]);
         let alpha = channel(&a, "A");
         let mut compared = 0;
-        for p in 0..im.width * im.height {
+        for (p, &a) in alpha.iter().enumerate() {
             let got = matte(&layer_values(&im, "CryptoObject", 6, p), id);
-            assert!((got - alpha[p]).abs() <= 2e-6, "{name} pixel {p}: matte {got}, alone {}", alpha[p]);
-            compared += (alpha[p] > 0.0) as usize;
+            assert!((got - a).abs() <= 2e-6, "{name} pixel {p}: matte {got}, alone {a}");
+            compared += (a > 0.0) as usize;
         }
         assert!(compared > 20, "{name}: only {compared} covered pixels");
     }
