@@ -192,7 +192,7 @@ fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, 
     let accel = accel::build_with(&scene, scene.settings.accel, config.shortcuts)?;
     let accel_build_seconds = t.elapsed().as_secs_f64();
     let aovs = if config.all_aovs {
-        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true }
+        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true, cryptomatte: false, cryptomatte_material: false }
     } else {
         staa::scene::Aovs::default()
     };
