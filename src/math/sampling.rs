@@ -7,8 +7,13 @@
 //!   Owen Scrambling", JCGT 2020): the index is shuffled by a nested uniform
 //!   scramble, each dimension scrambled with its own seed. Stratified for every
 //!   power-of-two prefix, decorrelated between pixels.
+//! * [`PixelStream::stratum_f64`] — the extra coordinate that makes the first `2^k`
+//!   points of a stream's dimensions 0 and 1 a (0, k, 3)-net: the Hammersley
+//!   coordinate `i / 2^k` of each point's place in its block, Owen-scrambled under a
+//!   salt (one independent replica per salt, each jointly stratified with the
+//!   positions: the temporal jitter of the analytic method, DESIGN.md §5).
 //! * [`uniform`] — a hashed uniform number for dimensions beyond the Sobol table
-//!   (temporal jitter of shading strata, etc.).
+//!   (temporal refinement, etc.).
 
 /// Number of Sobol dimensions with direction numbers in the table.
 pub const SOBOL_DIMS: usize = 6;
@@ -145,10 +150,36 @@ impl PixelStream {
     }
 
     fn sobol_u32(&self, index: u32, dim: usize) -> u32 {
-        let shuffle_seed = self.key as u32;
-        let shuffled = nested_uniform_scramble(index, shuffle_seed);
+        let shuffled = self.shuffled(index);
         let dim_seed = mix64(self.key ^ (dim as u64).wrapping_mul(0xa076_1d64_78bd_642f)) as u32;
         nested_uniform_scramble(sobol_u32(shuffled, dim), dim_seed)
+    }
+
+    /// The stream's index shuffle (Burley 2020: a nested uniform scramble of the
+    /// index). It maps every aligned block of `2^k` indices onto an aligned block of
+    /// `2^k` Sobol indices, so each power-of-two prefix of the stream is a whole
+    /// block of the Sobol sequence (a net).
+    #[inline]
+    fn shuffled(&self, index: u32) -> u32 {
+        nested_uniform_scramble(index, self.key as u32)
+    }
+
+    /// The joint stratum coordinate of point `index` among the stream's first `2^bits`
+    /// points, under its own Owen scramble for `salt`, in `[0, 1)`.
+    ///
+    /// The first `2^bits` points are one aligned block of the Sobol sequence; their
+    /// places `r` in it (the low `bits` bits of the shuffled index) are all distinct.
+    /// The coordinate is `r / 2^bits`, Owen-scrambled: with dimensions 0 and 1 (a
+    /// (0, 2)-sequence in base 2) that makes the block a **(0, bits, 3)-net** — every
+    /// box `[a/2^i, (a+1)/2^i) × [b/2^j, …) × [c/2^l, …)` with `i + j + l = bits` holds
+    /// exactly one point — for every salt (each salt's scramble is a digit
+    /// permutation, which keeps the net). Marginally each value is uniform in
+    /// `[0, 1)`, whatever `bits`; points beyond `2^bits` (or fewer than `2^bits`
+    /// points) are still uniform, only less evenly spread.
+    pub fn stratum_f64(&self, index: u32, bits: u32, salt: u64) -> f64 {
+        let r = if bits == 0 { 0 } else { (self.shuffled(index) << (32 - bits.min(32))) as u64 };
+        let seed = mix64(self.key ^ mix64(salt ^ 0x7374_7261_7475_6d00)) as u32; // "stratum"
+        to_unit_f64(nested_uniform_scramble(r as u32, seed))
     }
 
     /// A hashed uniform number in `[0, 1)` for `(index, dim, extra)`.
@@ -198,6 +229,57 @@ mod tests {
             assert!(!grid[x][y], "2D stratum ({x},{y}) twice");
             grid[x][y] = true;
         }
+    }
+
+    #[test]
+    fn the_stratum_coordinate_makes_each_power_of_two_prefix_a_0_m_3_net() {
+        for pixel in 0..6u32 {
+            let s = PixelStream::new(11, pixel, 2 * pixel + 1, 3);
+            for bits in 0..=7u32 {
+                let n = 1u32 << bits;
+                for salt in [0u64, 1, 1 << 32 | 5, u64::MAX] {
+                    let pts: Vec<[f64; 3]> = (0..n)
+                        .map(|i| [s.sobol_f64(i, 0), s.sobol_f64(i, 1), s.stratum_f64(i, bits, salt)])
+                        .collect();
+                    // Every split of `bits` into elementary intervals per axis.
+                    for i in 0..=bits {
+                        for j in 0..=bits - i {
+                            let l = bits - i - j;
+                            let mut seen = vec![false; n as usize];
+                            for p in &pts {
+                                assert!(p.iter().all(|c| (0.0..1.0).contains(c)));
+                                let cell = ((p[0] * (1u64 << i) as f64) as usize) << (j + l)
+                                    | ((p[1] * (1u64 << j) as f64) as usize) << l
+                                    | (p[2] * (1u64 << l) as f64) as usize;
+                                assert!(!seen[cell], "pixel {pixel}, bits {bits}, salt {salt}: box {i},{j},{l} twice");
+                                seen[cell] = true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_stratum_coordinate_is_uniform_and_differs_between_salts() {
+        // Over many pixels, one point's coordinate (for a fixed index, a fixed
+        // number of bits) fills [0, 1) evenly: a histogram of 16 bins, 32 000 draws.
+        for (index, bits) in [(0u32, 0u32), (3, 2), (5, 3), (9, 4), (20, 4)] {
+            let mut bins = [0u32; 16];
+            let n = 32_000u32;
+            for p in 0..n {
+                let s = PixelStream::new(1, p % 200, p / 200, 0);
+                bins[(s.stratum_f64(index, bits, 7) * 16.0) as usize] += 1;
+            }
+            let expect = n as f64 / 16.0;
+            for (b, &c) in bins.iter().enumerate() {
+                assert!((c as f64 - expect).abs() < 5.0 * expect.sqrt(), "index {index}, bits {bits}: bin {b} has {c}");
+            }
+        }
+        let s = PixelStream::new(1, 2, 3, 4);
+        assert_ne!(s.stratum_f64(1, 3, 0), s.stratum_f64(1, 3, 1));
+        assert_eq!(s.stratum_f64(1, 3, 9), PixelStream::new(1, 2, 3, 4).stratum_f64(1, 3, 9));
     }
 
     #[test]

@@ -16,7 +16,9 @@
 //! **Shading.** For each visible object `l` of a position,
 //! `N_l = max(1, round(shading_samples · τ_l))` times are stratified over the
 //! object's visible spans in the temporal filter's measure and jittered in their
-//! strata; at each time the span's triangle gives the hit point, normals and
+//! strata — jointly with the pixel's positions: for each (object, stratum) the
+//! positions and their jitters are one (0, m, 3)-net in `(x, y, t)` ([`TimeJitter`]);
+//! at each time the span's triangle gives the hit point, normals and
 //! texture coordinates through the exact solver's barycentrics — no new visibility
 //! ray — and shadows are rays at that time. The position's value is
 //! `Σ_l (τ_l / N_l) Σ_k L_l(t_k) + (1 − Σ τ_l) · background` (eq. 18).
@@ -75,9 +77,7 @@ use std::time::Instant;
 
 /// Sample-stream domains (separate random streams per purpose).
 const DOMAIN_VIS: u64 = 0x4156_4953; // "AVIS"
-const DOMAIN_SHADE: u64 = 0x4153_4844; // "ASHD"
 const DOMAIN_SHADE_POS: u64 = 0x4153_5053; // "ASPS"
-const DOMAIN_SHADE_EXTRA: u64 = 0x4153_5845; // "ASXE"
 const DOMAIN_SHADE_TIME: u64 = 0x4153_5449; // "ASTI"
 
 /// Visible time (fraction of the shutter measure) below which a patch counts as
@@ -184,12 +184,9 @@ impl<'a> Analytic<'a> {
         }
     }
 
-    /// Shades one visible list (eq. 18) at its own ray or at a borrowing position.
-    /// `stream`/`index` key the temporal jitter. `sub = (i, m)`: this position takes
-    /// sub-stratum `i` of `m` inside every temporal stratum, so that the `m`
-    /// positions of a pixel together stratify time `m` times finer (the assignment
-    /// `i` is a random permutation per pixel, so each position alone is still
-    /// uniformly jittered in its strata). Each object's contribution
+    /// Shades one visible list (eq. 18) at its own ray or at a borrowing position;
+    /// `jitter` places its temporal samples in their strata (jointly with the
+    /// pixel's other positions, see [`TimeJitter`]). Each object's contribution
     /// `(τ_l/N_l) Σ L`, its sample count and the range (least and greatest, per
     /// channel) of its individual samples weighted by its coverage, `τ_l L_l(t_k)`,
     /// go to `contrib` (cleared first): the inputs of the spatial and the temporal
@@ -198,9 +195,7 @@ impl<'a> Analytic<'a> {
         &self,
         list: &VisibleList,
         at: ShadeAt,
-        stream: &PixelStream,
-        index: u32,
-        sub: (u32, u32),
+        jitter: TimeJitter,
         contrib: &mut Vec<Contribution>,
     ) -> Shaded {
         let wo = -match at {
@@ -216,9 +211,7 @@ impl<'a> Analytic<'a> {
                 continue;
             }
             let n = self.temporal_count(object, tau);
-            let times = (0..n).map(|k| {
-                (k as f64 + initial_jitter(stream, index, sub, object, k)) / n as f64 * tau
-            });
+            let times = (0..n).map(|k| (k as f64 + jitter.at(object, k)) / n as f64 * tau);
             let c = self.shade_object(list, object, tau, at, wo, times);
             evaluations += c.n;
             rgb += c.value;
@@ -273,57 +266,49 @@ impl<'a> Analytic<'a> {
     }
 
     /// Temporal refinement of a position shaded by [`Analytic::shade_list`] with
-    /// the same `stream`, `index` and `sub`: every temporal stratum of each of
-    /// `objects` is split into `r` sub-strata; the initial sample already lies in
-    /// one of them, the other `r − 1` take a new jittered sample each (from
-    /// `extra`). Together that is a stratified set of `r · N_l` samples; the new
-    /// ones go to `contrib` for [`Analytic::merge`]. The initial sample is uniform
-    /// in its sub-stratum only when the position's own part `i` of `sub = (i, m)`
-    /// is a union of whole sub-strata (`m` divides `r`); otherwise it is not kept
-    /// (the second value returned, `replace`, is `true`) and all `r` sub-strata
-    /// take new samples.
-    #[allow(clippy::too_many_arguments)]
+    /// the same `jitter`: every temporal stratum of each of `objects` is split into
+    /// `r` sub-strata; the initial sample already lies in one of them, the other
+    /// `r − 1` take a new jittered sample each (from `extra`). Together that is a
+    /// stratified set of `r · N_l` samples, each uniform in its cell (the initial
+    /// jitter is uniform in `[0, 1)`, so uniform in whichever sub-stratum it fell
+    /// in); the new ones go to `contrib` for [`Analytic::merge`]. Returns the
+    /// shading evaluations spent.
     fn complete_in_time(
         &self,
         list: &VisibleList,
-        stream: &PixelStream,
-        index: u32,
-        sub: (u32, u32),
+        jitter: TimeJitter,
         r: u32,
         objects: &[u32],
         extra: &PixelStream,
         contrib: &mut Vec<Contribution>,
-    ) -> (u32, bool) {
+    ) -> u32 {
         contrib.clear();
         let wo = -list.dir.as_vec3();
         let mut evaluations = 0;
-        let keep = sub.1 <= 1 || r % sub.1 == 0;
+        let index = jitter.index;
         for &(object, tau) in &list.objects {
             if !(tau > 0.0) || self.constant_shading[object as usize] || !objects.contains(&object) {
                 continue;
             }
             let n = self.temporal_count(object, tau);
-            let first = |k: u32| initial_jitter(stream, index, sub, object, k);
-            let first: Option<&dyn Fn(u32) -> f64> = if keep { Some(&first) } else { None };
-            let measures = completion_measures(n, r, tau, first, |k, j| extra.uniform(index, object, k * r + j));
+            let first = |k: u32| jitter.at(object, k);
+            let measures = completion_measures(n, r, tau, Some(&first), |k, j| extra.uniform(index, object, k * r + j));
             let c = self.shade_object(list, object, tau, ShadeAt::Own, wo, measures.into_iter());
             evaluations += c.n;
             contrib.push(c);
         }
-        (evaluations, !keep)
+        evaluations
     }
 
     /// A position's value after more temporal samples: each object of `new`
     /// takes the sample-count-weighted mean of its two estimates (both unbiased;
     /// with the completed strata of [`Analytic::complete_in_time`] this is the
     /// plain mean of one stratified set), the others keep theirs; plus the
-    /// background's share. `replace`: the new estimates stand alone (the initial
-    /// samples were not kept).
-    fn merge(&self, initial: &[Contribution], new: &[Contribution], alpha: f32, replace: bool) -> Rgb {
+    /// background's share.
+    fn merge(&self, initial: &[Contribution], new: &[Contribution], alpha: f32) -> Rgb {
         let mut rgb = Rgb::ZERO;
         for c in initial {
             rgb += match new.iter().find(|o| o.object == c.object) {
-                Some(o) if replace => o.value,
                 Some(o) => (c.value * c.n as f32 + o.value * o.n as f32) / (c.n + o.n) as f32,
                 None => c.value,
             };
@@ -482,10 +467,31 @@ impl<'a> Analytic<'a> {
     }
 }
 
-/// The jitter in `[0, 1)` of temporal stratum `k` of `object` at position `index`
-/// taking sub-stratum `sub = (i, m)` (see [`Analytic::shade_list`]).
-fn initial_jitter(stream: &PixelStream, index: u32, sub: (u32, u32), object: u32, k: u32) -> f64 {
-    (sub.0 as f64 + stream.uniform(index, object, k)) / sub.1.max(1) as f64
+/// Where the temporal jitters of one shading position come from: point `index`
+/// of the pixel stream whose dimensions 0 and 1 placed the position, one of the
+/// pixel's `m` positions (`bits = ⌈log₂ m⌉`). The jitter of temporal stratum `k`
+/// of `object` is the point's [`PixelStream::stratum_f64`] coordinate under the
+/// salt `(object, k)`: for every (object, stratum) the pixel's positions and
+/// their jitters together form one (0, bits, 3)-net in `(x, y, t)` when `m` is a
+/// power of two (the positions' sub-strata of each temporal stratum are all
+/// distinct, and jointly stratified with where the positions lie), and each
+/// jitter alone is uniform in `[0, 1)`, so every estimate stays unbiased.
+#[derive(Debug, Clone, Copy)]
+struct TimeJitter<'s> {
+    stream: &'s PixelStream,
+    index: u32,
+    bits: u32,
+}
+
+impl TimeJitter<'_> {
+    fn new(stream: &PixelStream, index: u32, positions: u32) -> TimeJitter<'_> {
+        TimeJitter { stream, index, bits: positions.max(1).next_power_of_two().trailing_zeros() }
+    }
+
+    /// The jitter in `[0, 1)` of temporal stratum `k` of `object`.
+    fn at(&self, object: u32, k: u32) -> f64 {
+        self.stream.stratum_f64(self.index, self.bits, ((object as u64) << 32) | k as u64)
+    }
 }
 
 /// Film position of visibility position `j` of pixel `(px, py)` under `seed`: the
@@ -494,13 +500,6 @@ fn initial_jitter(stream: &PixelStream, index: u32, sub: (u32, u32), object: u32
 pub fn visibility_position(seed: u64, px: u32, py: u32, j: u32) -> (f64, f64) {
     let stream = PixelStream::new(seed, px, py, DOMAIN_VIS);
     (px as f64 + stream.sobol_f64(j, 0), py as f64 + stream.sobol_f64(j, 1))
-}
-
-/// A random permutation of `0..n`, a pure function of the stream.
-fn permutation(stream: &PixelStream, n: u32) -> Vec<u32> {
-    let mut keys: Vec<(f64, u32)> = (0..n).map(|j| (stream.uniform(j, u32::MAX, 0), j)).collect();
-    keys.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    keys.into_iter().map(|k| k.1).collect()
 }
 
 impl RegionSampler for Analytic<'_> {
@@ -557,9 +556,8 @@ impl RegionSampler for Analytic<'_> {
         let t_shade = Instant::now();
         for (px, py) in r1.pixels() {
             let Some(i) = at(px, py) else { continue };
-            let stream = PixelStream::new(s.seed, px, py, DOMAIN_SHADE);
+            let stream = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
             let w = &mut work[i];
-            let perm = permutation(&stream, w.vis.len() as u32);
             let m = w.vis.len() as u32;
             w.shaded = w
                 .vis
@@ -567,7 +565,7 @@ impl RegionSampler for Analytic<'_> {
                 .enumerate()
                 .map(|(j, v)| {
                     let mut contrib = Vec::new();
-                    let sh = self.shade_list(&v.list, ShadeAt::Own, &stream, j as u32, (perm[j], m), &mut contrib);
+                    let sh = self.shade_list(&v.list, ShadeAt::Own, TimeJitter::new(&stream, j as u32, m), &mut contrib);
                     (sh, contrib)
                 })
                 .collect();
@@ -608,15 +606,13 @@ impl RegionSampler for Analytic<'_> {
                     // ways: `r · shading_samples` ≈ `shading_samples_adaptive`.
                     let m = w.vis.len() as u32;
                     let r = temporal_split(s.shading_samples, s.shading_samples_adaptive);
-                    let initial = PixelStream::new(s.seed, px, py, DOMAIN_SHADE);
-                    let perm = permutation(&initial, m);
+                    let initial = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
                     let extra = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_TIME);
                     let mut new = Vec::new();
                     for (j, v) in w.vis.iter().enumerate() {
-                        let (evals, replace) =
-                            self.complete_in_time(&v.list, &initial, j as u32, (perm[j], m), r, objects, &extra, &mut new);
-                        extra_evals += evals;
-                        own[j].rgb = self.merge(&w.shaded[j].1, &new, own[j].alpha, replace);
+                        let jitter = TimeJitter::new(&initial, j as u32, m);
+                        extra_evals += self.complete_in_time(&v.list, jitter, r, objects, &extra, &mut new);
+                        own[j].rgb = self.merge(&w.shaded[j].1, &new, own[j].alpha);
                     }
                     temporal_positions += m as u64;
                 }
@@ -628,9 +624,7 @@ impl RegionSampler for Analytic<'_> {
                         count = count.min(w.vis.len() as u32);
                     }
                     let pos = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_POS);
-                    let jitter = PixelStream::new(s.seed, px, py, DOMAIN_SHADE_EXTRA);
                     let mut contrib = Vec::new();
-                    let perm = permutation(&jitter, count);
                     for e in 0..count {
                         let x = px as f64 + pos.sobol_f64(e, 0);
                         let y = py as f64 + pos.sobol_f64(e, 1);
@@ -647,7 +641,7 @@ impl RegionSampler for Analytic<'_> {
                             .unwrap_or(0);
                         let list = &w.vis[nearest].list;
                         let dir = self.proj.dir(x, y).as_dvec3();
-                        let sh = self.shade_list(list, ShadeAt::Borrowed { dir }, &jitter, e, (perm[e as usize], count), &mut contrib);
+                        let sh = self.shade_list(list, ShadeAt::Borrowed { dir }, TimeJitter::new(&pos, e, count), &mut contrib);
                         extra_evals += sh.evaluations;
                         aov_seconds += sh.aov_seconds;
                         extra_samples.push(Sample { x: x as f32, y: y as f32, rgb: sh.rgb, alpha: sh.alpha, depth: sh.depth, id: sh.id, motion: sh.motion });
