@@ -330,7 +330,7 @@ fn adaptive_images_do_not_depend_on_tiles_or_threads() {
         ("render.shading_samples_adaptive", "9"),
         ("render.pixel_filter", "{ type = \"mitchell\", width = 4 }"),
     ];
-    let all = Aovs { depth: true, motion: true, id: true, coverage: true, samples: true };
+    let all = Aovs { depth: true, motion: true, id: true, coverage: true, samples: true, error: false };
     let mut frames = Vec::new();
     for (tile, threads) in [("5", 1), ("16", 2), ("64", 3)] {
         let mut o = base.to_vec();

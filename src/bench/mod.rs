@@ -176,7 +176,7 @@ fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, 
     let accel = accel::build(&scene, scene.settings.accel)?;
     let accel_build_seconds = t.elapsed().as_secs_f64();
     let aovs = if config.all_aovs {
-        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true }
+        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true, error: false }
     } else {
         staa::scene::Aovs::default()
     };

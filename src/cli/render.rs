@@ -47,6 +47,15 @@ pub(super) struct RenderArgs {
     /// Worker threads (default: all cores). Does not change the image.
     #[arg(long)]
     threads: Option<usize>,
+    /// Render to an error target (analytic): samples per pixel until the estimated
+    /// standard error is below E in every channel (render.target_error; capped by
+    /// render.max_samples).
+    #[arg(long, value_name = "E")]
+    target_error: Option<f64>,
+    /// Also measure the RMSE over R, G, B against this EXR (same size as the
+    /// render) and write it to --stats as measured_rmse.
+    #[arg(long, value_name = "FILE.exr")]
+    reference: Option<PathBuf>,
     /// Random seed (render.seed).
     #[arg(long)]
     seed: Option<u64>,
@@ -139,6 +148,8 @@ enum AovArg {
     Id,
     Coverage,
     Samples,
+    /// The estimated standard error per pixel (needs --target-error).
+    Error,
 }
 
 impl From<AovArg> for Aov {
@@ -149,6 +160,7 @@ impl From<AovArg> for Aov {
             AovArg::Id => Aov::Id,
             AovArg::Coverage => Aov::Coverage,
             AovArg::Samples => Aov::Samples,
+            AovArg::Error => Aov::Error,
         }
     }
 }
@@ -174,6 +186,7 @@ fn overrides(args: &RenderArgs) -> Result<Overrides> {
         resolution: args.res.as_deref().map(parse_res).transpose()?,
         seed: args.seed,
         accel: args.accel.map(AccelKind::from),
+        target_error: args.target_error,
         set,
     })
 }
@@ -250,6 +263,8 @@ struct Job<'a> {
     count: usize,
     /// Whether --frames was given (frame numbers appear in messages and headers).
     framed: bool,
+    /// `--reference`: its size and R, G, B interleaved.
+    reference: Option<(usize, usize, Vec<f32>)>,
 }
 
 impl Job<'_> {
@@ -277,6 +292,15 @@ impl Job<'_> {
                 return Err(Error::invalid(format!(
                     "--crop {},{},{},{}: outside the {}x{} frame",
                     c.x0, c.y0, c.x1, c.y1, s.width, s.height
+                )));
+            }
+        }
+        if let (Some((w, h, _)), Some(p)) = (&self.reference, &args.reference) {
+            let (rw, rh) = self.crop.map_or((s.width, s.height), |c| (c.width(), c.height()));
+            if (*w, *h) != (rw as usize, rh as usize) {
+                return Err(Error::invalid(format!(
+                    "--reference {}: {w}x{h} pixels, the render is {rw}x{rh}",
+                    p.display()
                 )));
             }
         }
@@ -330,7 +354,8 @@ impl Job<'_> {
 
         if let Some(stats) = &args.stats {
             let stats = path_for(stats, frame)?;
-            let json = stats_json(&scene, accel.as_ref(), &out, frame, wall.elapsed().as_secs_f64(), load_seconds, accel_seconds, write_seconds);
+            let measured = self.reference.as_ref().map(|r| measured_rmse(&out.frame, &r.2));
+            let json = stats_json(&scene, accel.as_ref(), &out, frame, measured, wall.elapsed().as_secs_f64(), load_seconds, accel_seconds, write_seconds);
             write_text_atomic(&stats, &json)?;
         }
         if !args.quiet {
@@ -352,6 +377,38 @@ impl Job<'_> {
         }
         Ok(())
     }
+}
+
+/// `--reference`: an EXR with R, G, B, as `(width, height, rgb interleaved)`.
+fn read_reference(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
+    let img = output::read_exr(path)?;
+    let ch = |n: &str| {
+        img.channel(n)
+            .ok_or_else(|| Error::invalid(format!("--reference {}: no {n} channel", path.display())))
+    };
+    let (r, g, b) = (ch("R")?, ch("G")?, ch("B")?);
+    let n = img.width * img.height;
+    if [r, g, b].iter().any(|c| c.len() != n) {
+        return Err(Error::invalid(format!("--reference {}: channels of the wrong length", path.display())));
+    }
+    let rgb = (0..n).flat_map(|i| [r[i], g[i], b[i]]).collect();
+    Ok((img.width, img.height, rgb))
+}
+
+/// The RMSE over R, G, B of `frame` against `reference` (same size, interleaved).
+fn measured_rmse(frame: &render::Frame, reference: &[f32]) -> f64 {
+    let ch = |n: &str| frame.channel(n).unwrap_or(&[]);
+    let (r, g, b) = (ch("R"), ch("G"), ch("B"));
+    let n = r.len().min(g.len()).min(b.len());
+    if n == 0 || reference.len() != 3 * n {
+        return f64::NAN;
+    }
+    let sum: f64 = (0..n)
+        .flat_map(|i| [r[i], g[i], b[i]])
+        .zip(reference)
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum();
+    (sum / (3 * n) as f64).sqrt()
 }
 
 /// `pattern` for `frame` (unchanged without --frames).
@@ -396,6 +453,13 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         progress: Arc::new(Progress::new(true, 1)),
         count: 0,
         framed: frames.is_some(),
+        reference: match &args.reference {
+            Some(_) if frames.as_ref().is_some_and(|f| f.len() > 1) => {
+                return Err(Error::invalid("--reference compares one render: it cannot go with several --frames"));
+            }
+            Some(p) => Some(read_reference(p)?),
+            None => None,
+        },
     };
 
     // The scene, read and loaded once for every frame: here when the output name
@@ -529,6 +593,7 @@ fn stats_json(
     accel: &dyn accel::Accel,
     out: &RenderOutput,
     frame: Option<u32>,
+    measured_rmse: Option<f64>,
     wall: f64,
     load: f64,
     accel_seconds: f64,
@@ -538,6 +603,13 @@ fn stats_json(
     let counters = serde_json::to_value(&out.stats.counters).unwrap_or_default();
     let build = accel.build_stats();
     let w = out.frame.window;
+    // Target-error mode: the estimated RMSE over the rendered window.
+    let estimated_rmse = out
+        .stats
+        .counters
+        .analytic()
+        .filter(|_| s.method == Method::Analytic && s.target_error > 0.0)
+        .map(|c| (c.target_variance_sum / w.area().max(1) as f64).sqrt());
     let json = serde_json::json!({
         "wall_seconds": wall,
         "method": s.method.name(),
@@ -559,6 +631,9 @@ fn stats_json(
             "write_seconds": write,
         },
         "accel_memory_bytes": build.memory_bytes,
+        "target_error": (s.target_error > 0.0).then_some(s.target_error),
+        "estimated_rmse": estimated_rmse,
+        "measured_rmse": measured_rmse,
         "counters": counters,
     });
     serde_json::to_string_pretty(&json).unwrap_or_default() + "\n"

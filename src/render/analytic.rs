@@ -58,6 +58,8 @@
 //! per object; static meshes take the
 //! static visibility path. `shortcuts = false` turns all of them off.
 
+mod target;
+
 use super::adaptive::{completion_measures, shading_refine, temporal_split, visibility_refine, Contribution, ShadingRefine};
 use super::camera::Projection;
 use super::closest::pull_to_triangle;
@@ -507,11 +509,13 @@ impl RegionSampler for Analytic<'_> {
 
     fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut AnalyticCounters) {
         let s = &self.scene.settings;
-        let n_init = s.visibility_samples.max(1);
+        let target = s.target_error > 0.0;
+        // Target-error mode needs pairs of positions to see the spread across them.
+        let n_init = if target { s.visibility_samples.max(target::MIN_POSITIONS) } else { s.visibility_samples.max(1) };
         // Rings: shading decisions need shaded neighbours (r1 = region + 1 when
         // shading is adaptive); visibility decisions need initial neighbours
         // (r2 = r1 + 1 when visibility is adaptive).
-        let shading_adaptive = s.shading_adaptive > 0 || s.shading_samples_adaptive > 0;
+        let shading_adaptive = !target && (s.shading_adaptive > 0 || s.shading_samples_adaptive > 0);
         let r1 = region.expand(shading_adaptive as u32, self.full);
         let r2 = r1.expand((s.visibility_adaptive > 0) as u32, self.full);
         let mut vis = Visibility::new(self.scene, self.accel, &self.temporal, self.shortcuts, &self.front_only);
@@ -552,8 +556,58 @@ impl RegionSampler for Analytic<'_> {
                 }
             }
         }
-        // Shading of every visibility position (on r1).
         let t_shade = Instant::now();
+        if target {
+            // The visibility of refined positions is timed by its own phases.
+            let vis_seconds = |v: &VisStats| v.seconds_candidates + v.seconds_coverage + v.seconds_depth;
+            let vis_before = vis_seconds(&vstats);
+            let mut stats = (0u64, 0u64, 0u64, 0.0f64, 0.0f64); // non-bg pixels, vis, shading, variance, aov s
+            for (px, py) in region.pixels() {
+                let Some(i) = at(px, py) else { continue };
+                let v = std::mem::take(&mut work[i].vis);
+                let covered = v.iter().any(|v| !v.list.spans.is_empty());
+                let tp = self.target_pixel(&mut vis, &mut vstats, px, py, v);
+                let n_vis = tp.samples.len() as u32;
+                stats.4 += tp.aov_seconds;
+                if core.contains(px, py) {
+                    stats.3 += tp.variance;
+                    if covered {
+                        stats.0 += 1;
+                        stats.1 += n_vis as u64;
+                        stats.2 += tp.evaluations as u64;
+                    }
+                }
+                if let Some(cell) = out.get_mut(px, py) {
+                    cell.samples = tp.samples;
+                    cell.visibility_samples = n_vis;
+                    cell.shading_samples = tp.evaluations;
+                    cell.coverage_samples = n_vis;
+                    cell.error = tp.error;
+                }
+            }
+            counters.merge(&AnalyticCounters {
+                visibility_samples: vstats.samples,
+                candidates: vstats.candidates,
+                static_coverage_tests: vstats.static_tests,
+                moving_coverage_solves: vstats.moving_solves,
+                back_faces_skipped: vstats.back_faces_skipped,
+                occluded_skipped: vstats.occluded_skipped,
+                visible_spans: vstats.spans,
+                depth_solves: vstats.depth_solves,
+                nonbg_pixels: stats.0,
+                nonbg_visibility_samples: stats.1,
+                nonbg_shading_samples: stats.2,
+                target_variance_sum: stats.3,
+                seconds_candidates: vstats.seconds_candidates,
+                seconds_coverage: vstats.seconds_coverage,
+                seconds_depth: vstats.seconds_depth,
+                seconds_shading: t_shade.elapsed().as_secs_f64() - (vis_seconds(&vstats) - vis_before),
+                seconds_aov: stats.4,
+                ..AnalyticCounters::default()
+            });
+            return;
+        }
+        // Shading of every visibility position (on r1).
         for (px, py) in r1.pixels() {
             let Some(i) = at(px, py) else { continue };
             let stream = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
@@ -694,6 +748,7 @@ impl RegionSampler for Analytic<'_> {
             nonbg_pixels: stats.0,
             nonbg_visibility_samples: stats.1,
             nonbg_shading_samples: stats.2,
+            target_variance_sum: 0.0,
             seconds_candidates: vstats.seconds_candidates,
             seconds_coverage: vstats.seconds_coverage,
             seconds_depth: vstats.seconds_depth,

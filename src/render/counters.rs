@@ -54,6 +54,11 @@ counters! {
         pub nonbg_visibility_samples: u64,
         /// Their shading evaluations.
         pub nonbg_shading_samples: u64,
+        /// Target-error mode: the estimated variance of the tiles' core pixels
+        /// (mean over R, G, B), summed; divided by the pixel count it is the
+        /// estimated mean squared error of the image.
+        #[serde(rename = "target.variance_sum")]
+        pub target_variance_sum: f64,
         #[serde(rename = "seconds.candidates")]
         pub seconds_candidates: f64,
         #[serde(rename = "seconds.coverage")]

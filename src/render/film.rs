@@ -50,6 +50,9 @@ pub struct PixelSamples {
     /// How many leading `samples` carry their own visibility (the coverage AOV
     /// averages only those); 0 means all of them.
     pub coverage_samples: u32,
+    /// Estimated standard error of the pixel, largest over R, G, B (target-error
+    /// mode; 0 otherwise).
+    pub error: f32,
 }
 
 impl RegionSamples {
@@ -137,6 +140,8 @@ pub enum Channel {
     Coverage,
     SamplesVisibility,
     SamplesShading,
+    /// Estimated standard error of the pixel (target-error mode).
+    Error,
 }
 
 impl Channel {
@@ -155,6 +160,9 @@ impl Channel {
         if aovs.samples {
             c.extend([Channel::SamplesVisibility, Channel::SamplesShading]);
         }
+        if aovs.error {
+            c.push(Channel::Error);
+        }
         c
     }
 
@@ -172,6 +180,7 @@ impl Channel {
             Channel::Coverage => "coverage",
             Channel::SamplesVisibility => "samples.visibility",
             Channel::SamplesShading => "samples.shading",
+            Channel::Error => "error",
         }
     }
 
@@ -194,6 +203,7 @@ impl Channel {
             Channel::Coverage => v.coverage,
             Channel::SamplesVisibility => v.visibility_samples as f32,
             Channel::SamplesShading => v.shading_samples as f32,
+            Channel::Error => v.error,
         }
     }
 }
@@ -209,6 +219,7 @@ pub struct PixelValue {
     pub coverage: f32,
     pub visibility_samples: u32,
     pub shading_samples: u32,
+    pub error: f32,
 }
 
 /// Filters the samples around pixel `(px, py)`. `samples` must hold every pixel
@@ -242,7 +253,7 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
     let mut id = -1;
     let mut motion = Vec2::ZERO;
     let mut coverage = 0.0;
-    let (mut nv, mut ns) = (0, 0);
+    let (mut nv, mut ns, mut error) = (0, 0, 0.0);
     if let Some(cell) = own {
         let n_cov = match cell.coverage_samples {
             0 => cell.samples.len(),
@@ -263,8 +274,9 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
         }
         nv = cell.visibility_samples;
         ns = cell.shading_samples;
+        error = cell.error;
     }
-    PixelValue { rgb, alpha, depth, id, motion, coverage, visibility_samples: nv, shading_samples: ns }
+    PixelValue { rgb, alpha, depth, id, motion, coverage, visibility_samples: nv, shading_samples: ns, error }
 }
 
 #[cfg(test)]

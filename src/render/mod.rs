@@ -149,6 +149,11 @@ impl<C> RenderOutput<C> {
 /// Renders `scene` with the method of its settings.
 pub fn render(scene: &Scene, accel: &dyn Accel, opts: &RenderOptions) -> Result<RenderOutput> {
     let s = &scene.settings;
+    if opts.aovs.error && !(s.method == Method::Analytic && s.target_error > 0.0) {
+        return Err(Error::invalid(
+            "the error AOV is the estimate of target-error mode: it needs the analytic method and render.target_error > 0 (--target-error E)",
+        ));
+    }
     match s.method {
         Method::Stochastic | Method::Instantaneous => {
             let sampler = stochastic::Stochastic::new(scene, accel, opts.aovs);

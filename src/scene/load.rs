@@ -58,6 +58,8 @@ pub struct Overrides {
     pub seed: Option<u64>,
     /// `--accel`: `render.accel`.
     pub accel: Option<AccelKind>,
+    /// `--target-error`: `render.target_error`.
+    pub target_error: Option<f64>,
     /// `--set KEY=VALUE`, in order.
     pub set: Vec<(String, String)>,
 }
@@ -97,6 +99,9 @@ impl Overrides {
         }
         if let Some(a) = self.accel {
             flag("accel", format!("--accel {}", a.name()), &mut |d| d.render.accel = Some(a));
+        }
+        if let Some(e) = self.target_error {
+            flag("target_error", format!("--target-error {e}"), &mut |d| d.render.target_error = Some(super::parse::Num(e)));
         }
         src.overrides.splice(0..0, flags);
     }

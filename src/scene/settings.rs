@@ -150,6 +150,13 @@ pub struct RenderSettings {
     pub accel: AccelKind,
     /// Tile edge in pixels (does not change the image).
     pub tile_size: u32,
+    /// Render to an error target (analytic method): each pixel takes samples until
+    /// its estimated standard error is below this in every channel (absolute,
+    /// linear units; DESIGN.md §5). 0: off (the fixed sample counts above).
+    pub target_error: f32,
+    /// The most shading evaluations (and positions) a pixel may take in
+    /// target-error mode.
+    pub max_samples: u32,
 }
 
 impl Default for RenderSettings {
@@ -172,6 +179,8 @@ impl Default for RenderSettings {
             instant_time: 0.5,
             accel: AccelKind::DEFAULT,
             tile_size: 32,
+            target_error: 0.0,
+            max_samples: 1024,
         }
     }
 }
@@ -202,6 +211,8 @@ pub enum Aov {
     Coverage,
     #[serde(rename = "samples")]
     Samples,
+    #[serde(rename = "error")]
+    Error,
 }
 
 /// Which output variables are asked for.
@@ -217,6 +228,8 @@ pub struct Aovs {
     pub coverage: bool,
     /// `samples.visibility`, `samples.shading`: sample counts per pixel.
     pub samples: bool,
+    /// `error`: the estimated standard error of the pixel (target-error mode).
+    pub error: bool,
 }
 
 impl Aovs {
@@ -228,6 +241,7 @@ impl Aovs {
             Aov::Id => self.id = true,
             Aov::Coverage => self.coverage = true,
             Aov::Samples => self.samples = true,
+            Aov::Error => self.error = true,
         }
     }
 }
@@ -284,6 +298,8 @@ pub struct RenderSpec {
     pub instant_time: Option<Num>,
     pub accel: Option<AccelKind>,
     pub tile_size: Option<u32>,
+    pub target_error: Option<Num>,
+    pub max_samples: Option<u32>,
     /// The frame being rendered (scene time of its start); the shutter is relative
     /// to it. `staa render --frames` renders other frames of the same loaded scene.
     pub frame: Option<Num>,
@@ -355,6 +371,14 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
     let shading_samples_adaptive =
         count(r.shading_samples_adaptive, d.shading_samples_adaptive, 0, MAX_SAMPLES, "shading_samples_adaptive")?;
     let tile_size = count(r.tile_size, d.tile_size, 1, MAX_RESOLUTION, "tile_size")?;
+    let max_samples = count(r.max_samples, d.max_samples, 1, MAX_SAMPLES, "max_samples")?;
+    let target_error = match r.target_error {
+        Some(n) if !(n.0.is_finite() && n.0 >= 0.0) => {
+            return Err(ld.err(&path.key("target_error"), format!("{}: must be a finite number >= 0 (0: off)", n.0)))
+        }
+        Some(n) => n.0 as f32,
+        None => d.target_error,
+    };
     let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
         match v {
             Some(n) => Ok(ld.non_negative(n.0, &path.key(k))? as f32),
@@ -412,6 +436,8 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
         instant_time,
         accel: r.accel.unwrap_or(d.accel),
         tile_size,
+        target_error,
+        max_samples,
     };
     tile_memory(ld, &settings, r, path)?;
     Ok(settings)
@@ -422,6 +448,11 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
 fn tile_memory(ld: &Loader, s: &RenderSettings, r: &RenderSpec, path: &KeyPath) -> Result<()> {
     let (samples, keys): (u64, &[&str]) = match s.method {
         Method::Stochastic | Method::Instantaneous => (s.spp as u64, &["spp"]),
+        // Target-error mode: at most `max_samples` positions beyond the initial ones.
+        Method::Analytic if s.target_error > 0.0 => (
+            s.visibility_samples.max(4) as u64 + s.visibility_adaptive as u64 + s.max_samples as u64,
+            &["visibility_samples", "visibility_adaptive", "max_samples"],
+        ),
         Method::Analytic => (
             s.visibility_samples as u64 + s.visibility_adaptive as u64 + s.shading_adaptive as u64,
             &["visibility_samples", "visibility_adaptive", "shading_adaptive"],
@@ -438,6 +469,7 @@ fn tile_memory(ld: &Loader, s: &RenderSettings, r: &RenderSpec, path: &KeyPath) 
         "spp" => r.spp.is_some(),
         "visibility_samples" => r.visibility_samples.is_some(),
         "visibility_adaptive" => r.visibility_adaptive.is_some(),
+        "max_samples" => r.max_samples.is_some(),
         _ => r.shading_adaptive.is_some(),
     });
     let at = key.map_or(path.clone(), |k| path.key(k));

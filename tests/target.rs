@@ -1,0 +1,112 @@
+//! Target-error mode (`render.target_error`): the image is a pure function of the
+//! pixel (tiles, threads, crops), the `error` AOV is the estimate and refuses to
+//! exist without the mode, and the estimate is honest against a converged
+//! reference on the paper scenes.
+
+use staa::accel;
+use staa::render::film::Rect;
+use staa::render::{self, Frame, RenderOptions};
+use staa::scene::{load_scene, AccelKind, Aovs, Scene};
+use std::path::PathBuf;
+
+fn paper(name: &str, o: &[(&str, &str)]) -> Scene {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name);
+    let o: Vec<(String, String)> = o.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let mut s = load_scene(&path, &o).unwrap_or_else(|e| panic!("{name}: {e}"));
+    s.settings.accel = if cfg!(feature = "embree") { AccelKind::Embree } else { AccelKind::Bvh };
+    s
+}
+
+fn render(scene: &Scene, opts: RenderOptions) -> (Frame, render::RenderStats) {
+    let a = accel::build(scene, scene.settings.accel).unwrap();
+    let out = render::render(scene, a.as_ref(), &opts).unwrap();
+    assert!(out.frame.all_finite());
+    (out.frame, out.stats)
+}
+
+fn rgb(f: &Frame) -> Vec<f32> {
+    let (r, g, b) = (f.channel("R").unwrap(), f.channel("G").unwrap(), f.channel("B").unwrap());
+    (0..r.len()).flat_map(|i| [r[i], g[i], b[i]]).collect()
+}
+
+fn mse(a: &[f32], b: &[f32]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>() / a.len() as f64
+}
+
+const ERROR_AOV: Aovs = Aovs { depth: false, motion: false, id: false, coverage: false, samples: true, error: true };
+
+#[test]
+fn target_images_do_not_depend_on_tiles_threads_or_crops() {
+    let base = [("render.width", "40"), ("render.height", "36"), ("render.target_error", "0.01"), ("render.max_samples", "256")];
+    let mut frames = Vec::new();
+    for (tile, threads) in [("5", 1), ("16", 2), ("64", 3)] {
+        let mut o = base.to_vec();
+        o.push(("render.tile_size", tile));
+        let s = paper("door_swing.toml", &o);
+        frames.push(render(&s, RenderOptions { aovs: ERROR_AOV, threads: Some(threads), ..RenderOptions::default() }).0);
+    }
+    for f in &frames[1..] {
+        for ((n0, d0), (n1, d1)) in frames[0].channels.iter().zip(&f.channels) {
+            assert_eq!(n0, n1);
+            assert!(d0.iter().zip(d1).all(|(a, b)| a.to_bits() == b.to_bits()), "channel {n0} depends on the tiling");
+        }
+    }
+    // A crop is the same pixels as the full frame.
+    let s = paper("door_swing.toml", &base);
+    let crop = Rect::new(7, 5, 29, 31);
+    let (c, _) = render(&s, RenderOptions { aovs: ERROR_AOV, crop: Some(crop), ..RenderOptions::default() });
+    let full = &frames[0];
+    for ((name, cd), (_, fd)) in c.channels.iter().zip(&full.channels) {
+        for (y, x) in (crop.y0..crop.y1).flat_map(|y| (crop.x0..crop.x1).map(move |x| (y, x))) {
+            let a = cd[((y - crop.y0) * crop.width() + (x - crop.x0)) as usize];
+            let b = fd[(y * 40 + x) as usize];
+            assert_eq!(a.to_bits(), b.to_bits(), "channel {name} at {x},{y}");
+        }
+    }
+    // The estimate is there where something is seen, and never above the target
+    // where the budget was not spent.
+    let err = full.channel("error").unwrap();
+    let (vis, shading) = (full.channel("samples.visibility").unwrap(), full.channel("samples.shading").unwrap());
+    assert!(err.iter().any(|&e| e > 0.0));
+    for i in 0..err.len() {
+        assert!(err[i] <= 0.01 * 1.0001 || 2.0 * shading[i].max(vis[i]) > 256.0, "pixel {i} stopped at {} within budget", err[i]);
+    }
+}
+
+#[test]
+fn the_error_aov_needs_target_error_mode() {
+    let s = paper("checker_fall.toml", &[("render.width", "8"), ("render.height", "8")]);
+    let a = accel::build(&s, s.settings.accel).unwrap();
+    let e = render::render(&s, a.as_ref(), &RenderOptions { aovs: ERROR_AOV, ..RenderOptions::default() }).err().unwrap();
+    assert!(e.to_string().contains("target_error"), "{e}");
+}
+
+/// The measured RMSE of a target-error render against a converged reference
+/// (two stochastic seeds; their own noise subtracted): at most the target on
+/// checker_fall and door_swing, within a factor 2 of the estimated RMSE (the
+/// estimate is honest) there, and on spot_sweep — whose pixels under the sweeping
+/// spot hit the budget — within a factor 2 of the target and of the estimate.
+#[test]
+fn the_measured_error_of_a_target_render_is_near_its_estimate() {
+    let e = 0.004;
+    for (name, at_most) in [("checker_fall.toml", e), ("spot_sweep.toml", 2.0 * e), ("door_swing.toml", e)] {
+        let res = [("render.width", "64"), ("render.height", "64")];
+        let stoch = |seed: &'static str| {
+            let mut o = vec![("render.method", "\"stochastic\""), ("render.spp", "1024"), ("render.seed", seed)];
+            o.extend(res);
+            rgb(&render(&paper(name, &o), RenderOptions::default()).0)
+        };
+        let (s1, s2) = (stoch("1"), stoch("2"));
+        let reference: Vec<f32> = s1.iter().zip(&s2).map(|(a, b)| 0.5 * (a + b)).collect();
+        let noise = mse(&s1, &s2) / 4.0;
+        let mut o = vec![("render.target_error", "0.004")];
+        o.extend(res);
+        let (f, stats) = render(&paper(name, &o), RenderOptions::default());
+        let measured = (mse(&rgb(&f), &reference) - noise).max(0.0).sqrt();
+        let c = stats.counters.analytic().unwrap();
+        let estimated = (c.target_variance_sum / (64.0 * 64.0)).sqrt();
+        eprintln!("{name}: target {e}, estimated {estimated:.2e}, measured {measured:.2e} (reference noise {:.1e})", noise.sqrt());
+        assert!(measured <= at_most, "{name}: measured {measured:.3e} above {at_most}");
+        assert!(measured <= 2.0 * estimated && measured >= estimated / 2.0, "{name}: measured {measured:.3e}, estimated {estimated:.3e}");
+    }
+}
