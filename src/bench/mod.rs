@@ -331,6 +331,11 @@ fn error_configs(quick: bool) -> Vec<Config> {
     for &spp in spps {
         v.push(stoch(spp));
     }
+    // Target-error mode: render.target_error the only setting.
+    let targets: &[&str] = if quick { &["0.008"] } else { &["0.008", "0.004", "0.002", "0.001"] };
+    for e in targets {
+        v.push(cfg(&format!("analytic target {e}"), &[("render.method", "\"analytic\""), ("render.target_error", e)]));
+    }
     v.push(analytic("analytic 1v 1s", 1, 1, 0, 0, 0));
     v.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));
     if !quick {

@@ -105,6 +105,11 @@ fn is_adaptive(r: &Row) -> bool {
     adaptive_settings(&r.settings)
 }
 
+/// A target-error configuration (`render.target_error` set).
+fn is_target(r: &Row) -> bool {
+    r.settings.split_whitespace().any(|kv| kv.starts_with("target_error="))
+}
+
 fn adaptive_settings(settings: &str) -> bool {
     let on = |key: &str| {
         settings.split_whitespace().any(|kv| {
@@ -174,26 +179,38 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
     let err_rows: Vec<&Row> = rows.iter().filter(|r| r.suite == "error").collect();
     if !err_rows.is_empty() {
         let _ = writeln!(md, "## Run time against error\n");
-        let _ = writeln!(md, "| scene | target RMSE | stochastic time | analytic time | stochastic / analytic |");
-        let _ = writeln!(md, "| --- | --- | --- | --- | --- |");
+        let _ = writeln!(md, "| scene | target RMSE | stochastic time | analytic time | stochastic / analytic | --target-error time | stochastic / target-error |");
+        let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- |");
         let mut details = String::new();
         for scene in &scenes {
             let sr: Vec<&&Row> = err_rows.iter().filter(|r| &r.scene == scene).collect();
             if sr.is_empty() {
                 continue;
             }
-            let pts = |m: &str| -> Vec<(f64, f64)> { sr.iter().filter(|r| r.method == m).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect() };
+            let pts = |m: &str| -> Vec<(f64, f64)> { sr.iter().filter(|r| r.method == m && !is_target(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect() };
             let sf = pareto(&pts("stochastic"));
             let af = pareto(&pts("analytic"));
+            let target_pts: Vec<(f64, f64)> = sr.iter().filter(|r| is_target(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect();
+            let tf = pareto(&target_pts);
             let ts = time_to_error(&sf, opts.target_rmse);
             let ta = time_to_error(&af, opts.target_rmse);
-            let ratio = match (ts, ta) {
+            let tt = time_to_error(&tf, opts.target_rmse);
+            let ratio = |other: Option<f64>, name: &str| match (ts, other) {
                 (Some(s), Some(a)) => format!("{:.2}×", s / a),
                 (None, Some(_)) => "stochastic never reached it".into(),
-                (Some(_), None) => "analytic never reached it".into(),
+                (Some(_), None) => format!("{name} never reached it"),
                 _ => "—".into(),
             };
-            let _ = writeln!(md, "| {scene} | {} | {} | {} | {ratio} |", opts.target_rmse, f(ts, 3), f(ta, 3));
+            let _ = writeln!(
+                md,
+                "| {scene} | {} | {} | {} | {} | {} | {} |",
+                opts.target_rmse,
+                f(ts, 3),
+                f(ta, 3),
+                ratio(ta, "analytic"),
+                f(tt, 3),
+                ratio(tt, "target-error")
+            );
 
             let _ = writeln!(details, "### {scene}\n");
             let _ = writeln!(details, "![{scene}: RMSE against render time](bench/{scene}-error.png)\n");
@@ -215,8 +232,8 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
                 );
             }
             // Adaptive against non-adaptive analytic settings at equal time.
-            let adaptive: Vec<(f64, f64)> = sr.iter().filter(|r| r.method == "analytic" && is_adaptive(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect();
-            let plain = pareto(&sr.iter().filter(|r| r.method == "analytic" && !is_adaptive(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect::<Vec<_>>());
+            let adaptive: Vec<(f64, f64)> = sr.iter().filter(|r| r.method == "analytic" && is_adaptive(r) && !is_target(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect();
+            let plain = pareto(&sr.iter().filter(|r| r.method == "analytic" && !is_adaptive(r) && !is_target(r)).filter_map(|r| r.rmse.map(|e| (r.seconds, e))).collect::<Vec<_>>());
             let mut cmp = Vec::new();
             let mut ahead = 0;
             for (t, err) in pareto(&adaptive) {
@@ -244,10 +261,11 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
                 Series { name: "stochastic (spp ladder)".into(), points: stoch },
                 Series { name: "analytic, non-adaptive (Pareto front)".into(), points: plain.clone() },
                 Series { name: "analytic, adaptive (Pareto front)".into(), points: pareto(&adaptive) },
+                Series { name: "analytic, --target-error (Pareto front)".into(), points: tf.clone() },
             ];
             plot::loglog(&opts.out_dir.join("bench").join(format!("{scene}-error.png")), &format!("{scene}: RMSE against render time"), "render seconds", "RMSE", &series)?;
         }
-        let _ = writeln!(md, "\nTime to reach the target RMSE, interpolated log-log on each method's Pareto front.\n");
+        let _ = writeln!(md, "\nTime to reach the target RMSE, interpolated log-log on each method's Pareto front (analytic: the fixed sample settings; --target-error: the `analytic target E` rows, `render.target_error` as the only setting).\n");
         md.push_str(&details);
     }
 
