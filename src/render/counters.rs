@@ -122,7 +122,7 @@ mod tests {
         let json = serde_json::to_value(Counters::Analytic(a)).unwrap();
         assert_eq!(json["candidates"], 7);
         assert_eq!(json["seconds.depth"], 0.75);
-        assert_eq!(json.as_object().unwrap().len(), 18);
+        assert_eq!(json.as_object().unwrap().len(), 19);
         let json = serde_json::to_value(Counters::Stochastic(StochasticCounters { samples: 2, ..Default::default() })).unwrap();
         let mut keys: Vec<&String> = json.as_object().unwrap().keys().collect();
         keys.sort();
