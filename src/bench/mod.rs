@@ -192,7 +192,7 @@ fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, 
     let accel = accel::build_with(&scene, scene.settings.accel, config.shortcuts)?;
     let accel_build_seconds = t.elapsed().as_secs_f64();
     let aovs = if config.all_aovs {
-        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true, cryptomatte: false, cryptomatte_material: false }
+        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true, cryptomatte: false, cryptomatte_material: false, error: false }
     } else {
         staa::scene::Aovs::default()
     };
@@ -349,6 +349,11 @@ fn error_configs(quick: bool) -> Vec<Config> {
     let spps: &[u32] = if quick { &[4, 16] } else { &[4, 16, 64, 256, 1024] };
     for &spp in spps {
         v.push(stoch(spp));
+    }
+    // Target-error mode: render.target_error the only setting.
+    let targets: &[&str] = if quick { &["0.008"] } else { &["0.008", "0.004", "0.002", "0.001"] };
+    for e in targets {
+        v.push(cfg(&format!("analytic target {e}"), &[("render.method", "\"analytic\""), ("render.target_error", e)]));
     }
     v.push(analytic("analytic 1v 1s", 1, 1, 0, 0, 0));
     v.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));

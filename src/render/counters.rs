@@ -64,6 +64,11 @@ counters! {
         pub nonbg_visibility_samples: u64,
         /// Their shading evaluations.
         pub nonbg_shading_samples: u64,
+        /// Target-error mode: the estimated variance of the tiles' core pixels
+        /// (mean over R, G, B), summed; divided by the pixel count it is the
+        /// estimated mean squared error of the image.
+        #[serde(rename = "target.variance_sum")]
+        pub target_variance_sum: f64,
         #[serde(rename = "seconds.candidates")]
         pub seconds_candidates: f64,
         #[serde(rename = "seconds.coverage")]
@@ -127,7 +132,7 @@ mod tests {
         let json = serde_json::to_value(Counters::Analytic(a)).unwrap();
         assert_eq!(json["candidates"], 7);
         assert_eq!(json["seconds.depth"], 0.75);
-        assert_eq!(json.as_object().unwrap().len(), 21);
+        assert_eq!(json.as_object().unwrap().len(), 22);
         let json = serde_json::to_value(Counters::Stochastic(StochasticCounters { samples: 2, ..Default::default() })).unwrap();
         let mut keys: Vec<&String> = json.as_object().unwrap().keys().collect();
         keys.sort();

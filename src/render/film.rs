@@ -61,6 +61,9 @@ pub struct PixelSamples {
     /// object, coverage)`, kept only when a layer is asked for. `None`: each
     /// sample covers its `id` object by its `alpha` (the stochastic methods).
     pub mattes: Option<Vec<Matte>>,
+    /// Estimated standard error of the pixel, largest over R, G, B (target-error
+    /// mode; 0 otherwise).
+    pub error: f32,
 }
 
 /// One object's coverage of one sample (the analytic method: its visible time,
@@ -234,6 +237,8 @@ pub enum Channel {
     Coverage,
     SamplesVisibility,
     SamplesShading,
+    /// Estimated standard error of the pixel (target-error mode).
+    Error,
 }
 
 impl Channel {
@@ -252,6 +257,9 @@ impl Channel {
         if aovs.samples {
             c.extend([Channel::SamplesVisibility, Channel::SamplesShading]);
         }
+        if aovs.error {
+            c.push(Channel::Error);
+        }
         c
     }
 
@@ -269,6 +277,7 @@ impl Channel {
             Channel::Coverage => "coverage",
             Channel::SamplesVisibility => "samples.visibility",
             Channel::SamplesShading => "samples.shading",
+            Channel::Error => "error",
         }
     }
 
@@ -291,6 +300,7 @@ impl Channel {
             Channel::Coverage => v.coverage,
             Channel::SamplesVisibility => v.visibility_samples as f32,
             Channel::SamplesShading => v.shading_samples as f32,
+            Channel::Error => v.error,
         }
     }
 }
@@ -306,6 +316,7 @@ pub struct PixelValue {
     pub coverage: f32,
     pub visibility_samples: u32,
     pub shading_samples: u32,
+    pub error: f32,
 }
 
 /// Filters the samples around pixel `(px, py)`. `samples` must hold every pixel
@@ -339,7 +350,7 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
     let mut id = -1;
     let mut motion = Vec2::ZERO;
     let mut coverage = 0.0;
-    let (mut nv, mut ns) = (0, 0);
+    let (mut nv, mut ns, mut error) = (0, 0, 0.0);
     if let Some(cell) = own {
         let n_cov = match cell.coverage_samples {
             0 => cell.samples.len(),
@@ -360,8 +371,9 @@ pub fn reconstruct(filter: &Spatial, samples: &RegionSamples, px: u32, py: u32) 
         }
         nv = cell.visibility_samples;
         ns = cell.shading_samples;
+        error = cell.error;
     }
-    PixelValue { rgb, alpha, depth, id, motion, coverage, visibility_samples: nv, shading_samples: ns }
+    PixelValue { rgb, alpha, depth, id, motion, coverage, visibility_samples: nv, shading_samples: ns, error }
 }
 
 #[cfg(test)]
