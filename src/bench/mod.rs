@@ -60,6 +60,11 @@ pub struct Suites {
     pub scaling: bool,
     /// The exact shortcuts on and off, and the cost of the AOVs.
     pub shortcuts: bool,
+    /// Production-scale visibility: run time against error on generated heavy
+    /// scenes (a 398k-triangle moving sphere, a 65k-triangle rotating and
+    /// translating torus knot), and candidate efficiency (ideal / candidates)
+    /// on those and the given scenes.
+    pub heavy: bool,
 }
 
 /// One rendered configuration and what it measured.
@@ -85,6 +90,14 @@ pub struct Row {
     /// Candidates that reached the solver (root solves and static tests) per
     /// visibility sample.
     pub solved_per_visibility_sample: Option<f64>,
+    /// Moving coverage solves that found no coverage, per visibility sample.
+    pub empty_per_visibility_sample: Option<f64>,
+    /// (Triangle, segment) entries that cover the sample at some shutter time,
+    /// per visibility sample: what a perfect candidate stage would return
+    /// (only for configurations that count it, else `None`).
+    pub ideal_per_visibility_sample: Option<f64>,
+    /// Visible spans per visibility sample.
+    pub spans_per_visibility_sample: Option<f64>,
     /// Thread-seconds spent on AOVs.
     pub aov_seconds: f64,
     /// Free-form x value for scaling curves (resolution, triangles, ...).
@@ -103,6 +116,8 @@ struct Config {
     shortcuts: bool,
     /// Every AOV computed (else none beyond the scene's).
     all_aovs: bool,
+    /// Count the ideal candidates ([`RenderOptions::count_ideal`]).
+    count_ideal: bool,
 }
 
 fn cfg(label: &str, pairs: &[(&str, &str)]) -> Config {
@@ -112,6 +127,7 @@ fn cfg(label: &str, pairs: &[(&str, &str)]) -> Config {
         accel: None,
         shortcuts: true,
         all_aovs: false,
+        count_ideal: false,
     }
 }
 
@@ -173,14 +189,14 @@ fn render_config(src: &SceneSource, base: &[(String, String)], config: &Config, 
         scene.settings.accel = a;
     }
     let t = Instant::now();
-    let accel = accel::build(&scene, scene.settings.accel)?;
+    let accel = accel::build_with(&scene, scene.settings.accel, config.shortcuts)?;
     let accel_build_seconds = t.elapsed().as_secs_f64();
     let aovs = if config.all_aovs {
-        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true }
+        staa::scene::Aovs { depth: true, motion: true, id: true, coverage: true, samples: true, cryptomatte: false, cryptomatte_material: false, error: false }
     } else {
         staa::scene::Aovs::default()
     };
-    let ropts = RenderOptions { threads: opts.threads, shortcuts: config.shortcuts, aovs, ..RenderOptions::default() };
+    let ropts = RenderOptions { threads: opts.threads, shortcuts: config.shortcuts, aovs, count_ideal: config.count_ideal, ..RenderOptions::default() };
     let mut seconds = Vec::new();
     let mut last = None;
     for _ in 0..opts.repeats.max(1) {
@@ -291,6 +307,9 @@ fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Refer
         shading_per_nonbg_pixel: per(|c| c.nonbg_shading_samples, |c| c.nonbg_pixels),
         candidates_per_visibility_sample: per(|c| c.candidates, |c| c.visibility_samples),
         solved_per_visibility_sample: per(|c| c.moving_coverage_solves + c.static_coverage_tests, |c| c.visibility_samples),
+        empty_per_visibility_sample: per(|c| c.empty_coverage_solves, |c| c.visibility_samples),
+        ideal_per_visibility_sample: if config.count_ideal { per(|c| c.ideal_candidates, |c| c.visibility_samples) } else { None },
+        spans_per_visibility_sample: per(|c| c.visible_spans, |c| c.visibility_samples),
         aov_seconds: m.counters.aov_seconds(),
         x,
         triangles: m.triangles,
@@ -330,6 +349,11 @@ fn error_configs(quick: bool) -> Vec<Config> {
     let spps: &[u32] = if quick { &[4, 16] } else { &[4, 16, 64, 256, 1024] };
     for &spp in spps {
         v.push(stoch(spp));
+    }
+    // Target-error mode: render.target_error the only setting.
+    let targets: &[&str] = if quick { &["0.008"] } else { &["0.008", "0.004", "0.002", "0.001"] };
+    for e in targets {
+        v.push(cfg(&format!("analytic target {e}"), &[("render.method", "\"analytic\""), ("render.target_error", e)]));
     }
     v.push(analytic("analytic 1v 1s", 1, 1, 0, 0, 0));
     v.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));
@@ -403,6 +427,9 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<Row>> {
     }
     if opts.suites.shortcuts {
         rows.extend(shortcuts_suite(&sources, &base, opts)?);
+    }
+    if opts.suites.heavy {
+        rows.extend(heavy_suite(&sources, &base, opts)?);
     }
     report::write(opts, &rows)?;
     Ok(rows)
@@ -539,6 +566,134 @@ irradiance = 3.141592653589793
         x0 = -motion / 2.0,
         x1 = motion / 2.0
     )
+}
+
+/// A `(2, 3)` torus knot tube of `along × around × 2` triangles (wound outwards,
+/// closed), as OBJ text: centre curve `((2 + cos 3φ) cos 2φ, (2 + cos 3φ) sin 2φ,
+/// sin 3φ) / 2`, tube radius 0.18.
+fn torus_knot_obj(along: u32, around: u32) -> String {
+    use glam::DVec3;
+    use std::fmt::Write as _;
+    let c = |phi: f64| DVec3::new((2.0 + (3.0 * phi).cos()) * (2.0 * phi).cos(), (2.0 + (3.0 * phi).cos()) * (2.0 * phi).sin(), (3.0 * phi).sin()) * 0.5;
+    let tau = std::f64::consts::TAU;
+    let h = 1e-4;
+    let mut out = String::from("# (2, 3) torus knot, generated by staa bench\n");
+    for i in 0..along {
+        let phi = tau * i as f64 / along as f64;
+        let p = c(phi);
+        let t = (c(phi + h) - c(phi - h)).normalize();
+        let acc = c(phi + h) - 2.0 * p + c(phi - h);
+        let b = t.cross(acc).normalize();
+        let n = b.cross(t);
+        for j in 0..around {
+            let th = tau * j as f64 / around as f64;
+            let q = p + (n * th.cos() + b * th.sin()) * 0.18;
+            let _ = writeln!(out, "v {:.9} {:.9} {:.9}", q.x, q.y, q.z);
+        }
+    }
+    let idx = |i: u32, j: u32| (i % along) * around + (j % around) + 1;
+    for i in 0..along {
+        for j in 0..around {
+            let (a, b, c, d) = (idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1));
+            let _ = writeln!(out, "f {a} {b} {c}\nf {a} {c} {d}");
+        }
+    }
+    out
+}
+
+/// The torus knot of [`torus_knot_obj`] in `obj`, turning 540° about a tilted
+/// axis while it slides a third of the frame, with 24 motion segments, in front of
+/// a checkered backdrop.
+fn knot_scene(obj: &Path) -> String {
+    let path = obj.to_string_lossy().replace('\\', "\\\\").replace('"', "\\\"");
+    format!(
+        r#"
+[render]
+method = "analytic"
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.grey]
+albedo = 0.6
+specular = {{ color = 0.2, exponent = 20 }}
+[materials.wall]
+albedo = {{ checker = {{ cell = 0.5, offset = [4, 4], even = 0.7, odd = 0.3 }} }}
+[[objects]]
+name = "backdrop"
+shape = {{ quad = {{ size = [8, 8] }} }}
+material = "wall"
+[[objects.keys]]
+time = 0
+translate = [0, 0, -2]
+[[objects]]
+name = "knot"
+shape = {{ mesh = "{path}" }}
+material = "grey"
+motion_segments = 24
+[[objects.keys]]
+time = 0
+translate = [-0.4, -0.1, 0]
+rotate = {{ axis = [0.3, 1, 0.2], angle = 0 }}
+[[objects.keys]]
+time = 1
+translate = [0.4, 0.1, 0.3]
+rotate = {{ axis = [0.3, 1, 0.2], angle = 540 }}
+[[lights]]
+type = "sun"
+direction = [1, 1, 2]
+irradiance = 3.141592653589793
+"#
+    )
+}
+
+/// The generated heavy scenes: the 398k-triangle moving sphere and the rotating
+/// torus knot (its OBJ written once into the cache folder).
+fn heavy_sources(opts: &BenchOptions) -> Result<Vec<SceneSource>> {
+    let ((rings, sectors), (along, around)) = if opts.quick { ((32, 64), (64, 16)) } else { ((316, 632), (512, 64)) };
+    let tris = |a: u32, b: u32| 2 * a * b;
+    let obj = opts.cache_dir.join(format!("torus_knot_{}.obj", tris(along, around)));
+    if !obj.exists() {
+        std::fs::create_dir_all(&opts.cache_dir).map_err(|e| Error::write(&opts.cache_dir, e))?;
+        let tmp = obj.with_extension("obj.tmp");
+        std::fs::write(&tmp, torus_knot_obj(along, around)).map_err(|e| Error::write(&tmp, e))?;
+        std::fs::rename(&tmp, &obj).map_err(|e| Error::write(&obj, e))?;
+    }
+    Ok(vec![
+        SceneSource::Text { name: format!("moving_sphere_{}k", tris(rings, sectors) / 1000), text: sphere_scene(rings, sectors, 1.0, 1) },
+        SceneSource::Text { name: format!("rotating_knot_{}k", tris(along, around) / 1000), text: knot_scene(&obj) },
+    ])
+}
+
+/// Run time against error on the heavy scenes (rows of the `error` suite, so
+/// they join its table and plots), and candidate efficiency — ideal /
+/// candidates, by an extra exact solve of every candidate — of the default
+/// analytic settings on the given scenes and the heavy ones (`efficiency` rows).
+fn heavy_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchOptions) -> Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    let heavy = heavy_sources(opts)?;
+    let stoch = |spp: u32| cfg(&format!("stochastic {spp} spp"), &[("render.method", "\"stochastic\""), ("render.spp", &spp.to_string())]);
+    let mut configs: Vec<Config> = if opts.quick { vec![stoch(4)] } else { [4, 16, 64, 256].map(stoch).to_vec() };
+    configs.push(cfg("analytic default", &[("render.method", "\"analytic\"")]));
+    if !opts.quick {
+        configs.push(analytic("analytic 2v 8s", 2, 8, 0, 0, 0));
+        configs.push(analytic("analytic 4v 8s", 4, 8, 0, 0, 0));
+        configs.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));
+    }
+    for src in &heavy {
+        let r = reference(src, base, opts)?;
+        for c in &configs {
+            eprintln!("staa bench: heavy {} — {}", src.name(), c.label);
+            let m = render_config(src, base, c, opts)?;
+            rows.push(row("error", &src.name(), c, &m, Some(&r), None));
+        }
+    }
+    let ideal = Config { count_ideal: true, ..cfg("analytic default", &[("render.method", "\"analytic\"")]) };
+    for src in sources.iter().chain(&heavy) {
+        eprintln!("staa bench: candidate efficiency {}", src.name());
+        let m = render_config(src, base, &ideal, &BenchOptions { repeats: 1, ..opts.clone() })?;
+        rows.push(row("efficiency", &src.name(), &ideal, &m, None, None));
+    }
+    Ok(rows)
 }
 
 fn scaling_suite(opts: &BenchOptions) -> Result<Vec<Row>> {

@@ -15,7 +15,7 @@ use super::frames::{check_pattern, frame_path, parse_frames};
 use super::outputs::{Distinct, Inputs, Origin, Output};
 use super::progress::Progress;
 use staa::accel;
-use staa::output::{AttrValue, Channel, Image, OutputSet, Window};
+use staa::output::{self, AttrValue, Channel, Image, OutputSet, Window};
 use staa::render::film::Rect;
 use staa::render::{self, Channel as FrameChannel, RenderOptions, RenderOutput};
 use staa::scene::{AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
@@ -48,6 +48,15 @@ pub(super) struct RenderArgs {
     /// Worker threads (default: all cores). Does not change the image.
     #[arg(long)]
     threads: Option<usize>,
+    /// Render to an error target (analytic): samples per pixel until the estimated
+    /// standard error is below E in every channel (render.target_error; capped by
+    /// render.max_samples).
+    #[arg(long, value_name = "E")]
+    target_error: Option<f64>,
+    /// Also measure the RMSE over R, G, B against this EXR (same size as the
+    /// render) and write it to --stats as measured_rmse.
+    #[arg(long, value_name = "FILE.exr")]
+    reference: Option<PathBuf>,
     /// Random seed (render.seed).
     #[arg(long)]
     seed: Option<u64>,
@@ -89,6 +98,12 @@ pub(super) struct RenderArgs {
     /// For measuring them.
     #[arg(long)]
     no_shortcuts: bool,
+    /// Also count, per visibility sample, the triangles that cover it at some
+    /// shutter time (`ideal_candidates` in --stats; candidate efficiency is
+    /// ideal / candidates): an extra exact solve of every candidate, slower. For
+    /// measuring; the image is the same.
+    #[arg(long)]
+    count_ideal: bool,
     /// No progress display and no messages but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -140,6 +155,11 @@ enum AovArg {
     Id,
     Coverage,
     Samples,
+    Cryptomatte,
+    #[value(name = "cryptomatte_material")]
+    CryptomatteMaterial,
+    /// The estimated standard error per pixel (needs --target-error).
+    Error,
 }
 
 impl From<AovArg> for Aov {
@@ -150,6 +170,9 @@ impl From<AovArg> for Aov {
             AovArg::Id => Aov::Id,
             AovArg::Coverage => Aov::Coverage,
             AovArg::Samples => Aov::Samples,
+            AovArg::Cryptomatte => Aov::Cryptomatte,
+            AovArg::CryptomatteMaterial => Aov::CryptomatteMaterial,
+            AovArg::Error => Aov::Error,
         }
     }
 }
@@ -175,6 +198,7 @@ fn overrides(args: &RenderArgs) -> Result<Overrides> {
         resolution: args.res.as_deref().map(parse_res).transpose()?,
         seed: args.seed,
         accel: args.accel.map(AccelKind::from),
+        target_error: args.target_error,
         set,
     })
 }
@@ -264,6 +288,8 @@ struct Job<'a> {
     framed: bool,
     /// Where the EXR's name (pattern) came from.
     exr_origin: Origin,
+    /// `--reference`: its size and R, G, B interleaved.
+    reference: Option<(usize, usize, Vec<f32>)>,
 }
 
 impl Job<'_> {
@@ -311,6 +337,9 @@ impl Job<'_> {
         let mut inputs = Inputs::default();
         inputs.add(&args.scene, "the scene file");
         inputs.add_scene(&scene.inputs);
+        if let Some(r) = &args.reference {
+            inputs.add(r, "the --reference image");
+        }
         for o in outs.iter() {
             inputs.check(o)?;
         }
@@ -323,8 +352,17 @@ impl Job<'_> {
                 )));
             }
         }
+        if let (Some((w, h, _)), Some(p)) = (&self.reference, &args.reference) {
+            let (rw, rh) = self.crop.map_or((s.width, s.height), |c| (c.width(), c.height()));
+            if (*w, *h) != (rw as usize, rh as usize) {
+                return Err(Error::invalid(format!(
+                    "--reference {}: {w}x{h} pixels, the render is {rw}x{rh}",
+                    p.display()
+                )));
+            }
+        }
         let t = Instant::now();
-        let accel = accel::build(&scene, scene.settings.accel)?;
+        let accel = accel::build_with(&scene, scene.settings.accel, !args.no_shortcuts)?;
         let accel_seconds = t.elapsed().as_secs_f64();
         if self.cancelled() {
             return Err(self.aborted(format!("interrupted before rendering{}; no output written", self.frame_label(frame)), index));
@@ -346,6 +384,7 @@ impl Job<'_> {
             aovs,
             cancel: Some(Arc::clone(&self.cancel)),
             shortcuts: !args.no_shortcuts,
+            count_ideal: args.count_ideal,
             progress: Some(Box::new(move |done, total| progress.update(index, done, total))),
             frame: frame.filter(|_| self.framed),
         };
@@ -359,6 +398,10 @@ impl Job<'_> {
         // failure leaves none of this frame's files.
         let t = Instant::now();
         let mut image = to_image(&scene, accel.name(), &out, frame);
+        for layer in render::CryptoLayer::list(&scene, aovs) {
+            let attrs = output::cryptomatte::header_attributes(layer.type_name, &layer.manifest);
+            image.attributes.extend(attrs.into_iter().map(|(k, v)| (k, AttrValue::Text(v))));
+        }
         let mut set = OutputSet::new();
         if let Some(h) = &outs.heatmap {
             let (values, width, height) = heatmap_values(&image)?;
@@ -374,7 +417,8 @@ impl Job<'_> {
         }
         let write_seconds = t.elapsed().as_secs_f64();
         if let Some(st) = &outs.stats {
-            let json = stats_json(&scene, accel.as_ref(), &out, frame, wall.elapsed().as_secs_f64(), load_seconds, accel_seconds, write_seconds);
+            let measured = self.reference.as_ref().map(|r| measured_rmse(&out.frame, &r.2));
+            let json = stats_json(&scene, accel.as_ref(), &out, frame, measured, wall.elapsed().as_secs_f64(), load_seconds, accel_seconds, write_seconds);
             set.stage_text(&st.target, &json)?;
         }
         set.commit()?;
@@ -397,6 +441,38 @@ impl Job<'_> {
         }
         Ok(())
     }
+}
+
+/// `--reference`: an EXR with R, G, B, as `(width, height, rgb interleaved)`.
+fn read_reference(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
+    let img = output::read_exr(path)?;
+    let ch = |n: &str| {
+        img.channel(n)
+            .ok_or_else(|| Error::invalid(format!("--reference {}: no {n} channel", path.display())))
+    };
+    let (r, g, b) = (ch("R")?, ch("G")?, ch("B")?);
+    let n = img.width * img.height;
+    if [r, g, b].iter().any(|c| c.len() != n) {
+        return Err(Error::invalid(format!("--reference {}: channels of the wrong length", path.display())));
+    }
+    let rgb = (0..n).flat_map(|i| [r[i], g[i], b[i]]).collect();
+    Ok((img.width, img.height, rgb))
+}
+
+/// The RMSE over R, G, B of `frame` against `reference` (same size, interleaved).
+fn measured_rmse(frame: &render::Frame, reference: &[f32]) -> f64 {
+    let ch = |n: &str| frame.channel(n).unwrap_or(&[]);
+    let (r, g, b) = (ch("R"), ch("G"), ch("B"));
+    let n = r.len().min(g.len()).min(b.len());
+    if n == 0 || reference.len() != 3 * n {
+        return f64::NAN;
+    }
+    let sum: f64 = (0..n)
+        .flat_map(|i| [r[i], g[i], b[i]])
+        .zip(reference)
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum();
+    (sum / (3 * n) as f64).sqrt()
 }
 
 /// `pattern` for `frame` (unchanged without --frames).
@@ -442,6 +518,13 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         count: 0,
         framed: frames.is_some(),
         exr_origin: Origin::Flag("-o"),
+        reference: match &args.reference {
+            Some(_) if frames.as_ref().is_some_and(|f| f.len() > 1) => {
+                return Err(Error::invalid("--reference compares one render: it cannot go with several --frames"));
+            }
+            Some(p) => Some(read_reference(p)?),
+            None => None,
+        },
     };
 
     // The scene, read and loaded once for every frame: here when the output name
@@ -489,6 +572,9 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
     inputs.add(&args.scene, "the scene file");
     if let Some(d) = &description {
         inputs.add_scene(&d.inputs());
+    }
+    if let Some(r) = &args.reference {
+        inputs.add(r, "the --reference image");
     }
     let mut distinct = Distinct::default();
     for (frame, out) in &todo {
@@ -602,6 +688,7 @@ fn stats_json(
     accel: &dyn accel::Accel,
     out: &RenderOutput,
     frame: Option<u32>,
+    measured_rmse: Option<f64>,
     wall: f64,
     load: f64,
     accel_seconds: f64,
@@ -611,6 +698,13 @@ fn stats_json(
     let counters = serde_json::to_value(&out.stats.counters).unwrap_or_default();
     let build = accel.build_stats();
     let w = out.frame.window;
+    // Target-error mode: the estimated RMSE over the rendered window.
+    let estimated_rmse = out
+        .stats
+        .counters
+        .analytic()
+        .filter(|_| s.method == Method::Analytic && s.target_error > 0.0)
+        .map(|c| (c.target_variance_sum / w.area().max(1) as f64).sqrt());
     let json = serde_json::json!({
         "wall_seconds": wall,
         "method": s.method.name(),
@@ -632,6 +726,10 @@ fn stats_json(
             "write_seconds": write,
         },
         "accel_memory_bytes": build.memory_bytes,
+        "slabs": accel.slabs().stats(),
+        "target_error": (s.target_error > 0.0).then_some(s.target_error),
+        "estimated_rmse": estimated_rmse,
+        "measured_rmse": measured_rmse,
         "counters": counters,
     });
     serde_json::to_string_pretty(&json).unwrap_or_default() + "\n"

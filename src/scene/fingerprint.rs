@@ -117,9 +117,10 @@ impl Scene {
             match l.kind {
                 LightKind::Sun => h.word(1),
                 LightKind::Point => h.word(2),
-                LightKind::Spot { cos_half_angle } => {
+                LightKind::Spot { cos_half_angle, cos_inner } => {
                     h.word(3);
                     h.f32(cos_half_angle);
+                    h.f32(cos_inner);
                 }
             }
             h.len(l.keys.len());
@@ -145,6 +146,8 @@ impl Scene {
                 }
                 h.f32(s.visibility_contrast);
                 s.shading_contrast.iter().for_each(|c| h.f32(*c));
+                h.f32(s.target_error);
+                h.word(s.max_samples as u64);
             }
             Method::Stochastic => {
                 h.word(2);

@@ -151,6 +151,13 @@ pub struct RenderSettings {
     pub accel: AccelKind,
     /// Tile edge in pixels (does not change the image).
     pub tile_size: u32,
+    /// Render to an error target (analytic method): each pixel takes samples until
+    /// its estimated standard error is below this in every channel (absolute,
+    /// linear units; DESIGN.md §5). 0: off (the fixed sample counts above).
+    pub target_error: f32,
+    /// The most shading evaluations (and positions) a pixel may take in
+    /// target-error mode.
+    pub max_samples: u32,
 }
 
 impl Default for RenderSettings {
@@ -173,6 +180,8 @@ impl Default for RenderSettings {
             instant_time: 0.5,
             accel: AccelKind::DEFAULT,
             tile_size: 32,
+            target_error: 0.0,
+            max_samples: 1024,
         }
     }
 }
@@ -203,6 +212,14 @@ pub enum Aov {
     Coverage,
     #[serde(rename = "samples")]
     Samples,
+    /// Cryptomatte ID mattes of object names (`CryptoObject00.R` …).
+    #[serde(rename = "cryptomatte")]
+    Cryptomatte,
+    /// Cryptomatte ID mattes of material names (`CryptoMaterial00.R` …).
+    #[serde(rename = "cryptomatte_material")]
+    CryptomatteMaterial,
+    #[serde(rename = "error")]
+    Error,
 }
 
 /// Which output variables are asked for.
@@ -218,6 +235,12 @@ pub struct Aovs {
     pub coverage: bool,
     /// `samples.visibility`, `samples.shading`: sample counts per pixel.
     pub samples: bool,
+    /// `CryptoObject00.R` …: Cryptomatte ranks of object names.
+    pub cryptomatte: bool,
+    /// `CryptoMaterial00.R` …: Cryptomatte ranks of material names.
+    pub cryptomatte_material: bool,
+    /// `error`: the estimated standard error of the pixel (target-error mode).
+    pub error: bool,
 }
 
 impl Aovs {
@@ -229,12 +252,21 @@ impl Aovs {
             Aov::Id => self.id = true,
             Aov::Coverage => self.coverage = true,
             Aov::Samples => self.samples = true,
+            Aov::Cryptomatte => self.cryptomatte = true,
+            Aov::CryptomatteMaterial => self.cryptomatte_material = true,
+            Aov::Error => self.error = true,
         }
+    }
+
+    /// Whether a Cryptomatte layer is asked for (the methods then keep each
+    /// sample's per-object coverage).
+    pub fn any_cryptomatte(&self) -> bool {
+        self.cryptomatte || self.cryptomatte_material
     }
 }
 
 /// The `[output]` table.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
     /// Default EXR path (the command line's `-o` wins), resolved against the
     /// scene's folder.
@@ -243,6 +275,24 @@ pub struct Outputs {
     /// CLI checks output paths before rendering).
     pub path_origin: ValueOrigin,
     pub aovs: Aovs,
+    /// Ranks of each Cryptomatte layer (`output.cryptomatte_ranks`, default 6).
+    pub cryptomatte_ranks: usize,
+    /// Per object of the scene, its material's name (the `CryptoMaterial` layer's
+    /// names): a `[materials]` name, `<object>.material` for an inline material,
+    /// the glTF material's name, `default` for an object without one.
+    pub material_names: Vec<String>,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        Outputs {
+            path: None,
+            path_origin: ValueOrigin::default(),
+            aovs: Aovs::default(),
+            cryptomatte_ranks: crate::output::cryptomatte::DEFAULT_RANKS,
+            material_names: Vec::new(),
+        }
+    }
 }
 
 /// Where a value of the scene came from: the scene file and line, or the `--set`
@@ -366,9 +416,14 @@ pub struct RenderSpec {
     pub instant_time: Option<Num>,
     pub accel: Option<AccelKind>,
     pub tile_size: Option<u32>,
+    pub target_error: Option<Num>,
+    pub max_samples: Option<u32>,
     /// The frame being rendered (scene time of its start); the shutter is relative
     /// to it. `staa render --frames` renders other frames of the same loaded scene.
     pub frame: Option<Num>,
+    /// Scene frames per second of glTF time (default 24): glTF time `τ` is scene
+    /// time `τ · fps`.
+    pub fps: Option<Num>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -376,6 +431,8 @@ pub struct RenderSpec {
 pub struct OutputSpec {
     pub path: Option<String>,
     pub aovs: Option<Vec<Aov>>,
+    /// Ranks per Cryptomatte layer, 1 to 128 (default 6).
+    pub cryptomatte_ranks: Option<u32>,
 }
 
 // ---------------------------------------------------------------------------
@@ -437,6 +494,14 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
     let shading_samples_adaptive =
         count(r.shading_samples_adaptive, d.shading_samples_adaptive, 0, MAX_SAMPLES, "shading_samples_adaptive")?;
     let tile_size = count(r.tile_size, d.tile_size, 1, MAX_RESOLUTION, "tile_size")?;
+    let max_samples = count(r.max_samples, d.max_samples, 1, MAX_SAMPLES, "max_samples")?;
+    let target_error = match r.target_error {
+        Some(n) if !(n.0.is_finite() && n.0 >= 0.0) => {
+            return Err(ld.err(&path.key("target_error"), format!("{}: must be a finite number >= 0 (0: off)", n.0)))
+        }
+        Some(n) => n.0 as f32,
+        None => d.target_error,
+    };
     let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
         match v {
             Some(n) => Ok(ld.non_negative(n.0, &path.key(k))? as f32),
@@ -494,6 +559,8 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
         instant_time,
         accel: r.accel.unwrap_or(d.accel),
         tile_size,
+        target_error,
+        max_samples,
     };
     tile_memory(ld, &settings, r, path)?;
     Ok(settings)
@@ -504,6 +571,11 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
 fn tile_memory(ld: &Loader, s: &RenderSettings, r: &RenderSpec, path: &KeyPath) -> Result<()> {
     let (samples, keys): (u64, &[&str]) = match s.method {
         Method::Stochastic | Method::Instantaneous => (s.spp as u64, &["spp"]),
+        // Target-error mode: at most `max_samples` positions beyond the initial ones.
+        Method::Analytic if s.target_error > 0.0 => (
+            s.visibility_samples.max(4) as u64 + s.visibility_adaptive as u64 + s.max_samples as u64,
+            &["visibility_samples", "visibility_adaptive", "max_samples"],
+        ),
         Method::Analytic => (
             s.visibility_samples as u64 + s.visibility_adaptive as u64 + s.shading_adaptive as u64,
             &["visibility_samples", "visibility_adaptive", "shading_adaptive"],
@@ -520,6 +592,7 @@ fn tile_memory(ld: &Loader, s: &RenderSettings, r: &RenderSpec, path: &KeyPath) 
         "spp" => r.spp.is_some(),
         "visibility_samples" => r.visibility_samples.is_some(),
         "visibility_adaptive" => r.visibility_adaptive.is_some(),
+        "max_samples" => r.max_samples.is_some(),
         _ => r.shading_adaptive.is_some(),
     });
     let at = key.map_or(path.clone(), |k| path.key(k));
@@ -564,7 +637,8 @@ fn curve(ld: &Loader, points: &[[Num; 2]], path: &KeyPath) -> Result<Vec<(f32, f
 }
 
 /// `[output]`: the default path (relative to the scene file) and the AOVs.
-pub(super) fn load_outputs(ld: &Loader, o: &OutputSpec) -> Outputs {
+pub(super) fn load_outputs(ld: &Loader, o: &OutputSpec) -> Result<Outputs> {
+    use crate::output::cryptomatte::{DEFAULT_RANKS, MAX_RANKS};
     let mut aovs = Aovs::default();
     for a in o.aovs.iter().flatten() {
         aovs.add(*a);
@@ -577,7 +651,23 @@ pub(super) fn load_outputs(ld: &Loader, o: &OutputSpec) -> Outputs {
         set: set.map(|o| o.origin.clone()),
         text: o.path.clone().unwrap_or_default(),
     };
-    Outputs { path: o.path.as_deref().map(|p| ld.src.resolve(p)), path_origin, aovs }
+    let cryptomatte_ranks = match o.cryptomatte_ranks {
+        None => DEFAULT_RANKS,
+        Some(n) if n >= 1 && n as usize <= MAX_RANKS => n as usize,
+        Some(n) => {
+            return Err(ld.err(
+                &KeyPath::root().key("output").key("cryptomatte_ranks"),
+                format!("{n} ranks: a Cryptomatte layer has 1 to {MAX_RANKS}"),
+            ))
+        }
+    };
+    Ok(Outputs {
+        path: o.path.as_deref().map(|p| ld.src.resolve(p)),
+        path_origin,
+        aovs,
+        cryptomatte_ranks,
+        material_names: Vec::new(),
+    })
 }
 
 #[cfg(test)]
