@@ -239,7 +239,7 @@ fn shortcuts_give_the_same_image() {
     // A moving closed sphere (back faces culled), one around the eye (not), and
     // a closed cube whose OBJ faces are all wound inwards (its visible faces are
     // "back" faces: not culled).
-    let sphere = |radius: &str, z: &str, shape: &str| {
+    let sphere = |z: &str, shape: &str| {
         from_text(
             &format!(
                 r#"
@@ -274,8 +274,8 @@ intensity = 20
         )
     };
     let ball_shape = |r: &str| format!("{{ sphere = {{ radius = {r}, rings = 24, sectors = 48 }} }}");
-    let ball = sphere("1", "0", &ball_shape("1"));
-    let around = sphere("10", "3", &ball_shape("10"));
+    let ball = sphere("0", &ball_shape("1"));
+    let around = sphere("3", &ball_shape("10"));
     let dir = tempfile::tempdir().unwrap();
     let obj = dir.path().join("inward_cube.obj");
     // The unit cube, every face clockwise seen from outside.
@@ -287,7 +287,7 @@ intensity = 20
         text += &format!("f {a} {b} {c}\nf {a} {c} {d}\n");
     }
     std::fs::write(&obj, text).unwrap();
-    let inward = sphere("1", "0", &format!("{{ mesh = {:?} }}", obj.to_string_lossy()));
+    let inward = sphere("0", &format!("{{ mesh = {:?} }}", obj.to_string_lossy()));
     assert!(inward.objects[0].mesh.is_closed());
     assert_eq!(staa::render::visibility::front_faces_only(&ball), vec![true]);
     assert_eq!(staa::render::visibility::front_faces_only(&around), vec![false], "the eye is inside");

@@ -65,6 +65,9 @@ pub const MAX_LEVEL: u32 = 4;
 pub const SPLIT_AREA: f64 = 0.75;
 
 
+/// One parallel chunk's slabs: boxes, depth ranges, keys and its counters.
+type ChunkSlabs = (Vec<Rect2>, Vec<[f32; 2]>, Vec<SlabKey>, SlabStats);
+
 /// Relative widening of every box and depth range (see the module docs).
 const REL_PAD: f64 = 1e-9;
 
@@ -150,7 +153,7 @@ impl Slabs {
                 t += CHUNK;
             }
         }
-        let parts: Vec<(Vec<Rect2>, Vec<[f32; 2]>, Vec<SlabKey>, SlabStats)> = items
+        let parts: Vec<ChunkSlabs> = items
             .par_iter()
             .map(|&(oi, t0, t1)| {
                 let mesh = &scene.objects[oi as usize].mesh;
@@ -364,6 +367,9 @@ pub struct SegmentSlab {
 /// back-face rule). `window` is the view window the boxes are clipped to;
 /// `front_only` drops the sub-intervals on which the triangle is a back face
 /// throughout. Appends to `out` in sub-interval order; counts into `stats`.
+// Eight plain inputs of one triangle's segment, each named at the call: a struct
+// would only rename them.
+#[allow(clippy::too_many_arguments)]
 pub fn segment_slabs(
     start: [DVec3; 3],
     end: [DVec3; 3],
