@@ -231,7 +231,7 @@ fn file_cases() -> Vec<Case> {
         // A folder is not a scene (root can read anything, so this is the unreadable case).
         cli(bad(""), &[], At::File, &["Is a directory"]),
         // A device that never ends: read up to the limit, then refused.
-        cli(PathBuf::from("/dev/zero"), &[], At::File, &["larger than 256 MiB"]),
+        cli(PathBuf::from("/dev/zero"), &[], At::File, &["larger than 32 MiB", "OBJ or glTF"]),
         case("missing_obj.toml", At::Marked, &["cannot read OBJ", "does_not_exist.obj", "No such file"]),
         case("obj_directory.toml", At::Marked, &["cannot read OBJ", "directory"]),
         case("obj_device.toml", At::Marked, &["cannot read OBJ /dev/zero", "not a regular file"]),
@@ -251,12 +251,19 @@ fn file_cases() -> Vec<Case> {
 
 fn limit_cases() -> Vec<Case> {
     vec![
-        case("huge_resolution.toml", At::Marked, &["900000000 pixels", "16.8 GiB", "at most 268435456"]),
-        case("side_too_large.toml", At::Marked, &["4294967295 pixels", "at most 32768", "80.0 GiB"]),
+        case("huge_resolution.toml", At::Marked, &["900000000 pixels", "23.5 GiB", "28 bytes per pixel", "at most 268435456"]),
+        case("side_too_large.toml", At::Marked, &["4294967295 pixels", "at most 32768", "112.0 GiB"]),
         case("huge_spp.toml", At::Marked, &["render.spp", "at most 65536"]),
         case("huge_adaptive.toml", At::Marked, &["render.visibility_adaptive", "at most 65536"]),
         case("huge_shading_samples.toml", At::Marked, &["render.shading_samples", "at most 65536"]),
         case("huge_tile_size.toml", At::Marked, &["render.tile_size", "at most 32768"]),
+        // The frame's memory with the scene's own AOVs (issue 14, item 9): 35
+        // channels of 8192² pixels, refused at `[output] aovs` before rendering.
+        case(
+            "frame_budget.toml",
+            At::Marked,
+            &["output.aovs", "8192 × 8192 pixels, 35 float channels", "148 bytes per pixel", "at most 8 GiB"],
+        ),
         case("tile_memory.toml", At::Marked, &["65536 samples per pixel", "512 × 512", "640.0 GiB", "tile_size"]),
         case("huge_sphere.toml", At::Marked, &["10000200001 vertices", "GiB", "at most 4194304"]),
         case("geometry_budget.toml", At::Marked, &["object `ball`", "129 motion keys", "GiB", "at most 4 GiB"]),
@@ -275,6 +282,19 @@ fn command_line_cases() -> Vec<Case> {
         // Typed flags name themselves (and the scene key they set).
         c(&["--res", "100000x100000"], At::File, &["--res 100000x100000: render.width", "at most 32768", "GiB"]),
         c(&["--res", "30000x30000"], At::File, &["--res 30000x30000: render.height", "GiB"]),
+        // The frame with the command line's AOVs and side outputs (issue 14, item 9):
+        // 16384² pixels fit with the default channels and a preview (8 GiB), not
+        // with `id` too (`render` here always asks for a preview).
+        c(
+            &["--res", "16384x16384", "--aov", "id"],
+            At::CommandLine,
+            &["16384 × 16384 pixels, 6 float channels and a preview", "9.0 GiB", "36 bytes per pixel", "at most 8 GiB"],
+        ),
+        c(
+            &["--res", "16384x16384", "--heatmap", "/nonexistent/h.png"],
+            At::CommandLine,
+            &["7 float channels, a heat map and a preview", "56 bytes per pixel"],
+        ),
         c(&["--spp", "4294967295"], At::File, &["--spp 4294967295: render.spp", "at most 65536"]),
         // A `--set` of the same key wins over the flag, and is the one named.
         c(&["--res", "64x64", "--set", "render.width=40000"], At::File, &["--set render.width=40000", "at most 32768"]),
@@ -806,6 +826,13 @@ fn merge_and_diff_refuse_headers_larger_than_render_allows() {
     patch_box(&mut b, "dataWindow", [0, 0, 19_999, 19_999]);
     patch_box(&mut b, "displayWindow", [0, 0, 19_999, 19_999]);
     cases.push(("data.exr", b, "data window is 20000 × 20000"));
+    // 16384² pixels (within the pixel limit) of 9 channels: 11 GiB, over the frame
+    // memory budget (issue 14, item 9).
+    assert!(s.staa(&["render", "scene.toml", "-o", "aovs.exr", "--aov", "motion,id,coverage", "--quiet"]).status.success());
+    let mut b = std::fs::read(s.path("aovs.exr")).unwrap();
+    patch_box(&mut b, "dataWindow", [0, 0, 16_383, 16_383]);
+    patch_box(&mut b, "displayWindow", [0, 0, 16_383, 16_383]);
+    cases.push(("channels.exr", b, "9 channels of 16384 × 16384 pixels would take 11.0 GiB"));
     let mut failures = Vec::new();
     for (name, bytes, words) in &cases {
         std::fs::write(s.path(name), bytes).unwrap();
@@ -820,6 +847,64 @@ fn merge_and_diff_refuse_headers_larger_than_render_allows() {
     }
     assert!(!s.path("m.exr").exists());
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+// ---------------------------------------------------------------------------
+// The frame's memory (issue 14, item 9): refused before it is allocated.
+
+/// Runs `staa render ARGS` in `dir` with its address space limited to `kib` KiB
+/// (`ulimit -v`), so that an allocation the size of the frame would fail.
+fn render_limited(dir: &Path, kib: u64, args: &[&str]) -> Output {
+    Command::new("sh")
+        .current_dir(dir)
+        .arg("-c")
+        .arg(format!("ulimit -v {kib} && exec \"$0\" render \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_staa"))
+        .args(args)
+        .output()
+        .expect("run sh")
+}
+
+#[test]
+fn a_frame_over_the_memory_budget_is_refused_before_it_is_allocated() {
+    let s = Scratch::new();
+    // 3 GiB of address space: enough for a small render (checked first, so that the
+    // limit itself cannot be why the refusal below passes), far from the frame.
+    let limit = 3 << 20;
+    let ok = render_limited(s.dir.path(), limit, &["scene.toml", "-o", "small.exr", "--quiet", "--threads", "2"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    // 16384² pixels with every AOV but error and a preview: 35 channels, 152 bytes
+    // per pixel, 38 GiB. Without the check the allocation would abort (exit 134).
+    let args = [
+        "scene.toml",
+        "--res",
+        "16384x16384",
+        "--aov",
+        "motion,id,coverage,samples,cryptomatte,cryptomatte_material",
+        "-o",
+        "big.exr",
+        "--preview",
+        "big.png",
+        "--quiet",
+        "--threads",
+        "2",
+    ];
+    let o = render_limited(s.dir.path(), limit, &args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("staa: error: 16384 × 16384 pixels, 35 float channels and a preview: 38.0 GiB")
+            && err.contains("152 bytes per pixel")
+            && err.contains("at most 8 GiB"),
+        "{err}"
+    );
+    assert!(!s.path("big.exr").exists() && !s.path("big.png").exists());
+    // The budget counts what is rendered: a crop of the same frame fits, and renders
+    // within the same limit.
+    let crop = [&args[..10], &["--crop", "0,0,64,64"], &args[10..]].concat();
+    let o = render_limited(s.dir.path(), limit, &crop);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(s.path("big.exr").exists());
 }
 
 // ---------------------------------------------------------------------------

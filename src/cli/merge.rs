@@ -39,16 +39,17 @@ pub(super) fn run(args: &MergeArgs) -> Result<()> {
         parts.push((path.clone(), im));
     }
     let merged = output::merge_crops(&parts)?;
+    let (width, height) = (merged.width, merged.height);
     let mut set = OutputSet::new();
-    set.stage_exr(&out.target, &merged)?;
+    set.stage_exr(&out.target, merged)?;
     set.commit()?;
     if !args.quiet {
         super::note(&format!(
             "staa: merged {} crops into {} ({}x{}) in {:.2} s",
             parts.len(),
             args.output.display(),
-            merged.width,
-            merged.height,
+            width,
+            height,
             start.elapsed().as_secs_f64()
         ));
     }

@@ -18,7 +18,7 @@ use staa::accel;
 use staa::output::{self, AttrValue, Channel, Image, OutputSet, Window};
 use staa::render::film::Rect;
 use staa::render::{self, Channel as FrameChannel, RenderOptions, RenderOutput};
-use staa::scene::{AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
+use staa::scene::{settings, AccelKind, Aov, Method, Overrides, Scene, SceneDescription};
 use staa::{Error, Result};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
@@ -388,7 +388,7 @@ impl Job<'_> {
             progress: Some(Box::new(move |done, total| progress.update(index, done, total))),
             frame: frame.filter(|_| self.framed),
         };
-        let out = match render::render(&scene, accel.as_ref(), &opts) {
+        let mut out = match render::render(&scene, accel.as_ref(), &opts) {
             Ok(out) => out,
             Err(Error::Aborted(m)) => return Err(self.aborted(m, index)),
             Err(e) => return Err(e),
@@ -397,7 +397,10 @@ impl Job<'_> {
         // Every output to its temporary first, then all renamed into place: a
         // failure leaves none of this frame's files.
         let t = Instant::now();
-        let mut image = to_image(&scene, accel.name(), &out, frame);
+        let measured = self.reference.as_ref().map(|r| measured_rmse(&out.frame, &r.2));
+        // The frame's channels move into the image, and from it into the EXR
+        // encoder: the pixels are in memory once (settings::frame_bytes).
+        let mut image = to_image(&scene, accel.name(), &mut out, frame);
         for layer in render::CryptoLayer::list(&scene, aovs) {
             let attrs = output::cryptomatte::header_attributes(layer.type_name, &layer.manifest);
             image.attributes.extend(attrs.into_iter().map(|(k, v)| (k, AttrValue::Text(v))));
@@ -411,13 +414,12 @@ impl Job<'_> {
             let counts = [FrameChannel::SamplesVisibility, FrameChannel::SamplesShading].map(FrameChannel::name);
             image.channels.retain(|c| !counts.contains(&c.name.as_str()));
         }
-        set.stage_exr(&outs.exr.target, &image)?;
         if let Some(p) = &outs.preview {
             set.stage_png_preview(&p.target, &image)?;
         }
+        set.stage_exr(&outs.exr.target, image)?;
         let write_seconds = t.elapsed().as_secs_f64();
         if let Some(st) = &outs.stats {
-            let measured = self.reference.as_ref().map(|r| measured_rmse(&out.frame, &r.2));
             let json = stats_json(&scene, accel.as_ref(), &out, frame, measured, wall.elapsed().as_secs_f64(), load_seconds, accel_seconds, write_seconds);
             set.stage_text(&st.target, &json)?;
         }
@@ -441,6 +443,27 @@ impl Job<'_> {
         }
         Ok(())
     }
+}
+
+/// The frame's memory with every channel the command asks for (the scene's AOVs,
+/// `--aov`, the sample counts `--heatmap` needs) and its side outputs, before
+/// anything is rendered (`settings::frame_bytes`).
+fn check_frame_memory(args: &RenderArgs, d: &SceneDescription, crop: Option<Rect>) -> Result<()> {
+    let (s, o) = (d.settings(), d.outputs());
+    let mut aovs = o.aovs;
+    for &a in &args.aov {
+        aovs.add(a.into());
+    }
+    if args.heatmap.is_some() {
+        aovs.samples = true;
+    }
+    let (what, pixels) = match crop {
+        Some(c) => (format!("the {} × {} crop", c.width(), c.height()), c.area() as u64),
+        None => (format!("{} × {} pixels", s.width, s.height), s.width as u64 * s.height as u64),
+    };
+    let channels = FrameChannel::count(aovs, o.cryptomatte_ranks);
+    settings::check_frame_bytes(&what, pixels, channels, args.heatmap.is_some(), args.preview.is_some())
+        .map_err(Error::invalid)
 }
 
 /// `--reference`: an EXR with R, G, B, as `(width, height, rgb interleaved)`.
@@ -565,6 +588,10 @@ pub(super) fn run(args: &RenderArgs) -> Result<()> {
         description = Some(SceneDescription::load(&args.scene, &overrides)?);
     }
 
+    if let Some(d) = &description {
+        check_frame_memory(args, d, crop)?;
+    }
+
     // Every output of every frame checked before anything is rendered: each can
     // take a file, none is an input (the scene file, the OBJ and PNG files it
     // read), no two are one file.
@@ -652,8 +679,11 @@ fn heatmap_values(image: &Image) -> Result<(Vec<f32>, usize, usize)> {
     Ok((values, width, h))
 }
 
-fn to_image(scene: &Scene, accel_name: &str, out: &RenderOutput, frame: Option<u32>) -> Image {
+/// The EXR image of a render: its header attributes, and the frame's channels,
+/// taken out of `out` (not copied).
+fn to_image(scene: &Scene, accel_name: &str, out: &mut RenderOutput, frame: Option<u32>) -> Image {
     let s = &scene.settings;
+    let channels = std::mem::take(&mut out.frame.channels);
     let f = &out.frame;
     let mut attributes = vec![
         ("staa.method".into(), AttrValue::Text(s.method.name().into())),
@@ -675,7 +705,7 @@ fn to_image(scene: &Scene, accel_name: &str, out: &RenderOutput, frame: Option<u
     Image {
         width: f.width() as usize,
         height: f.height() as usize,
-        channels: f.channels.iter().map(|(n, d)| Channel { name: n.clone(), data: d.clone() }).collect(),
+        channels: channels.into_iter().map(|(name, data)| Channel { name, data }).collect(),
         attributes,
         origin: (window.x, window.y),
         display: (window != full).then_some(full),

@@ -42,7 +42,7 @@ use ::exr::prelude::{
 use super::atomic::WriteSeek;
 use super::image::{AttrValue, Channel, Image, Window};
 use super::target::{write_one, OutputSet, Target};
-use crate::scene::settings::{MAX_PIXELS, MAX_RESOLUTION};
+use crate::scene::settings::{frame_bytes, MAX_FRAME_BYTES, MAX_PIXELS, MAX_RESOLUTION};
 use crate::{Error, Result};
 
 /// The encoding every staa EXR uses (see the module documentation).
@@ -70,19 +70,22 @@ fn untext(t: &ExrText) -> String {
 /// [`Error::Internal`] for an image that breaks [`Image::validate`], a reserved
 /// attribute name, or an encoder failure.
 pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
-    write_one(path, |w| encode_exr(image, path, w))
+    write_one(path, |w| encode_exr(image.clone(), path, w))
 }
 
 impl OutputSet {
-    /// Stages `image` as an OpenEXR file at `target` (see [`write_exr`]).
-    pub fn stage_exr(&mut self, target: &Target, image: &Image) -> Result<()> {
+    /// Stages `image` as an OpenEXR file at `target` (see [`write_exr`]). The
+    /// image is consumed: its channels become the encoder's without a copy (the
+    /// pixels are in memory once while the file is written).
+    pub fn stage_exr(&mut self, target: &Target, image: Image) -> Result<()> {
         let shown = target.shown().to_path_buf();
         self.stage(target, |w| encode_exr(image, &shown, w))
     }
 }
 
-/// Encodes `image` into `w`; `path` names the output in messages.
-fn encode_exr(image: &Image, path: &Path, w: &mut dyn WriteSeek) -> Result<()> {
+/// Encodes `image` into `w`; `path` names the output in messages. The channels
+/// move into the encoder (no copy of the pixels).
+fn encode_exr(image: Image, path: &Path, w: &mut dyn WriteSeek) -> Result<()> {
     image.validate()?;
     if image.channels.is_empty() {
         return Err(Error::Internal(format!(
@@ -111,21 +114,22 @@ fn encode_exr(image: &Image, path: &Path, w: &mut dyn WriteSeek) -> Result<()> {
         attributes.other.insert(text(name), value);
     }
 
+    let display = image.display_window();
+    let (width, height) = (image.width, image.height);
     let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = image
         .channels
-        .iter()
-        .map(|c| AnyChannel::new(text(&c.name), FlatSamples::F32(c.data.clone())))
+        .into_iter()
+        .map(|c| AnyChannel::new(text(&c.name), FlatSamples::F32(c.data)))
         .collect();
     // `sort` orders channels by name, as the file format requires.
     let layer = Layer::new(
-        Vec2(image.width, image.height),
+        Vec2(width, height),
         attributes,
         ENCODING,
         AnyChannels::sort(channels),
     );
     // For a full frame this is what `ExrImage::from_layer` does: the display window
     // is the data window.
-    let display = image.display_window();
     let exr_image = ExrImage::new(
         ImageAttributes::new(IntegerBounds::new(
             Vec2(display.x, display.y),
@@ -240,15 +244,11 @@ pub fn read_exr(path: &Path) -> Result<Image> {
     Ok(image)
 }
 
-/// Most channels a staa render writes (R, G, B, A, Z and every AOV): with
-/// [`MAX_PIXELS`], the most pixel memory [`read_exr`] allocates.
-pub const MAX_READ_CHANNELS: u64 = 12;
-
 /// Refuses a header whose data or display window exceeds `staa render`'s limits
 /// ([`MAX_RESOLUTION`] per side, [`MAX_PIXELS`] in all) or whose channels would
-/// take more memory than the largest render's ([`MAX_READ_CHANNELS`] float
-/// channels of [`MAX_PIXELS`]): a crafted header must not make `merge` or `diff`
-/// allocate what it claims.
+/// take more memory than a render's frame may ([`MAX_FRAME_BYTES`], by
+/// [`frame_bytes`]): a crafted header must not make `merge` or `diff` allocate
+/// what it claims.
 fn check_size(path: &Path, meta: &::exr::meta::MetaData) -> Result<()> {
     for h in meta.headers.iter() {
         let dw = h.shared_attributes.display_window;
@@ -266,17 +266,18 @@ fn check_size(path: &Path, meta: &::exr::meta::MetaData) -> Result<()> {
             }
         }
         let (w, hh) = (h.layer_size.0 as u64, h.layer_size.1 as u64);
-        let bytes = h.channels.list.len() as u64 * w * hh * 4;
-        if bytes > MAX_READ_CHANNELS * MAX_PIXELS * 4 {
+        let channels = h.channels.list.len() as u64;
+        let bytes = frame_bytes(w * hh, channels, false, false);
+        if bytes > MAX_FRAME_BYTES {
+            let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
             return Err(Error::invalid_at(
                 path,
                 None,
                 format!(
-                    "its {} channels of {w} × {hh} pixels would take {:.1} GiB; staa reads at most {:.0} GiB of pixels \
-                     ({MAX_READ_CHANNELS} float channels of {MAX_PIXELS} pixels, the largest image staa render writes)",
-                    h.channels.list.len(),
-                    bytes as f64 / (1u64 << 30) as f64,
-                    (MAX_READ_CHANNELS * MAX_PIXELS * 4) as f64 / (1u64 << 30) as f64
+                    "its {channels} channels of {w} × {hh} pixels would take {:.1} GiB; staa reads images of at most \
+                     {:.0} GiB of pixels (the frame memory budget, one of the limits of staa render)",
+                    gib(bytes),
+                    gib(MAX_FRAME_BYTES)
                 ),
             ));
         }

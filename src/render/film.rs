@@ -266,6 +266,14 @@ impl Channel {
         c
     }
 
+    /// How many float channels a frame with `aovs` has: [`Channel::list`]'s and
+    /// those of each Cryptomatte layer with `ranks` ranks (what [`crate::render`]
+    /// allocates, for the memory check before it does).
+    pub fn count(aovs: Aovs, ranks: usize) -> u64 {
+        let layers = aovs.cryptomatte as u64 + aovs.cryptomatte_material as u64;
+        Channel::list(aovs).len() as u64 + layers * 4 * ranks.div_ceil(2) as u64
+    }
+
     /// The EXR channel name (dotted names are layers of one part).
     pub fn name(self) -> &'static str {
         match self {

@@ -207,6 +207,17 @@ pub fn run_tiles<S: RegionSampler>(scene: &Scene, sampler: &S, opts: &RenderOpti
     let channels = Channel::list(opts.aovs);
     let layers = Layer::list(scene, opts.aovs);
     let npix = window.area();
+    // The frame's memory, before it is allocated (the CLI checks earlier, with its
+    // side outputs; this is the check for every caller).
+    let count = channels.len() as u64 + layers.iter().map(|l| l.channel_names().len() as u64).sum::<u64>();
+    crate::scene::settings::check_frame_bytes(
+        &format!("{} × {} pixels", window.width(), window.height()),
+        npix as u64,
+        count,
+        false,
+        false,
+    )
+    .map_err(Error::invalid)?;
     let frame = Mutex::new(Frame {
         window,
         full_width: s.width,

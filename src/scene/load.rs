@@ -40,8 +40,12 @@ use std::sync::Arc;
 
 /// Largest `motion_segments` (Embree takes at most [`MAX_TIME_STEPS`] keys).
 pub const MAX_SEGMENTS: u32 = MAX_TIME_STEPS as u32 - 1;
-/// Largest scene file read, in bytes (the geometry lives in OBJ files).
-pub const MAX_SCENE_BYTES: u64 = 256 << 20;
+/// Largest scene file read, in bytes (the geometry lives in OBJ files). Parsing
+/// TOML takes about 50 to 80 bytes of memory per input byte (the `toml` crate
+/// lexes the whole text into tokens and events before it builds the document),
+/// loading small objects up to about 105 (`benches/memory.sh parse`): a scene file
+/// at this limit peaks near 3.5 GB.
+pub const MAX_SCENE_BYTES: u64 = 32 << 20;
 pub(super) const GIB: f64 = (1u64 << 30) as f64;
 
 /// What the command line puts over the scene file. The typed flags are set on the
@@ -354,7 +358,11 @@ impl SceneDescription {
             return Err(Error::invalid_at(
                 path,
                 None,
-                format!("the scene file is larger than {} MiB: is it a scene?", MAX_SCENE_BYTES >> 20),
+                format!(
+                    "the scene file is larger than {} MiB, the most staa reads (reading TOML takes up to about \
+                     100 bytes of memory per byte of text): put large geometry in OBJ or glTF files",
+                    MAX_SCENE_BYTES >> 20
+                ),
             ));
         };
         let text = String::from_utf8(bytes).map_err(|e| {
@@ -435,6 +443,17 @@ impl SceneDescription {
             None => Vec3::ZERO,
         };
         let mut outputs = load_outputs(&ld, &doc.output)?;
+        // The frame with the scene's own AOVs (the command line's are checked
+        // before rendering): refused at `[output] aovs`.
+        let channels = crate::render::Channel::count(outputs.aovs, outputs.cryptomatte_ranks);
+        super::settings::check_frame_bytes(
+            &format!("{} × {} pixels", settings.width, settings.height),
+            settings.width as u64 * settings.height as u64,
+            channels,
+            false,
+            false,
+        )
+        .map_err(|m| ld.err(&root.key("output").key("aovs"), m))?;
         outputs.material_names = objects.iter().map(|o| o.material_name().to_string()).collect();
         let frame = doc.render.frame.map_or(0.0, |n| n.0);
         Ok(SceneDescription {

@@ -17,9 +17,59 @@ pub const MAX_PIXELS: u64 = 1 << 28;
 /// Largest per-pixel sample count (`spp`, `visibility_samples`, `shading_samples`)
 /// and largest adaptive budget (`visibility_adaptive`, `shading_adaptive`).
 pub const MAX_SAMPLES: u32 = 1 << 16;
-/// Bytes per pixel of the frame's five float channels (R, G, B, A, Z): the least an
-/// image needs, quoted when a resolution is refused.
-pub const FRAME_BYTES_PER_PIXEL: u64 = 5 * 4;
+/// The channels every render has (R, G, B, A, Z).
+pub const DEFAULT_CHANNELS: u64 = 5;
+/// Bytes per pixel of a render's frame beyond its float channels: the EXR
+/// encoder's and the tiles' working memory. `benches/memory.sh frame` measured
+/// 0 to 8 (peak RSS at 2048² less 1024², per pixel: 20.0 and 21.1 bytes with the
+/// 5 default channels, 152.0 and 148.4 with every AOV, 36 channels, for the
+/// analytic and stochastic methods).
+pub const FRAME_SLACK_BYTES_PER_PIXEL: u64 = 8;
+/// Bytes per pixel of the frame that `--heatmap` adds (beyond its two sample-count
+/// channels): the two counts scaled, side by side, and its 8-bit PNG rows.
+pub const HEATMAP_BYTES_PER_PIXEL: u64 = 16;
+/// Bytes per pixel of the frame that `--preview` adds: its 8-bit sRGB rows.
+pub const PREVIEW_BYTES_PER_PIXEL: u64 = 4;
+/// The memory budget of a frame's pixels ([`frame_bytes`]): 2²⁸ pixels with the
+/// default channels fit (7 GiB), an 8K UHD frame (7680 × 4320) with every AOV and
+/// both Cryptomatte layers at the default ranks too (5 GiB). Refused before
+/// anything is allocated; EXR files `merge` and `diff` read are held to it too.
+pub const MAX_FRAME_BYTES: u64 = 8 << 30;
+
+/// The memory a frame of `pixels` pixels with `channels` float channels takes
+/// while it is rendered and written (the channels are in memory once: the frame's
+/// channels move into the EXR encoder), with the working memory of a heat map and a
+/// preview where asked for. Saturates instead of overflowing.
+pub fn frame_bytes(pixels: u64, channels: u64, heatmap: bool, preview: bool) -> u64 {
+    let per_pixel = channels
+        .saturating_mul(4)
+        .saturating_add(FRAME_SLACK_BYTES_PER_PIXEL)
+        .saturating_add(if heatmap { HEATMAP_BYTES_PER_PIXEL } else { 0 })
+        .saturating_add(if preview { PREVIEW_BYTES_PER_PIXEL } else { 0 });
+    pixels.saturating_mul(per_pixel)
+}
+
+/// Refuses a frame over [`MAX_FRAME_BYTES`]: `what` names the frame in the
+/// message (`"2048 × 2048 pixels"`), `channels` its float channels.
+pub fn check_frame_bytes(what: &str, pixels: u64, channels: u64, heatmap: bool, preview: bool) -> std::result::Result<(), String> {
+    let bytes = frame_bytes(pixels, channels, heatmap, preview);
+    if bytes <= MAX_FRAME_BYTES {
+        return Ok(());
+    }
+    let extra = match (heatmap, preview) {
+        (true, true) => ", a heat map and a preview",
+        (true, false) => " and a heat map",
+        (false, true) => " and a preview",
+        (false, false) => "",
+    };
+    Err(format!(
+        "{what}, {channels} float channels{extra}: {:.1} GiB for the frame ({} bytes per pixel); a frame may \
+         take at most {:.0} GiB (fewer pixels, a --crop, or fewer AOVs)",
+        bytes as f64 / GIB,
+        bytes / pixels.max(1),
+        MAX_FRAME_BYTES as f64 / GIB
+    ))
+}
 /// The least memory one reconstructed sample takes (`render::film::Sample`: film
 /// position, RGB, alpha, depth, id, motion).
 pub const SAMPLE_BYTES: u64 = 40;
@@ -453,30 +503,34 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
     let d = RenderSettings::default();
     let width = ld.positive(r.width, d.width, &path.key("width"))?;
     let height = ld.positive(r.height, d.height, &path.key("height"))?;
-    let frame_gib = |w: u32, h: u32| w as f64 * h as f64 * FRAME_BYTES_PER_PIXEL as f64 / GIB;
+    let frame_gib = |w: u32, h: u32| frame_bytes(w as u64 * h as u64, DEFAULT_CHANNELS, false, false) as f64 / GIB;
+    let least = frame_bytes(1, DEFAULT_CHANNELS, false, false);
     for (v, k) in [(width, "width"), (height, "height")] {
         if v > MAX_RESOLUTION {
             return Err(ld.err(
                 &path.key(k),
                 format!(
                     "{v} pixels: at most {MAX_RESOLUTION} per side ({width} × {height} would need {:.1} GiB \
-                     for the frame's 5 float channels alone)",
+                     for the frame with the 5 default channels alone, {least} bytes per pixel)",
                     frame_gib(width, height)
                 ),
             ));
         }
     }
     let pixels = width as u64 * height as u64;
+    let key = path.key(if r.height.is_some() { "height" } else { "width" });
     if pixels > MAX_PIXELS {
         return Err(ld.err(
-            &path.key(if r.height.is_some() { "height" } else { "width" }),
+            &key,
             format!(
-                "{width} × {height} = {pixels} pixels would need {:.1} GiB for the frame's 5 float channels \
-                 alone; at most {MAX_PIXELS} pixels",
+                "{width} × {height} = {pixels} pixels would need {:.1} GiB for the frame with the 5 default \
+                 channels alone ({least} bytes per pixel); at most {MAX_PIXELS} pixels",
                 frame_gib(width, height)
             ),
         ));
     }
+    check_frame_bytes(&format!("{width} × {height} pixels"), pixels, DEFAULT_CHANNELS, false, false)
+        .map_err(|m| ld.err(&key, m))?;
     let count = |v: Option<u32>, default: u32, min: u32, max: u32, k: &str| -> Result<u32> {
         match v {
             Some(v) if v < min => Err(ld.err(&path.key(k), format!("must be at least {min}"))),
