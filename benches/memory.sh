@@ -4,7 +4,7 @@
 #
 #   benches/memory.sh [parse|frame|all] [--out DIR] [--no-build]
 #
-# parse: generates scene files of about 8 MB (and 32 MB) that stress the parser in
+# parse: generates scene files of about 8 and 31 MiB that stress the parser in
 #   different ways (many small objects, one long array of numbers, comment lines,
 #   many objects with an unknown key at the end) and prints the peak RSS of
 #   `staa render` on each (`/usr/bin/time -f %M`), the peak of an empty scene and
@@ -13,7 +13,8 @@
 #   1024² and 2048², per method, with the default channels and with every AOV
 #   (motion, id, coverage, samples, both Cryptomatte layers; error with the
 #   analytic method's target-error mode), and prints the peak RSS difference
-#   divided by the pixel difference: the bytes each pixel of the frame costs.
+#   divided by the pixel difference: the bytes each pixel of the frame costs; and
+#   with the default channels, --heatmap and --preview.
 #
 # A measurement, not a test: it fails only when a step fails, never on the numbers.
 set -euo pipefail
@@ -82,7 +83,8 @@ if [ "$what" = parse ] || [ "$what" = all ]; then
     base=$(peak "$out/empty.toml" -o "$out/o.exr")
     echo "parse: empty scene peak ${base} KiB"
     printf '| input | bytes | peak RSS (MiB) | bytes of peak per input byte (above the empty scene) |\n| --- | --- | --- | --- |\n'
-    for mb in 8 32; do
+    # 8 MiB, and 31 MiB: just under the 32 MiB limit (MAX_SCENE_BYTES).
+    for mb in 8 31; do
         for kind in objects zeros comments unknown; do
             f="$out/$kind-$mb.toml"
             gen "$kind" $((mb << 20)) "$f"
@@ -93,6 +95,12 @@ if [ "$what" = parse ] || [ "$what" = all ]; then
             rm -f "$f"
         done
     done
+    # Over the limit: refused after reading 32 MiB + 1 byte, nothing parsed.
+    f="$out/over.toml"
+    gen comments $((33 << 20)) "$f"
+    kib=$(peak "$f" -o "$out/o.exr")
+    awk -v s="$(stat -c %s "$f")" -v p="$kib" 'BEGIN { printf "| comments, over the limit (refused) | %d | %.0f | |\n", s, p / 1024 }'
+    rm -f "$f"
 fi
 
 if [ "$what" = frame ] || [ "$what" = all ]; then
@@ -121,9 +129,13 @@ EOF
     all=motion,id,coverage,samples,cryptomatte,cryptomatte_material
     printf '| method | channels | peak 1024² (MiB) | peak 2048² (MiB) | bytes per pixel |\n| --- | --- | --- | --- | --- |\n'
     for method in analytic stochastic; do
-        for set in default all; do
+        for set in default all side; do
             extra=()
             label="R G B A Z"
+            if [ "$set" = side ]; then
+                extra=(--heatmap "$out/h.png" --preview "$out/p.png")
+                label="R G B A Z, --heatmap, --preview"
+            fi
             if [ "$set" = all ]; then
                 extra=(--aov "$all")
                 label="every AOV"

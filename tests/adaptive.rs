@@ -365,6 +365,31 @@ fn unrequested_aovs_cost_nothing() {
 }
 
 #[test]
+fn the_frame_memory_check_counts_the_channels_a_render_allocates() {
+    // `Channel::count` is what the frame budget (settings::frame_bytes) is computed
+    // from, before anything is allocated: it must be the channels a render has.
+    for ranks in ["1", "4", "7"] {
+        let o = [("render.width", "8"), ("render.height", "8"), ("output.cryptomatte_ranks", ranks)];
+        let s = paper("door_swing.toml", &o);
+        for bits in 0u32..64 {
+            let b = |i: u32| bits & (1 << i) != 0;
+            let aovs = Aovs {
+                motion: b(0),
+                id: b(1),
+                coverage: b(2),
+                samples: b(3),
+                cryptomatte: b(4),
+                cryptomatte_material: b(5),
+                ..Aovs::default()
+            };
+            let (f, _) = render_aovs(&s, aovs);
+            let want = render::Channel::count(aovs, s.outputs.cryptomatte_ranks);
+            assert_eq!(f.channels.len() as u64, want, "ranks {ranks}, {aovs:?}");
+        }
+    }
+}
+
+#[test]
 fn motion_vectors_follow_the_documented_convention() {
     // checker_fall moves down by 1.6 units = 1.6 / 4 · 64 = 25.6 pixels at 64²;
     // motion.Y is positive upwards, so -25.6; motion.X is 0.

@@ -251,8 +251,8 @@ fn file_cases() -> Vec<Case> {
 
 fn limit_cases() -> Vec<Case> {
     vec![
-        case("huge_resolution.toml", At::Marked, &["900000000 pixels", "23.5 GiB", "28 bytes per pixel", "at most 268435456"]),
-        case("side_too_large.toml", At::Marked, &["4294967295 pixels", "at most 32768", "112.0 GiB"]),
+        case("huge_resolution.toml", At::Marked, &["900000000 pixels", "26.8 GiB", "32 bytes per pixel", "at most 268435456"]),
+        case("side_too_large.toml", At::Marked, &["4294967295 pixels", "at most 32768", "128.0 GiB"]),
         case("huge_spp.toml", At::Marked, &["render.spp", "at most 65536"]),
         case("huge_adaptive.toml", At::Marked, &["render.visibility_adaptive", "at most 65536"]),
         case("huge_shading_samples.toml", At::Marked, &["render.shading_samples", "at most 65536"]),
@@ -262,7 +262,7 @@ fn limit_cases() -> Vec<Case> {
         case(
             "frame_budget.toml",
             At::Marked,
-            &["output.aovs", "8192 × 8192 pixels, 35 float channels", "148 bytes per pixel", "at most 8 GiB"],
+            &["output.aovs", "8192 × 8192 pixels, 35 float channels", "152 bytes per pixel", "at most 8 GiB"],
         ),
         case("tile_memory.toml", At::Marked, &["65536 samples per pixel", "512 × 512", "640.0 GiB", "tile_size"]),
         case("huge_sphere.toml", At::Marked, &["10000200001 vertices", "GiB", "at most 4194304"]),
@@ -283,17 +283,17 @@ fn command_line_cases() -> Vec<Case> {
         c(&["--res", "100000x100000"], At::File, &["--res 100000x100000: render.width", "at most 32768", "GiB"]),
         c(&["--res", "30000x30000"], At::File, &["--res 30000x30000: render.height", "GiB"]),
         // The frame with the command line's AOVs and side outputs (issue 14, item 9):
-        // 16384² pixels fit with the default channels and a preview (8 GiB), not
-        // with `id` too (`render` here always asks for a preview).
+        // 16384² pixels fit with the default channels (8 GiB), not with `id` and
+        // a preview (`render` here always asks for a preview).
         c(
             &["--res", "16384x16384", "--aov", "id"],
             At::CommandLine,
-            &["16384 × 16384 pixels, 6 float channels and a preview", "9.0 GiB", "36 bytes per pixel", "at most 8 GiB"],
+            &["16384 × 16384 pixels, 6 float channels and a preview", "10.0 GiB", "40 bytes per pixel", "at most 8 GiB"],
         ),
         c(
             &["--res", "16384x16384", "--heatmap", "/nonexistent/h.png"],
             At::CommandLine,
-            &["7 float channels, a heat map and a preview", "56 bytes per pixel"],
+            &["7 float channels, a heat map and a preview", "60 bytes per pixel"],
         ),
         c(&["--spp", "4294967295"], At::File, &["--spp 4294967295: render.spp", "at most 65536"]),
         // A `--set` of the same key wins over the flag, and is the one named.
@@ -826,13 +826,13 @@ fn merge_and_diff_refuse_headers_larger_than_render_allows() {
     patch_box(&mut b, "dataWindow", [0, 0, 19_999, 19_999]);
     patch_box(&mut b, "displayWindow", [0, 0, 19_999, 19_999]);
     cases.push(("data.exr", b, "data window is 20000 × 20000"));
-    // 16384² pixels (within the pixel limit) of 9 channels: 11 GiB, over the frame
+    // 16384² pixels (within the pixel limit) of 9 channels: 12 GiB, over the frame
     // memory budget (issue 14, item 9).
     assert!(s.staa(&["render", "scene.toml", "-o", "aovs.exr", "--aov", "motion,id,coverage", "--quiet"]).status.success());
     let mut b = std::fs::read(s.path("aovs.exr")).unwrap();
     patch_box(&mut b, "dataWindow", [0, 0, 16_383, 16_383]);
     patch_box(&mut b, "displayWindow", [0, 0, 16_383, 16_383]);
-    cases.push(("channels.exr", b, "9 channels of 16384 × 16384 pixels would take 11.0 GiB"));
+    cases.push(("channels.exr", b, "9 channels of 16384 × 16384 pixels would take 12.0 GiB"));
     let mut failures = Vec::new();
     for (name, bytes, words) in &cases {
         std::fs::write(s.path(name), bytes).unwrap();
@@ -873,8 +873,8 @@ fn a_frame_over_the_memory_budget_is_refused_before_it_is_allocated() {
     let limit = 3 << 20;
     let ok = render_limited(s.dir.path(), limit, &["scene.toml", "-o", "small.exr", "--quiet", "--threads", "2"]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
-    // 16384² pixels with every AOV but error and a preview: 35 channels, 152 bytes
-    // per pixel, 38 GiB. Without the check the allocation would abort (exit 134).
+    // 16384² pixels with every AOV but error and a preview: 35 channels, 156 bytes
+    // per pixel, 39 GiB. Without the check the allocation would abort (exit 134).
     let args = [
         "scene.toml",
         "--res",
@@ -893,8 +893,8 @@ fn a_frame_over_the_memory_budget_is_refused_before_it_is_allocated() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.starts_with("staa: error: 16384 × 16384 pixels, 35 float channels and a preview: 38.0 GiB")
-            && err.contains("152 bytes per pixel")
+        err.starts_with("staa: error: 16384 × 16384 pixels, 35 float channels and a preview: 39.0 GiB")
+            && err.contains("156 bytes per pixel")
             && err.contains("at most 8 GiB"),
         "{err}"
     );

@@ -20,20 +20,21 @@ pub const MAX_SAMPLES: u32 = 1 << 16;
 /// The channels every render has (R, G, B, A, Z).
 pub const DEFAULT_CHANNELS: u64 = 5;
 /// Bytes per pixel of a render's frame beyond its float channels: the EXR
-/// encoder's and the tiles' working memory. `benches/memory.sh frame` measured
-/// 0 to 8 (peak RSS at 2048² less 1024², per pixel: 20.0 and 21.1 bytes with the
-/// 5 default channels, 152.0 and 148.4 with every AOV, 36 channels, for the
-/// analytic and stochastic methods).
-pub const FRAME_SLACK_BYTES_PER_PIXEL: u64 = 8;
+/// encoder's working memory, with a margin. `benches/memory.sh frame` measured 0
+/// to 10 (peak RSS at 2048² less 1024², per pixel: 20.0 to 21.1 bytes with the 5
+/// default channels, 148.4 to 153.7 with every AOV, 36 channels, analytic and
+/// stochastic).
+pub const FRAME_SLACK_BYTES_PER_PIXEL: u64 = 12;
 /// Bytes per pixel of the frame that `--heatmap` adds (beyond its two sample-count
 /// channels): the two counts scaled, side by side, and its 8-bit PNG rows.
 pub const HEATMAP_BYTES_PER_PIXEL: u64 = 16;
 /// Bytes per pixel of the frame that `--preview` adds: its 8-bit sRGB rows.
 pub const PREVIEW_BYTES_PER_PIXEL: u64 = 4;
-/// The memory budget of a frame's pixels ([`frame_bytes`]): 2²⁸ pixels with the
-/// default channels fit (7 GiB), an 8K UHD frame (7680 × 4320) with every AOV and
-/// both Cryptomatte layers at the default ranks too (5 GiB). Refused before
-/// anything is allocated; EXR files `merge` and `diff` read are held to it too.
+/// The memory budget of a frame's pixels ([`frame_bytes`]): [`MAX_PIXELS`] with
+/// the default channels fit (8 GiB), an 8K UHD frame (7680 × 4320) with every AOV
+/// and both Cryptomatte layers at the default ranks too (5 GiB); a larger frame is
+/// rendered in crops (`--crop`, `staa merge`). Refused before anything is
+/// allocated; EXR files `merge` and `diff` read are held to it too.
 pub const MAX_FRAME_BYTES: u64 = 8 << 30;
 
 /// The memory a frame of `pixels` pixels with `channels` float channels takes
