@@ -866,6 +866,26 @@ fn render_limited(dir: &Path, kib: u64, args: &[&str]) -> Output {
 }
 
 #[test]
+fn a_scene_file_over_the_size_limit_is_refused_before_it_is_parsed() {
+    // 32 MiB and one byte (issue 14, item 9): refused after reading, naming the
+    // limit. One comment line, so that reading it at the limit costs little.
+    let s = Scratch::new();
+    let limit = 32usize << 20;
+    let comment = |n: usize| "#".to_string() + &"x".repeat(n - 1);
+    std::fs::write(s.path("big.toml"), comment(limit + 1)).unwrap();
+    assert_eq!(std::fs::metadata(s.path("big.toml")).unwrap().len(), limit as u64 + 1);
+    let o = s.staa(&["render", "big.toml", "-o", "out.exr"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.starts_with("staa: error: big.toml: the scene file is larger than 32 MiB"), "{err}");
+    assert!(!s.path("out.exr").exists());
+    // At the limit it is read (and renders: comments are a valid scene).
+    std::fs::write(s.path("big.toml"), comment(limit)).unwrap();
+    let o = s.staa(&["render", "big.toml", "-o", "out.exr", "--res", "4x4", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
 fn a_frame_over_the_memory_budget_is_refused_before_it_is_allocated() {
     let s = Scratch::new();
     // 3 GiB of address space: enough for a small render (checked first, so that the
