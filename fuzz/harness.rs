@@ -133,7 +133,7 @@ pub fn split_load_input(data: &[u8]) -> LoadInput<'_> {
 fn referenced_files(doc: &SceneFile) -> Vec<String> {
     let mut out = Vec::new();
     let material = |m: &MaterialSpec, out: &mut Vec<String>| {
-        if let Some(AlbedoSpec::Texture(t)) = &m.albedo {
+        if let Some(AlbedoSpec::Texture(t, _)) = &m.albedo {
             out.push(t.clone());
         }
     };

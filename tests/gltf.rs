@@ -512,9 +512,10 @@ fn materials_as_plain_data_with_decoded_base_colour() {
     std::fs::create_dir(dir.path().join("tex")).unwrap();
     std::fs::write(dir.path().join("tex/grey.png"), png(1, 1, &[128, 128, 128, 255])).unwrap();
     b.push("images", json!({ "uri": "tex/grey.png" }));
-    b.push("samplers", json!({ "wrapS": 33071, "wrapT": 33648 }));
+    b.push("samplers", json!({ "wrapS": 33071, "wrapT": 33648, "magFilter": 9728 }));
+    b.push("samplers", json!({ "magFilter": 9729 }));
     b.push("textures", json!({ "source": 0, "sampler": 0 }));
-    b.push("textures", json!({ "source": 1 }));
+    b.push("textures", json!({ "source": 1, "sampler": 1 }));
     b.push("textures", json!({ "source": 2 }));
     b.uses_extension("KHR_materials_specular", false);
     b.uses_extension("KHR_texture_transform", false);
@@ -538,6 +539,10 @@ fn materials_as_plain_data_with_decoded_base_colour() {
     assert!((m.alpha_cutoff - 0.3).abs() < 1e-7);
     let t = m.base_color_texture.as_ref().unwrap();
     assert_eq!((t.texcoord, t.wrap_s, t.wrap_t), (1, Wrap::ClampToEdge, Wrap::MirroredRepeat));
+    // magFilter NEAREST is kept; LINEAR and no sampler are bilinear (staa's default).
+    assert!(t.nearest);
+    assert!(!a.materials()[1].base_color_texture.as_ref().unwrap().nearest);
+    assert!(!a.materials()[2].base_color_texture.as_ref().unwrap().nearest);
     assert_eq!((t.image.width, t.image.height), (2, 1));
     let texel = t.image.texels[0].map(|x| x as f64);
     // sRGB colour to linear, alpha as stored.

@@ -1,7 +1,7 @@
 //! Deforming OBJ meshes and textures load with the right keys and attributes.
 
 use glam::{Vec2, Vec3};
-use staa::scene::{load_scene, Albedo};
+use staa::scene::{load_scene, Albedo, TextureFilter};
 use staa::Error;
 use std::path::PathBuf;
 
@@ -95,7 +95,8 @@ fn textures_load_and_need_uvs() {
     .unwrap();
     let s = load_scene(&scene, &[]).unwrap();
     match &s.objects[0].material.albedo {
-        Albedo::Texture(t) => {
+        Albedo::Texture(t, filter) => {
+            assert_eq!(*filter, TextureFilter::Bilinear, "bilinear is the default");
             assert_eq!((t.width, t.height), (2, 2));
             assert_eq!(t.texels[0], Vec3::ONE);
             assert_eq!(t.texels[1], Vec3::ZERO);
@@ -113,4 +114,54 @@ fn textures_load_and_need_uvs() {
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn texture_filter_setting() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("tex.png"));
+    let scene = dir.path().join("s.toml");
+    let text = |albedo: &str| {
+        format!(
+            "[materials.t]\nalbedo = {albedo}\n\
+             [[objects]]\nshape = {{ quad = {{ size = [1, 1] }} }}\nmaterial = \"t\"\n"
+        )
+    };
+    let filter_of = |albedo: &str| {
+        std::fs::write(&scene, text(albedo)).unwrap();
+        load_scene(&scene, &[]).map(|s| match &s.objects[0].material.albedo {
+            Albedo::Texture(_, f) => *f,
+            other => panic!("{other:?}"),
+        })
+    };
+    assert_eq!(filter_of("{ texture = \"tex.png\", filter = \"nearest\" }").unwrap(), TextureFilter::Nearest);
+    assert_eq!(filter_of("{ filter = \"nearest\", texture = \"tex.png\" }").unwrap(), TextureFilter::Nearest);
+    assert_eq!(filter_of("{ texture = \"tex.png\", filter = \"bilinear\" }").unwrap(), TextureFilter::Bilinear);
+    // `--set` reaches it.
+    std::fs::write(&scene, text("{ texture = \"tex.png\" }")).unwrap();
+    let s = load_scene(&scene, &[("materials.t.albedo.filter".into(), "\"nearest\"".into())]).unwrap();
+    assert!(matches!(s.objects[0].material.albedo, Albedo::Texture(_, TextureFilter::Nearest)));
+    // Bad values and misplaced filters are errors at the albedo's line (2).
+    for (albedo, want) in [
+        ("{ texture = \"tex.png\", filter = \"trilinear\" }", "unknown variant `trilinear`"),
+        ("{ texture = \"tex.png\", filter = 1 }", "filter"),
+        ("{ checker = { cell = 1, even = 1, odd = 0 }, filter = \"nearest\" }", "a texture's setting"),
+        ("{ filter = \"nearest\" }", "takes `checker` or `texture`"),
+        ("{ texture = \"tex.png\", wrap = \"clamp\" }", "unknown variant `wrap`"),
+    ] {
+        match filter_of(albedo).unwrap_err() {
+            Error::Invalid { at: Some(at), message } => {
+                assert_eq!(at.line, Some(2), "{albedo}: {message}");
+                assert!(message.contains(want), "{albedo}: {message}");
+            }
+            other => panic!("{albedo}: {other:?}"),
+        }
+    }
+    // The filter is part of the scene's fingerprint (crops of different filters do not merge).
+    let fp = |albedo: &str| {
+        std::fs::write(&scene, text(albedo)).unwrap();
+        load_scene(&scene, &[]).unwrap().fingerprint()
+    };
+    assert_ne!(fp("{ texture = \"tex.png\", filter = \"nearest\" }"), fp("{ texture = \"tex.png\" }"));
+    assert_eq!(fp("{ texture = \"tex.png\", filter = \"bilinear\" }"), fp("{ texture = \"tex.png\" }"));
 }

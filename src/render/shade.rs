@@ -8,7 +8,7 @@
 use super::camera::Projection;
 use crate::accel::{Accel, Ray};
 use crate::geometry::triangle_at_f64;
-use crate::scene::{Albedo, LightKind, Material, Object, Rgb, Scene};
+use crate::scene::{Albedo, LightKind, Material, Object, Rgb, Scene, TextureFilter};
 use glam::{DVec3, Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -121,15 +121,52 @@ pub fn albedo(material: &Material, sp: &SurfacePoint) -> Rgb {
                 *odd
             }
         }
-        Albedo::Texture(tex) => {
-            if tex.width == 0 || tex.height == 0 {
-                return Rgb::ZERO;
-            }
-            let u = sp.uv.x - sp.uv.x.floor();
-            let v = sp.uv.y - sp.uv.y.floor();
-            let x = ((u * tex.width as f32) as u32).min(tex.width - 1);
-            let y = (((1.0 - v) * tex.height as f32) as u32).min(tex.height - 1);
-            tex.texels[(y * tex.width + x) as usize]
+        Albedo::Texture(tex, filter) => texture_lookup(tex, *filter, sp.uv),
+    }
+}
+
+/// The linear value of `tex` at texture coordinates `uv` (`v` up, row 0 of the
+/// image at the top), the image repeating in both directions.
+///
+/// With `u' = frac(u)`, `v' = frac(v)` the point is `(x, y) = (u' W, (1 − v') H)` in
+/// texel units; texel `(i, j)` covers `[i, i+1) × [j, j+1)`, its centre at
+/// `(i + ½, j + ½)`. [`TextureFilter::Nearest`] takes the texel the point is in;
+/// [`TextureFilter::Bilinear`] the four texels whose centres surround it, `i₀ =
+/// ⌊x − ½⌋` and `i₀ + 1` (each taken modulo `W`, so the taps repeat like the image)
+/// with weights `1 − f` and `f`, `f = x − ½ − i₀`, and the same in `y`. The
+/// texels are linear already (decoded from sRGB once), so the filter averages
+/// linear values. A coordinate that is not finite reads texel 0 with weight 1.
+pub fn texture_lookup(tex: &crate::scene::Texture, filter: TextureFilter, uv: Vec2) -> Rgb {
+    let (w, h) = (tex.width, tex.height);
+    if w == 0 || h == 0 || tex.texels.len() < w as usize * h as usize {
+        return Rgb::ZERO;
+    }
+    let u = uv.x - uv.x.floor();
+    let v = uv.y - uv.y.floor();
+    let texel = |x: u32, y: u32| tex.texels[y as usize * w as usize + x as usize];
+    match filter {
+        TextureFilter::Nearest => {
+            let x = ((u * w as f32) as u32).min(w - 1);
+            let y = (((1.0 - v) * h as f32) as u32).min(h - 1);
+            texel(x, y)
+        }
+        TextureFilter::Bilinear => {
+            // One axis: the two taps (repeating) and the weight of the second.
+            let axis = |s: f32, n: u32| -> (u32, u32, f32) {
+                let x = s * n as f32 - 0.5;
+                if !x.is_finite() {
+                    return (0, 0, 0.0);
+                }
+                let i0 = x.floor();
+                let f = (x - i0).clamp(0.0, 1.0);
+                let i0 = (i0 as i64).rem_euclid(n as i64) as u32;
+                (i0, if i0 + 1 == n { 0 } else { i0 + 1 }, f)
+            };
+            let (x0, x1, fx) = axis(u, w);
+            let (y0, y1, fy) = axis(1.0 - v, h);
+            let top = texel(x0, y0) * (1.0 - fx) + texel(x1, y0) * fx;
+            let bottom = texel(x0, y1) * (1.0 - fx) + texel(x1, y1) * fx;
+            top * (1.0 - fy) + bottom * fy
         }
     }
 }
@@ -507,6 +544,67 @@ mod tests {
         assert_eq!(albedo(m, &sp), Rgb::splat(0.2));
         sp.rest = Vec3::new(-0.7, -0.7, 0.0);
         assert_eq!(albedo(m, &sp), Rgb::splat(0.8));
+    }
+
+    /// A 4 × 2 grey texture whose texel `(i, j)` (column, row from the top) is
+    /// `i + 10 j`: bilinear interpolation reproduces that affine function exactly
+    /// between texel centres, `x − ½ + 10 (y − ½)` at texel coordinates `(x, y)`.
+    fn ramp() -> crate::scene::Texture {
+        crate::scene::Texture {
+            path: "ramp".into(),
+            width: 4,
+            height: 2,
+            texels: (0..2).flat_map(|j| (0..4).map(move |i| Vec3::splat((i + 10 * j) as f32))).collect(),
+        }
+    }
+
+    #[test]
+    fn bilinear_lookup_matches_hand_computed_values() {
+        let tex = ramp();
+        let at = |u: f32, v: f32| texture_lookup(&tex, TextureFilter::Bilinear, Vec2::new(u, v));
+        let close = |a: Rgb, want: f32| (a - Rgb::splat(want)).abs().max_element() < 1e-5;
+        // u = 0.4: x = 1.6, taps 1 and 2 with weights 0.9, 0.1; v = 0.3: y = 1.4, rows 0
+        // and 1 with weights 0.1, 0.9: 1.1 + 10 · 0.9.
+        assert!(close(at(0.4, 0.3), 10.1), "{}", at(0.4, 0.3));
+        // At a texel centre, that texel: (2.5, 0.5) is texel (2, 0).
+        assert!(close(at(2.5 / 4.0, 1.0 - 0.5 / 2.0), 2.0));
+        // The taps repeat: u = 0.05 (x = 0.2) mixes column 3 (0.3) and column 0 (0.7);
+        // v = 0.95 (y = 0.1) mixes row 1 (0.4) and row 0 (0.6): 0.9 + 4.
+        assert!(close(at(0.05, 0.95), 0.3 * 3.0 + 4.0), "{}", at(0.05, 0.95));
+        // Coordinates outside [0, 1) repeat the image.
+        for (u, v) in [(0.4, 0.3), (0.05, 0.95), (0.71, 0.12)] {
+            let far = texture_lookup(&tex, TextureFilter::Bilinear, Vec2::new(u + 3.0, v - 2.0));
+            assert!((far - at(u, v)).abs().max_element() < 1e-4, "({u}, {v}): {far} vs {}", at(u, v));
+        }
+        // Continuous across a texel edge, unlike nearest.
+        let (a, b) = (at(0.25 - 1e-4, 0.5), at(0.25 + 1e-4, 0.5));
+        assert!((a - b).abs().max_element() < 1e-2, "{a} {b}");
+        // Not finite: finite anyway.
+        for uv in [Vec2::NAN, Vec2::splat(f32::INFINITY), Vec2::new(1e30, -1e30)] {
+            assert!(texture_lookup(&tex, TextureFilter::Bilinear, uv).is_finite(), "{uv}");
+        }
+    }
+
+    #[test]
+    fn nearest_lookup_is_the_texel_the_point_is_in() {
+        let tex = ramp();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..10_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let u = (state >> 40) as f32 / (1u32 << 24) as f32 * 6.0 - 3.0;
+            let v = (state & 0xff_ffff) as f32 / (1u32 << 24) as f32 * 6.0 - 3.0;
+            // What staa looked up before filters existed.
+            let (fu, fv) = (u - u.floor(), v - v.floor());
+            let x = ((fu * 4.0) as u32).min(3);
+            let y = (((1.0 - fv) * 2.0) as u32).min(1);
+            let want = tex.texels[(y * 4 + x) as usize];
+            assert_eq!(texture_lookup(&tex, TextureFilter::Nearest, Vec2::new(u, v)), want, "({u}, {v})");
+        }
+        // Texel (1, 0) covers u in [0.25, 0.5), v in (0.5, 1].
+        assert_eq!(texture_lookup(&tex, TextureFilter::Nearest, Vec2::new(0.3, 0.9)), Vec3::splat(1.0));
+        assert_eq!(texture_lookup(&tex, TextureFilter::Nearest, Vec2::new(0.3, 0.1)), Vec3::splat(11.0));
     }
 
     #[test]

@@ -14,7 +14,7 @@
 //! the same on every machine and build, unlike `std`'s `DefaultHasher`. It is a
 //! consistency check, not a security measure.
 
-use super::{Albedo, LightKind, Method, PixelFilterKind, Scene, TemporalFilter};
+use super::{Albedo, LightKind, Method, PixelFilterKind, Scene, TemporalFilter, TextureFilter};
 use glam::{Vec2, Vec3};
 
 /// 64-bit FNV-1a over words.
@@ -96,8 +96,12 @@ impl Scene {
                     h.vec3(*even);
                     h.vec3(*odd);
                 }
-                Albedo::Texture(t) => {
+                Albedo::Texture(t, filter) => {
                     h.word(3);
+                    h.word(match filter {
+                        TextureFilter::Nearest => 1,
+                        TextureFilter::Bilinear => 2,
+                    });
                     h.word(((t.width as u64) << 32) | t.height as u64);
                     h.len(t.texels.len());
                     t.texels.iter().for_each(|v| h.vec3(*v));

@@ -36,7 +36,7 @@ use super::camera::{Camera, CameraMotion};
 use super::gltf::{Asset, KeyRule, Material as GltfMaterial};
 use super::light::LightMotion;
 use super::load::Loader;
-use super::material::{Albedo, Material, Specular};
+use super::material::{Albedo, Material, Specular, TextureFilter};
 use super::object::ObjectMotion;
 use super::parse::Num;
 use super::shapes::LocalMesh;
@@ -226,12 +226,16 @@ pub fn map_material(m: &GltfMaterial, source: &std::path::Path) -> std::result::
                 .iter()
                 .map(|c| (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) * diffuse).as_vec3())
                 .collect();
-            Albedo::Texture(Arc::new(Texture {
-                path: std::path::PathBuf::from(format!("{}#{}", source.display(), img.label)),
-                width: img.width,
-                height: img.height,
-                texels,
-            }))
+            let filter = if t.nearest { TextureFilter::Nearest } else { TextureFilter::Bilinear };
+            Albedo::Texture(
+                Arc::new(Texture {
+                    path: std::path::PathBuf::from(format!("{}#{}", source.display(), img.label)),
+                    width: img.width,
+                    height: img.height,
+                    texels,
+                }),
+                filter,
+            )
         }
     };
     let s = &m.specular;
@@ -253,7 +257,7 @@ pub fn map_material(m: &GltfMaterial, source: &std::path::Path) -> std::result::
 fn albedo_finite(a: &Albedo) -> bool {
     match a {
         Albedo::Constant(c) => c.is_finite(),
-        Albedo::Texture(t) => t.texels.iter().all(|c| c.is_finite()),
+        Albedo::Texture(t, _) => t.texels.iter().all(|c| c.is_finite()),
         Albedo::Checker { .. } => true,
     }
 }

@@ -2,7 +2,7 @@
 //! and the [`Material`] they become (textures read once per file).
 
 use super::load::Loader;
-use super::parse::{first_key, no_second_key, Num, Splat3};
+use super::parse::{first_key, Num, Splat3};
 use super::source::{fmt_num, KeyPath};
 use super::texture::Texture;
 use super::Rgb;
@@ -21,9 +21,23 @@ pub enum Albedo {
     /// `i = floor((x + offset.x) / cell)`, `j = floor((y + offset.y) / cell)`;
     /// `even` where `i + j` is even.
     Checker { cell: f32, offset: Vec2, even: Rgb, odd: Rgb },
-    /// An image looked up by the mesh's texture coordinates (nearest texel,
-    /// repeating), linear values.
-    Texture(Arc<Texture>),
+    /// An image looked up by the mesh's texture coordinates (repeating), linear
+    /// values, filtered as the second field says.
+    Texture(Arc<Texture>, TextureFilter),
+}
+
+/// How an image texture is looked up (`albedo = { texture = "…", filter = "…" }`).
+/// Texel `(i, j)` covers `[i, i + 1) × [j, j + 1)` of the image scaled to texels,
+/// its centre at `(i + ½, j + ½)`; both filters repeat the image beyond `[0, 1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TextureFilter {
+    /// The texel the point falls in.
+    Nearest,
+    /// The four texels whose centres surround the point, weighted by the
+    /// point's fractional distances to them (in linear values; the taps repeat).
+    #[default]
+    Bilinear,
 }
 
 /// Blinn-Phong specular lobe (energy-normalised: `ks · (n + 8)/(8π) · (n·h)^e`).
@@ -59,15 +73,20 @@ pub struct CheckerSpec {
     pub odd: Splat3,
 }
 
-/// The table forms of an albedo: `{ checker = {...} }` or `{ texture = "file.png" }`.
+/// The table forms of an albedo: `{ checker = {...} }` or `{ texture = "file.png" }`
+/// (with `filter` beside `texture`).
 const ALBEDO_TABLES: &[&str] = &["checker", "texture"];
 
-/// A material's albedo: a number (grey), `[r, g, b]`, a checker or a texture.
+/// The keys an albedo table may have.
+const ALBEDO_KEYS: &[&str] = &["checker", "texture", "filter"];
+
+/// A material's albedo: a number (grey), `[r, g, b]`, a checker or a texture
+/// (its file and its filter).
 #[derive(Debug, Clone)]
 pub enum AlbedoSpec {
     Constant(Splat3),
     Checker(CheckerSpec),
-    Texture(String),
+    Texture(String, TextureFilter),
 }
 
 struct AlbedoVisitor;
@@ -90,14 +109,40 @@ impl<'de> Visitor<'de> for AlbedoVisitor {
         Splat3::from_seq(seq).map(AlbedoSpec::Constant)
     }
     fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<AlbedoSpec, A::Error> {
-        let kind = first_key(&mut map, "albedo", ALBEDO_TABLES)?;
-        let albedo = match kind.as_str() {
-            "checker" => AlbedoSpec::Checker(map.next_value()?),
-            "texture" => AlbedoSpec::Texture(map.next_value()?),
-            other => return Err(de::Error::unknown_variant(other, ALBEDO_TABLES)),
-        };
-        no_second_key(&mut map, "albedo", &kind)?;
-        Ok(albedo)
+        // One of `checker` and `texture`; `filter` only beside `texture`, in either order.
+        let mut kind: Option<(String, AlbedoSpec)> = None;
+        let mut filter: Option<TextureFilter> = None;
+        let mut next = Some(first_key(&mut map, "albedo", ALBEDO_TABLES)?);
+        while let Some(key) = next {
+            match key.as_str() {
+                "checker" | "texture" => {
+                    if let Some((k, _)) = &kind {
+                        return Err(de::Error::custom(format!(
+                            "`albedo` takes one of `checker` and `texture`, found both `{k}` and `{key}`"
+                        )));
+                    }
+                    let value = if key == "checker" {
+                        AlbedoSpec::Checker(map.next_value()?)
+                    } else {
+                        AlbedoSpec::Texture(map.next_value()?, TextureFilter::default())
+                    };
+                    kind = Some((key, value));
+                }
+                "filter" => filter = Some(map.next_value()?),
+                other => return Err(de::Error::unknown_variant(other, ALBEDO_KEYS)),
+            }
+            next = map.next_key::<String>()?;
+        }
+        match (kind, filter) {
+            (Some((_, AlbedoSpec::Texture(file, _))), Some(f)) => Ok(AlbedoSpec::Texture(file, f)),
+            (Some((k, _)), Some(_)) => Err(de::Error::custom(format!(
+                "`filter` is a texture's setting (`{{ texture = \"file.png\", filter = \"nearest\" }}`), not a {k}'s"
+            ))),
+            (Some((_, albedo)), None) => Ok(albedo),
+            (None, _) => Err(de::Error::custom(
+                "`albedo` takes `checker` or `texture` (`filter` is a texture's setting, beside `texture`)",
+            )),
+        }
     }
 }
 
@@ -203,7 +248,7 @@ pub(super) fn load_material(
                 odd: ld.colour(ch.odd.dvec3(), &cpath.key("odd"))?,
             }
         }
-        Some(AlbedoSpec::Texture(name)) => {
+        Some(AlbedoSpec::Texture(name, filter)) => {
             let tex = ld.texture(name, &apath.key("texture"))?;
             if let Some(ForObject { path: opath, name: oname, has_uvs: false }) = object {
                 return Err(ld.err(
@@ -215,7 +260,7 @@ pub(super) fn load_material(
                     ),
                 ));
             }
-            Albedo::Texture(tex)
+            Albedo::Texture(tex, *filter)
         }
     };
     let specular = match &spec.specular {

@@ -35,7 +35,7 @@ pub mod texture;
 pub use camera::Camera;
 pub use light::{Light, LightKey, LightKind};
 pub use load::{load_scene, load_scene_str, Overrides, SceneDescription};
-pub use material::{Albedo, Material, Specular};
+pub use material::{Albedo, Material, Specular, TextureFilter};
 pub use object::{coordinate_error, Object, MAX_COORDINATE};
 pub use parse::SceneFile;
 pub use settings::{AccelKind, Aov, Aovs, Method, Outputs, PixelFilter, PixelFilterKind, RenderSettings, TemporalFilter,

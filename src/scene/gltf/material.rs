@@ -44,6 +44,9 @@ pub struct TextureRef {
     pub texcoord: u32,
     pub wrap_s: Wrap,
     pub wrap_t: Wrap,
+    /// The sampler's `magFilter` is `NEAREST` (otherwise, or without a sampler,
+    /// staa filters bilinearly).
+    pub nearest: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -158,6 +161,9 @@ pub(super) fn materials(doc: &Document, budget: &mut Budget) -> Result<Vec<Mater
                     texcoord: info.tex_coord,
                     wrap_s: sampler.map_or(Wrap::Repeat, |s| wrap(&s.wrap_s)),
                     wrap_t: sampler.map_or(Wrap::Repeat, |s| wrap(&s.wrap_t)),
+                    nearest: sampler.is_some_and(|s| {
+                        matches!(s.mag_filter, Some(Checked::Valid(json::texture::MagFilter::Nearest)))
+                    }),
                 })
             }
         };
