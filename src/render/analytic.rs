@@ -65,6 +65,7 @@ use super::camera::Projection;
 use super::closest::pull_to_triangle;
 use super::film::{Matte, Rect, RegionSamples, Sample};
 use super::shade::{self, saturate, surface_point};
+use super::shadow_plan::ShadowPlan;
 use super::visibility::{Span, VisStats, Visibility, VisibleList};
 use super::counters::{AnalyticCounters, Merge};
 use super::RegionSampler;
@@ -103,6 +104,8 @@ pub struct Analytic<'a> {
     front_only: Vec<bool>,
     /// Per object, per triangle: its smooth patch (only with adaptive visibility).
     patches: Vec<Vec<u32>>,
+    /// Which shadow rays nothing can block (all cast without the shortcuts).
+    shadow_plan: ShadowPlan,
     full: Rect,
 }
 
@@ -188,6 +191,7 @@ impl<'a> Analytic<'a> {
             } else {
                 Vec::new()
             },
+            shadow_plan: ShadowPlan::new(scene, shortcuts),
             full: Rect::new(0, 0, s.width, s.height),
         }
     }
@@ -365,7 +369,7 @@ impl<'a> Analytic<'a> {
             }
         };
         let sp = surface_point(self.scene, span.object, span.triangle, t as f32, b, Some(position), wo);
-        shade::shade(self.scene, self.accel, shade::Shadows::Exact, &sp, wo, t as f32)
+        shade::shade(self.scene, self.accel, shade::Shadows::Exact, Some(&self.shadow_plan), &sp, wo, t as f32)
     }
 
     /// Depth and id of the nearest surface the position sees during the shutter,
@@ -596,8 +600,11 @@ impl RegionSampler for Analytic<'_> {
                     cell.error = tp.error;
                 }
             }
+            let (shadow_rays_skipped, shadow_rays_cast) = self.shadow_plan.take_counts();
             counters.merge(&AnalyticCounters {
                 visibility_samples: vstats.samples,
+                shadow_rays_cast,
+                shadow_rays_skipped,
                 candidates: vstats.candidates,
                 static_coverage_tests: vstats.static_tests,
                 moving_coverage_solves: vstats.moving_solves,
@@ -764,8 +771,11 @@ impl RegionSampler for Analytic<'_> {
                 cell.mattes = mattes;
             }
         }
+        let (shadow_rays_skipped, shadow_rays_cast) = self.shadow_plan.take_counts();
         counters.merge(&AnalyticCounters {
             visibility_samples: vstats.samples,
+            shadow_rays_cast,
+            shadow_rays_skipped,
             candidates: vstats.candidates,
             static_coverage_tests: vstats.static_tests,
             moving_coverage_solves: vstats.moving_solves,

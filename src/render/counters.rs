@@ -64,6 +64,11 @@ counters! {
         pub nonbg_visibility_samples: u64,
         /// Their shading evaluations.
         pub nonbg_shading_samples: u64,
+        /// Shadow rays cast (apron samples included).
+        pub shadow_rays_cast: u64,
+        /// Shadow rays skipped because nothing can block them (the exact shortcut of
+        /// `render::shadow_plan`; apron samples included).
+        pub shadow_rays_skipped: u64,
         /// Target-error mode: the estimated variance of the tiles' core pixels
         /// (mean over R, G, B), summed; divided by the pixel count it is the
         /// estimated mean squared error of the image.
@@ -132,7 +137,7 @@ mod tests {
         let json = serde_json::to_value(Counters::Analytic(a)).unwrap();
         assert_eq!(json["candidates"], 7);
         assert_eq!(json["seconds.depth"], 0.75);
-        assert_eq!(json.as_object().unwrap().len(), 22);
+        assert_eq!(json.as_object().unwrap().len(), 24);
         let json = serde_json::to_value(Counters::Stochastic(StochasticCounters { samples: 2, ..Default::default() })).unwrap();
         let mut keys: Vec<&String> = json.as_object().unwrap().keys().collect();
         keys.sort();

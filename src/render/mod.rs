@@ -25,6 +25,7 @@ pub mod counters;
 pub mod film;
 pub mod patches;
 pub mod shade;
+pub mod shadow_plan;
 pub mod stochastic;
 pub mod visibility;
 

@@ -6,6 +6,7 @@
 //! and the shadow rays all come from the same keys (DESIGN.md §1).
 
 use super::camera::Projection;
+use super::shadow_plan::ShadowPlan;
 use crate::accel::{Accel, Ray};
 use crate::geometry::triangle_at_f64;
 use crate::scene::{Albedo, LightKind, Material, Object, Rgb, Scene, TextureFilter};
@@ -304,12 +305,23 @@ pub fn blinn_phong_lobe(exponent: f32, nh: f32) -> f32 {
 /// values, so ordinary scenes keep their bits). An albedo, irradiance or lobe
 /// beyond `f32` (or their product) gives the largest finite radiance, and a zero
 /// factor then still gives zero, not `inf · 0 = NaN`.
-pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoint, wo: Vec3, t: f32) -> Rgb {
+///
+/// `plan` (the analytic method's, with [`Shadows::Exact`] only) skips the shadow rays
+/// nothing can block ([`ShadowPlan`]), which never changes the result.
+pub fn shade(
+    scene: &Scene,
+    accel: &dyn Accel,
+    shadows: Shadows,
+    plan: Option<&ShadowPlan>,
+    sp: &SurfacePoint,
+    wo: Vec3,
+    t: f32,
+) -> Rgb {
     let obj: &Object = &scene.objects[sp.object as usize];
     let kd = saturate(albedo(&obj.material, sp)) * (1.0 / PI);
     let wo = wo.normalize_or_zero();
     let mut radiance = Rgb::ZERO;
-    for light in &scene.lights {
+    for (li, light) in scene.lights.iter().enumerate() {
         let state = light.at(t);
         if state.intensity == Rgb::ZERO {
             continue;
@@ -350,9 +362,10 @@ pub fn shade(scene: &Scene, accel: &dyn Accel, shadows: Shadows, sp: &SurfacePoi
         if light.casts_shadows {
             let origin = shadow_origin(scene, sp, t, wi, shadows);
             let ray = Ray { origin, dir: to_light, tmin: 0.0, tmax, time: t };
-            let blocked = match shadows {
-                Shadows::Backend => accel.occluded(&ray),
-                Shadows::Exact => accel.occluded_exact(&ray),
+            let blocked = match (shadows, plan) {
+                (Shadows::Backend, _) => accel.occluded(&ray),
+                (Shadows::Exact, Some(plan)) if plan.skips(li, sp.object, origin, to_light) => false,
+                (Shadows::Exact, _) => accel.occluded_exact(&ray),
             };
             if blocked {
                 continue;
@@ -423,15 +436,15 @@ mod tests {
         let accel = BruteForce::new(&scene);
         let sp = surface_point(&scene, 0, 0, 0.5, [0.2, 0.3, 0.5], None, Vec3::Z);
         assert!((sp.ng - Vec3::Z).length() < 1e-6);
-        let l = shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5);
+        let l = shade(&scene, &accel, Shadows::Exact, None, &sp, Vec3::Z, 0.5);
         assert!((l - Rgb::splat(0.8)).abs().max_element() < 1e-6, "{l}");
         // Oblique sun: cos 60° = 0.5.
         let scene = plane_scene(Albedo::Constant(Rgb::splat(0.8)), vec![sun(Vec3::new(3f32.sqrt(), 0.0, 1.0), PI)]);
-        let l = shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5);
+        let l = shade(&scene, &accel, Shadows::Exact, None, &sp, Vec3::Z, 0.5);
         assert!((l.x - 0.4).abs() < 1e-6, "{l}");
         // Sun from behind the plane: dark.
         let scene = plane_scene(Albedo::Constant(Rgb::splat(0.8)), vec![sun(-Vec3::Z, PI)]);
-        assert_eq!(shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5), Rgb::ZERO);
+        assert_eq!(shade(&scene, &accel, Shadows::Exact, None, &sp, Vec3::Z, 0.5), Rgb::ZERO);
     }
 
     /// The spawn point is on the light's side of the exact plane, by at least its
@@ -526,7 +539,7 @@ mod tests {
         let scene = plane_scene(Albedo::Constant(Rgb::splat(f32::INFINITY)), vec![sun.clone(), sun]);
         let accel = BruteForce::new(&scene);
         let sp = surface_point(&scene, 0, 0, 0.5, [0.2, 0.3, 0.5], None, Vec3::Z);
-        let l = shade(&scene, &accel, Shadows::Exact, &sp, Vec3::Z, 0.5);
+        let l = shade(&scene, &accel, Shadows::Exact, None, &sp, Vec3::Z, 0.5);
         // B: two lights of 1 on an albedo saturated to f32::MAX: 2 MAX / π.
         let b = f32::MAX * (1.0 / PI);
         assert_eq!(l, Rgb::new(f32::MAX, 0.0, b + b), "{l}");
@@ -621,13 +634,13 @@ mod tests {
         let mut sp = surface_point(&scene, 0, 0, 0.5, [0.2, 0.3, 0.5], None, wo);
         // Directly below the spot at distance 3: E = I / 9, radiance = E / π = 4.
         sp.position = Vec3::new(0.0, 0.0, -4.0);
-        let l = shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5);
+        let l = shade(&scene, &accel, Shadows::Exact, None, &sp, wo, 0.5);
         assert!((l.x - 4.0).abs() < 1e-4, "{l}");
         // Just outside the cone (radius 0.75 at distance 3): dark.
         sp.position = Vec3::new(0.76, 0.0, -4.0);
-        assert_eq!(shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5), Rgb::ZERO);
+        assert_eq!(shade(&scene, &accel, Shadows::Exact, None, &sp, wo, 0.5), Rgb::ZERO);
         sp.position = Vec3::new(0.74, 0.0, -4.0);
-        assert!(shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5).x > 3.0);
+        assert!(shade(&scene, &accel, Shadows::Exact, None, &sp, wo, 0.5).x > 3.0);
     }
 
     #[test]
@@ -653,7 +666,7 @@ mod tests {
             let full = th.cos() / d2; // E/π with I = π: cos θ / r²
             let a = ((th.cos() - outer.cos()) / (inner.cos() - outer.cos())).clamp(0.0, 1.0);
             let want = if deg > 40.0 { 0.0 } else { full * a * a };
-            let l = shade(&scene, &accel, Shadows::Exact, &sp, wo, 0.5).x;
+            let l = shade(&scene, &accel, Shadows::Exact, None, &sp, wo, 0.5).x;
             assert!((l - want).abs() <= 1e-5 * full, "{deg}°: {l} vs {want}");
         }
     }

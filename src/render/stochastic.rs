@@ -72,7 +72,7 @@ impl<'a> Stochastic<'a> {
                 let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
                 let position = dir * hit.distance;
                 let sp = surface_point(self.scene, hit.object, hit.triangle, t, bary, Some(position), -dir);
-                let rgb = shade::shade(self.scene, self.accel, shade::Shadows::Backend, &sp, -dir, t);
+                let rgb = shade::shade(self.scene, self.accel, shade::Shadows::Backend, None, &sp, -dir, t);
                 let motion = if self.aovs.motion {
                     let start = Instant::now();
                     let m = shade::motion_vector(self.scene, &self.proj, hit.object, hit.triangle, bary);
