@@ -522,6 +522,8 @@ impl RegionSampler for Analytic<'_> {
     type Counters = AnalyticCounters;
 
     fn sample_region(&self, region: Rect, core: Rect, out: &mut RegionSamples, counters: &mut AnalyticCounters) {
+        // The shadow ray counts are this thread's: start the tile from zero.
+        self.shadow_plan.take_counts();
         let s = &self.scene.settings;
         let target = s.target_error > 0.0;
         // Target-error mode needs pairs of positions to see the spread across them.

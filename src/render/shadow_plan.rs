@@ -31,7 +31,7 @@
 use crate::geometry::MotionMesh;
 use crate::scene::{LightKind, Scene};
 use glam::{DVec3, Vec3};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::Cell;
 
 /// Relative padding of every box of the plan (of the largest coordinate magnitude).
 pub const PAD: f64 = 1.0 / 65536.0;
@@ -208,15 +208,20 @@ enum SelfShadow {
     Unknown,
 }
 
+thread_local! {
+    /// Shadow rays `[cast, skipped]` on this thread since the last
+    /// [`ShadowPlan::take_counts`] (per thread: no shared cache line on the hot path).
+    static COUNTS: Cell<[u64; 2]> = const { Cell::new([0, 0]) };
+}
+
 /// The plan of a frame: per light and object, whether its shadow rays may be
-/// skipped, and the counts of rays skipped and cast (apron samples included).
+/// skipped. The rays skipped and cast are counted per thread
+/// ([`ShadowPlan::take_counts`]).
 #[derive(Debug)]
 pub struct ShadowPlan {
     /// `[light][object]`.
     pairs: Vec<Vec<Pair>>,
     objects: Vec<(Option<Box3>, SelfShadow)>,
-    skipped: AtomicU64,
-    cast: AtomicU64,
 }
 
 impl ShadowPlan {
@@ -303,7 +308,7 @@ impl ShadowPlan {
                     .collect()
             })
             .collect();
-        ShadowPlan { pairs, objects, skipped: AtomicU64::new(0), cast: AtomicU64::new(0) }
+        ShadowPlan { pairs, objects }
     }
 
     /// Whether the shadow ray from `origin` along `dir` (the segment to `origin +
@@ -312,8 +317,11 @@ impl ShadowPlan {
     /// as skipped or cast.
     pub fn skips(&self, light: usize, object: u32, origin: Vec3, dir: Vec3) -> bool {
         let skip = self.decide(light, object as usize, origin, dir);
-        let counter = if skip { &self.skipped } else { &self.cast };
-        counter.fetch_add(1, Ordering::Relaxed);
+        COUNTS.with(|c| {
+            let mut n = c.get();
+            n[skip as usize] += 1;
+            c.set(n);
+        });
         skip
     }
 
@@ -348,9 +356,12 @@ impl ShadowPlan {
             }
     }
 
-    /// The rays skipped and cast since the last call (then reset).
+    /// The rays `(skipped, cast)` on this thread since the last call (then reset):
+    /// a tile's, when called at the end of its sampling (a tile is sampled on one
+    /// thread, start to end).
     pub fn take_counts(&self) -> (u64, u64) {
-        (self.skipped.swap(0, Ordering::AcqRel), self.cast.swap(0, Ordering::AcqRel))
+        let [cast, skipped] = COUNTS.with(|c| c.replace([0, 0]));
+        (skipped, cast)
     }
 }
 

@@ -1,0 +1,45 @@
+#!/bin/bash
+# Issue 12 item 4, side by side on one machine: render_seconds (median of 3, 256², 2
+# threads) of a baseline binary BASE (default: the one before the change, built from
+# a1dd800) and of this tree's binary, on the three paper scenes and textured_fall; then
+# the texture filter's bias: RMSE of bilinear against nearest at a converged setting.
+# Usage: BASE=/path/to/old/staa bash benches/shading/run.sh
+cd "$(dirname "$0")/../.."
+NEW=./target/release/staa; BASE=${BASE:?set BASE to the baseline staa binary}; T=${TMPDIR:-/tmp}/staa-shading; mkdir -p $T
+python3 benches/shading/make_texture.py
+NEAREST=(--set 'materials.wood.albedo.filter="nearest"')
+secs() { python3 -c "import json,sys; d=json.load(open('$1')); c=d.get('counters',d); print(d['phases']['render_seconds'])"; }
+med() { python3 -c "import sys,statistics; print('%.3f' % statistics.median(map(float, sys.argv[1:])))" "$@"; }
+for s in checker_fall spot_sweep door_swing textured_fall; do
+  f=scenes/$s.toml; [ -f $f ] || f=benches/shading/$s.toml
+  b=(); n=(); nn=()
+  for rep in 1 2 3; do
+    $BASE render $f --res 256x256 --threads 2 -q -o $T/b.exr --stats $T/b.json; b+=($(secs $T/b.json))
+    $NEW render $f --res 256x256 --threads 2 -q -o $T/n.exr --stats $T/n.json; n+=($(secs $T/n.json))
+    if [ $s = textured_fall ]; then
+      $NEW render $f --res 256x256 --threads 2 -q -o $T/nn.exr --stats $T/nn.json "${NEAREST[@]}"; nn+=($(secs $T/nn.json))
+    fi
+  done
+  same=$($NEW diff $T/b.exr $T/n.exr | tail -1)
+  echo "$s: base $(med ${b[@]}) s, new $(med ${n[@]}) s (${b[*]} | ${n[*]}); base vs new: $same"
+  python3 -c "import json; d=json.load(open('$T/n.json')); import sys
+def find(d,k):
+  if isinstance(d,dict):
+    for kk,v in d.items():
+      if kk==k: return v
+      r=find(v,k)
+      if r is not None: return r
+print('   new shadow_rays_cast', find(d,'shadow_rays_cast'), 'skipped', find(d,'shadow_rays_skipped'))"
+  if [ $s = textured_fall ]; then
+    echo "   new nearest $(med ${nn[@]}) s (${nn[*]}); base (nearest) vs new nearest: $($NEW diff $T/b.exr $T/nn.exr | tail -1)"
+  fi
+done
+# Bias of the filter: the same samples (seed, positions, times) with either lookup, at
+# 16 visibility positions x 16 temporal samples per pixel.
+CONV=(--set render.visibility_samples=16 --set render.shading_samples=16)
+$NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/bil.exr "${CONV[@]}"
+$NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/nea.exr "${CONV[@]}" "${NEAREST[@]}"
+echo "textured_fall converged (16 x 16), bilinear vs nearest: $($NEW diff $T/bil.exr $T/nea.exr | tail -1)"
+# The noise at that setting, for scale: nearest with another seed.
+$NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/nea2.exr "${CONV[@]}" "${NEAREST[@]}" --seed 7
+echo "textured_fall converged (16 x 16), nearest seed 0 vs seed 7 (noise): $($NEW diff $T/nea.exr $T/nea2.exr | tail -1)"
