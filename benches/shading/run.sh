@@ -8,7 +8,7 @@ cd "$(dirname "$0")/../.."
 NEW=./target/release/staa; BASE=${BASE:?set BASE to the baseline staa binary}; T=${TMPDIR:-/tmp}/staa-shading; mkdir -p $T
 python3 benches/shading/make_texture.py
 NEAREST=(--set 'materials.wood.albedo.filter="nearest"')
-secs() { python3 -c "import json,sys; d=json.load(open('$1')); c=d.get('counters',d); print(d['phases']['render_seconds'])"; }
+secs() { python3 -c "import json; print(json.load(open('$1'))['phases']['render_seconds'])"; }
 med() { python3 -c "import sys,statistics; print('%.3f' % statistics.median(map(float, sys.argv[1:])))" "$@"; }
 for s in checker_fall spot_sweep door_swing textured_fall; do
   f=scenes/$s.toml; [ -f $f ] || f=benches/shading/$s.toml
@@ -34,12 +34,15 @@ print('   new shadow_rays_cast', find(d,'shadow_rays_cast'), 'skipped', find(d,'
     echo "   new nearest $(med ${nn[@]}) s (${nn[*]}); base (nearest) vs new nearest: $($NEW diff $T/b.exr $T/nn.exr | tail -1)"
   fi
 done
-# Bias of the filter: the same samples (seed, positions, times) with either lookup, at
-# 16 visibility positions x 16 temporal samples per pixel.
-CONV=(--set render.visibility_samples=16 --set render.shading_samples=16)
-$NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/bil.exr "${CONV[@]}"
-$NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/nea.exr "${CONV[@]}" "${NEAREST[@]}"
-echo "textured_fall converged (16 x 16), bilinear vs nearest: $($NEW diff $T/bil.exr $T/nea.exr | tail -1)"
-# The noise at that setting, for scale: nearest with another seed.
+# Bias of the filter: the same samples (seed, positions, times) with either lookup,
+# at 4 x 4 and 16 x 16 (visibility positions x temporal samples per pixel): what does
+# not shrink with the samples is the filter's own difference; the noise of one
+# nearest render at 16 x 16, for scale, is that of two seeds' difference over √2.
+for n in 4 16; do
+  CONV=(--set render.visibility_samples=$n --set render.shading_samples=$n)
+  $NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/bil.exr --stats $T/bil.json "${CONV[@]}"
+  $NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/nea.exr --stats $T/nea.json "${CONV[@]}" "${NEAREST[@]}"
+  echo "textured_fall $n x $n: bilinear $(secs $T/bil.json) s, nearest $(secs $T/nea.json) s; bilinear vs nearest: $($NEW diff $T/bil.exr $T/nea.exr | tail -1)"
+done
 $NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/nea2.exr "${CONV[@]}" "${NEAREST[@]}" --seed 7
-echo "textured_fall converged (16 x 16), nearest seed 0 vs seed 7 (noise): $($NEW diff $T/nea.exr $T/nea2.exr | tail -1)"
+echo "textured_fall 16 x 16, nearest seed 0 vs seed 7 (noise x √2): $($NEW diff $T/nea.exr $T/nea2.exr | tail -1)"
