@@ -34,15 +34,4 @@ print('   new shadow_rays_cast', find(d,'shadow_rays_cast'), 'skipped', find(d,'
     echo "   new nearest $(med ${nn[@]}) s (${nn[*]}); base (nearest) vs new nearest: $($NEW diff $T/b.exr $T/nn.exr | tail -1)"
   fi
 done
-# Bias of the filter: the same samples (seed, positions, times) with either lookup,
-# at 4 x 4 and 16 x 16 (visibility positions x temporal samples per pixel): what does
-# not shrink with the samples is the filter's own difference; the noise of one
-# nearest render at 16 x 16, for scale, is that of two seeds' difference over √2.
-for n in 4 16; do
-  CONV=(--set render.visibility_samples=$n --set render.shading_samples=$n)
-  $NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/bil.exr --stats $T/bil.json "${CONV[@]}"
-  $NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/nea.exr --stats $T/nea.json "${CONV[@]}" "${NEAREST[@]}"
-  echo "textured_fall $n x $n: bilinear $(secs $T/bil.json) s, nearest $(secs $T/nea.json) s; bilinear vs nearest: $($NEW diff $T/bil.exr $T/nea.exr | tail -1)"
-done
-$NEW render benches/shading/textured_fall.toml --res 256x256 --threads 2 -q -o $T/nea2.exr "${CONV[@]}" "${NEAREST[@]}" --seed 7
-echo "textured_fall 16 x 16, nearest seed 0 vs seed 7 (noise x √2): $($NEW diff $T/nea.exr $T/nea2.exr | tail -1)"
+bash benches/shading/filter.sh
