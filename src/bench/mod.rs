@@ -526,9 +526,9 @@ pub fn accel_name(a: AccelKind) -> &'static str {
     }
 }
 
-/// A UV sphere of `rings × sectors × 2` triangles translating by `motion` radii
-/// over the shutter, with `segments` motion segments, in front of a backdrop.
-fn sphere_scene(rings: u32, sectors: u32, motion: f64, segments: u32) -> String {
+/// A generated bench scene: `object` (its `[materials.grey]` line given by
+/// `grey`) under a sun, in front of a checkered backdrop, seen from z = 4.
+fn backdrop_scene(grey: &str, object: &str) -> String {
     format!(
         r#"
 [render]
@@ -537,7 +537,7 @@ method = "analytic"
 fov = 53.13010235415598
 position = [0, 0, 4]
 [materials.grey]
-albedo = 0.6
+{grey}
 [materials.wall]
 albedo = {{ checker = {{ cell = 0.5, offset = [4, 4], even = 0.7, odd = 0.3 }} }}
 [[objects]]
@@ -547,7 +547,23 @@ material = "wall"
 [[objects.keys]]
 time = 0
 translate = [0, 0, -2]
-[[objects]]
+{object}
+[[lights]]
+type = "sun"
+direction = [1, 1, 2]
+irradiance = 3.141592653589793
+"#
+    )
+}
+
+/// A UV sphere of `rings × sectors × 2` triangles translating by `motion` radii
+/// over the shutter, with `segments` motion segments, in front of a backdrop.
+fn sphere_scene(rings: u32, sectors: u32, motion: f64, segments: u32) -> String {
+    let (x0, x1) = (-motion / 2.0, motion / 2.0);
+    backdrop_scene(
+        "albedo = 0.6",
+        &format!(
+            r#"[[objects]]
 name = "sphere"
 shape = {{ sphere = {{ radius = 1, rings = {rings}, sectors = {sectors} }} }}
 material = "grey"
@@ -557,14 +573,8 @@ time = 0
 translate = [{x0}, 0, 0]
 [[objects.keys]]
 time = 1
-translate = [{x1}, 0, 0]
-[[lights]]
-type = "sun"
-direction = [1, 1, 2]
-irradiance = 3.141592653589793
-"#,
-        x0 = -motion / 2.0,
-        x1 = motion / 2.0
+translate = [{x1}, 0, 0]"#
+        ),
     )
 }
 
@@ -591,11 +601,13 @@ fn torus_knot_obj(along: u32, around: u32) -> String {
             let _ = writeln!(out, "v {:.9} {:.9} {:.9}", q.x, q.y, q.z);
         }
     }
+    // (t, n, b) is right-handed, so the quad a b c d (along, then around) has
+    // normal t × ∂/∂θ = −radial: listing it a d c b winds it outwards.
     let idx = |i: u32, j: u32| (i % along) * around + (j % around) + 1;
     for i in 0..along {
         for j in 0..around {
             let (a, b, c, d) = (idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1));
-            let _ = writeln!(out, "f {a} {b} {c}\nf {a} {c} {d}");
+            let _ = writeln!(out, "f {a} {c} {b}\nf {a} {d} {c}");
         }
     }
     out
@@ -606,26 +618,10 @@ fn torus_knot_obj(along: u32, around: u32) -> String {
 /// a checkered backdrop.
 fn knot_scene(obj: &Path) -> String {
     let path = obj.to_string_lossy().replace('\\', "\\\\").replace('"', "\\\"");
-    format!(
-        r#"
-[render]
-method = "analytic"
-[camera]
-fov = 53.13010235415598
-position = [0, 0, 4]
-[materials.grey]
-albedo = 0.6
-specular = {{ color = 0.2, exponent = 20 }}
-[materials.wall]
-albedo = {{ checker = {{ cell = 0.5, offset = [4, 4], even = 0.7, odd = 0.3 }} }}
-[[objects]]
-name = "backdrop"
-shape = {{ quad = {{ size = [8, 8] }} }}
-material = "wall"
-[[objects.keys]]
-time = 0
-translate = [0, 0, -2]
-[[objects]]
+    backdrop_scene(
+        "albedo = 0.6\nspecular = { color = 0.2, exponent = 20 }",
+        &format!(
+            r#"[[objects]]
 name = "knot"
 shape = {{ mesh = "{path}" }}
 material = "grey"
@@ -637,12 +633,8 @@ rotate = {{ axis = [0.3, 1, 0.2], angle = 0 }}
 [[objects.keys]]
 time = 1
 translate = [0.4, 0.1, 0.3]
-rotate = {{ axis = [0.3, 1, 0.2], angle = 540 }}
-[[lights]]
-type = "sun"
-direction = [1, 1, 2]
-irradiance = 3.141592653589793
-"#
+rotate = {{ axis = [0.3, 1, 0.2], angle = 540 }}"#
+        ),
     )
 }
 
@@ -651,7 +643,7 @@ irradiance = 3.141592653589793
 fn heavy_sources(opts: &BenchOptions) -> Result<Vec<SceneSource>> {
     let ((rings, sectors), (along, around)) = if opts.quick { ((32, 64), (64, 16)) } else { ((316, 632), (512, 64)) };
     let tris = |a: u32, b: u32| 2 * a * b;
-    let obj = opts.cache_dir.join(format!("torus_knot_{}.obj", tris(along, around)));
+    let obj = opts.cache_dir.join(format!("torus_knot_{}_outward.obj", tris(along, around)));
     if !obj.exists() {
         std::fs::create_dir_all(&opts.cache_dir).map_err(|e| Error::write(&opts.cache_dir, e))?;
         let tmp = obj.with_extension("obj.tmp");
@@ -807,5 +799,39 @@ mod tests {
     fn median_of_odd_and_even() {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 3.0);
+    }
+
+    /// The knot tube is closed and wound outwards: its signed volume (sum of
+    /// `a · (b × c)` / 6 over the faces) is positive and close to the tube's
+    /// `π r² L`, so the front-faces-only shortcut culls its inner side.
+    #[test]
+    fn torus_knot_is_closed_and_wound_outwards() {
+        use glam::DVec3;
+        let text = torus_knot_obj(128, 16);
+        let mut v = Vec::new();
+        let mut volume = 0.0;
+        let mut edges = std::collections::HashMap::<(usize, usize), i32>::new();
+        for line in text.lines() {
+            let w: Vec<&str> = line.split_whitespace().collect();
+            match w.first() {
+                Some(&"v") => v.push(DVec3::new(w[1].parse().unwrap(), w[2].parse().unwrap(), w[3].parse().unwrap())),
+                Some(&"f") => {
+                    let f: Vec<usize> = w[1..].iter().map(|x| x.parse::<usize>().unwrap() - 1).collect();
+                    volume += v[f[0]].dot(v[f[1]].cross(v[f[2]])) / 6.0;
+                    for k in 0..3 {
+                        *edges.entry((f[k], f[(k + 1) % 3])).or_default() += 1;
+                    }
+                }
+                _ => {}
+            }
+        }
+        // Closed and consistently oriented: every directed edge once, its reverse once.
+        assert!(edges.iter().all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1)));
+        // Centre curve length, by fine sampling.
+        let c = |phi: f64| DVec3::new((2.0 + (3.0 * phi).cos()) * (2.0 * phi).cos(), (2.0 + (3.0 * phi).cos()) * (2.0 * phi).sin(), (3.0 * phi).sin()) * 0.5;
+        let n = 100_000;
+        let length: f64 = (0..n).map(|i| (c(std::f64::consts::TAU * (i + 1) as f64 / n as f64) - c(std::f64::consts::TAU * i as f64 / n as f64)).length()).sum();
+        let tube = std::f64::consts::PI * 0.18 * 0.18 * length;
+        assert!(volume > 0.9 * tube && volume < 1.05 * tube, "signed volume {volume}, tube {tube}");
     }
 }
