@@ -980,41 +980,61 @@ impl Occluders {
         }
     }
 
-    /// `depth = min(depth, f)` on `[t0, t1]` (one pass, equal neighbours merged).
+    /// `depth = min(depth, f)` on `[t0, t1]`, equal neighbours merged (so the
+    /// pieces are the maximal runs of equal depth: one representation per
+    /// function). Only the pieces that meet `[t0, t1)` are rebuilt and spliced
+    /// back, so a sample with many visible pieces pays for the ones it touches.
     fn lower(&mut self, t0: f64, t1: f64, f: f64) {
         let (t0, t1) = (t0.max(0.0), t1.min(1.0));
         if !(t1 > t0) || !(f < self.max) {
             return;
         }
         let n = self.starts.len();
+        // Pieces i0..i1 meet [t0, t1): i0 contains t0, i1 is the first to start at or after t1.
+        let i0 = self.starts.partition_point(|&s| s <= t0).saturating_sub(1);
+        let i1 = i0 + self.starts[i0..].partition_point(|&s| s < t1);
+        if self.depth[i0..i1].iter().all(|&v| v <= f) {
+            return;
+        }
+        // The new pieces of [start of i0, start of i1), merged with the piece
+        // before i0 (pieces are never empty, so starts stay strictly increasing).
         self.new_starts.clear();
         self.new_depth.clear();
-        let mut max = f64::NEG_INFINITY;
-        let mut push = |st: &mut Vec<f64>, de: &mut Vec<f64>, s: f64, v: f64| {
-            if de.last() != Some(&v) {
-                st.push(s);
-                de.push(v);
-                max = max.max(v);
-            }
-        };
-        for i in 0..n {
-            let (s, v) = (self.starts[i], self.depth[i]);
-            let e = if i + 1 < n { self.starts[i + 1] } else { 1.0 };
-            if e <= t0 || s >= t1 || v <= f {
-                push(&mut self.new_starts, &mut self.new_depth, s, v);
-                continue;
-            }
-            if s < t0 {
-                push(&mut self.new_starts, &mut self.new_depth, s, v);
-            }
-            push(&mut self.new_starts, &mut self.new_depth, s.max(t0), f);
-            if e > t1 {
-                push(&mut self.new_starts, &mut self.new_depth, t1, v);
+        let before = if i0 > 0 { Some(self.depth[i0 - 1]) } else { None };
+        let mut lowered_max = false;
+        {
+            let (ns, nd) = (&mut self.new_starts, &mut self.new_depth);
+            let mut push = |s: f64, v: f64| {
+                if nd.last().copied().or(before) != Some(v) {
+                    ns.push(s);
+                    nd.push(v);
+                }
+            };
+            for i in i0..i1 {
+                let (s, v) = (self.starts[i], self.depth[i]);
+                let e = if i + 1 < n { self.starts[i + 1] } else { 1.0 };
+                if v <= f {
+                    push(s, v);
+                    continue;
+                }
+                lowered_max |= v == self.max;
+                if s < t0 {
+                    push(s, v);
+                }
+                push(s.max(t0), f);
+                if e > t1 {
+                    push(t1, v);
+                }
             }
         }
-        std::mem::swap(&mut self.starts, &mut self.new_starts);
-        std::mem::swap(&mut self.depth, &mut self.new_depth);
-        self.max = max;
+        // The piece at i1 merges into the last new one when their depths are equal.
+        let last = self.new_depth.last().copied().or(before);
+        let tail = if i1 < n && last == Some(self.depth[i1]) { i1 + 1 } else { i1 };
+        self.starts.splice(i0..tail, self.new_starts.drain(..));
+        self.depth.splice(i0..tail, self.new_depth.drain(..));
+        if lowered_max {
+            self.max = self.depth.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v));
+        }
     }
 }
 
@@ -1080,7 +1100,64 @@ fn push_span(
 
 #[cfg(test)]
 mod tests {
-    use super::add_interval;
+    use super::{add_interval, Occluders};
+    use proptest::prelude::*;
+
+    /// The bound as a step function, rebuilt in full on every update: the
+    /// reference the spliced [`Occluders::lower`] must equal piece for piece.
+    fn lower_reference(pieces: &mut Vec<(f64, f64)>, t0: f64, t1: f64, f: f64) {
+        let (t0, t1) = (t0.max(0.0), t1.min(1.0));
+        if !(t1 > t0) {
+            return;
+        }
+        let mut out: Vec<(f64, f64)> = Vec::new();
+        let mut push = |s: f64, v: f64| {
+            if out.last().map(|p| p.1) != Some(v) {
+                out.push((s, v));
+            }
+        };
+        for i in 0..pieces.len() {
+            let (s, v) = pieces[i];
+            let e = pieces.get(i + 1).map_or(1.0, |p| p.0);
+            if e <= t0 || s >= t1 || v <= f {
+                push(s, v);
+                continue;
+            }
+            if s < t0 {
+                push(s, v);
+            }
+            push(s.max(t0), f);
+            if e > t1 {
+                push(t1, v);
+            }
+        }
+        *pieces = out;
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(if std::env::var_os("STAA_FULL_PROPTEST").is_some() { 20_000 } else { 1_000 }))]
+        /// Random updates on a grid of times (so ends coincide, as they do for a
+        /// mesh's shared vertices) and depths (so equal neighbours merge).
+        #[test]
+        fn lower_splices_like_a_full_rebuild(ops in proptest::collection::vec((0u32..=16, 0u32..=16, 0u32..8), 1..40)) {
+            let mut occ = Occluders::default();
+            occ.reset();
+            let mut reference = vec![(0.0, f64::INFINITY)];
+            for (a, b, f) in ops {
+                let (t0, t1, f) = (a as f64 / 16.0 - 0.0625, b as f64 / 16.0, f as f64);
+                occ.lower(t0, t1, f);
+                lower_reference(&mut reference, t0, t1, f);
+                let got: Vec<(f64, f64)> = occ.starts.iter().copied().zip(occ.depth.iter().copied()).collect();
+                prop_assert_eq!(&got, &reference);
+                let max = reference.iter().fold(f64::NEG_INFINITY, |m, p| m.max(p.1));
+                prop_assert_eq!(occ.max, max);
+                for (c, d) in [(0.0, 1.0), (0.25, 0.5), (0.3, 0.31), (0.9, 1.0)] {
+                    let want = reference.iter().enumerate().filter(|&(i, p)| p.0 < d && reference.get(i + 1).map_or(1.0, |q| q.0) > c).fold(f64::NEG_INFINITY, |m, (_, p)| m.max(p.1));
+                    prop_assert_eq!(occ.max_over(c, d), want);
+                }
+            }
+        }
+    }
 
     #[test]
     fn add_interval_merges_touching_and_overlapping() {
