@@ -9,12 +9,18 @@
 //! * **in time**, per position `j` and object `l`: the `n` temporal samples are
 //!   one per stratum of the object's visible measure `τ`, and the variance of the
 //!   contribution `(τ/n) Σ L` is `(τ/n)² Σ_k σ_k²` (`σ_k²` the variance within
-//!   stratum `k`). Since `E[(L_k+1 − L_k)²] = σ_k² + σ_k+1² + (μ_k+1 − μ_k)²`, the
-//!   successive differences estimate it from above:
-//!   `V_t(j, l) = (τ/n)² · n/(n − 1) · ½ Σ_k (L_k+1 − L_k)²`. Every stratum
-//!   boundary is looked at (pairs of strata alone would miss a texture edge that
-//!   falls between two pairs, as a checker does). Objects whose shading is
-//!   constant over the shutter take one sample and contribute nothing;
+//!   stratum `k`). The second differences `D_k = L_k+1 − 2 L_k + L_k−1` estimate it
+//!   from above: `E[D_k²] = σ_k−1² + 4 σ_k² + σ_k+1² + (μ_k+1 − 2 μ_k + μ_k−1)²`, so
+//!   `V_t(j, l) = (τ/n)² · n/(n − 2) · ⅙ Σ_k D_k²` (first differences,
+//!   `n/(n − 1) · ½ Σ (L_k+1 − L_k)²`, for `n = 2`). A trend of the shading in
+//!   time cancels in `D_k` (it does not in first differences, which overstate the
+//!   variance of a linear ramp 7×, of smooth shading 4–7×: the pixel then spends
+//!   samples it does not need); a step still shows in the `D_k` of the strata
+//!   beside it (1.5–2.5× the true variance, 2–3.4× with first differences;
+//!   simulated in the tests). Every stratum is looked at (pairs of strata alone
+//!   would miss a texture edge that falls between two pairs, as a checker does).
+//!   Objects whose shading is constant over the shutter take one sample and
+//!   contribute nothing;
 //! * **in space**, over the positions' values `v_j` (each including its own
 //!   temporal noise): stream positions `2i` and `2i + 1` are a stratified pair of
 //!   the pixel (the two points of an aligned pair of Sobol indices), so
@@ -39,7 +45,7 @@ use crate::render::visibility::{VisStats, Visibility, VisibleList};
 use crate::scene::Rgb;
 
 /// The fewest temporal strata of an object whose shading varies in time, at
-/// every position: the successive differences need enough of them to see an
+/// every position: the second differences need enough of them to see an
 /// edge crossing the position in time.
 const MIN_STRATA: u32 = 8;
 
@@ -69,8 +75,9 @@ impl Strata {
         sum * (self.tau / self.samples.len().max(1) as f64) as f32
     }
 
-    /// `V_t`: the estimated variance of [`Strata::value`] from the successive
-    /// differences (0 for constant shading or a single sample).
+    /// `V_t`: the estimated variance of [`Strata::value`] from the second
+    /// differences of successive strata (first differences for two; 0 for
+    /// constant shading or a single sample).
     pub(crate) fn variance(&self) -> Rgb {
         if self.constant {
             return Rgb::ZERO;
@@ -80,11 +87,15 @@ impl Strata {
             return Rgb::ZERO;
         }
         let w = self.tau / n as f64;
-        let sum = self.samples.windows(2).fold(Rgb::ZERO, |acc, p| {
-            let d = p[1].1 - p[0].1;
+        if n == 2 {
+            let d = self.samples[1].1 - self.samples[0].1;
+            return d * d * (w * w) as f32;
+        }
+        let sum = self.samples.windows(3).fold(Rgb::ZERO, |acc, p| {
+            let d = p[2].1 - p[1].1 * 2.0 + p[0].1;
             acc + d * d
         });
-        sum * (w * w * n as f64 / (2 * (n - 1)) as f64) as f32
+        sum * (w * w * n as f64 / (6 * (n - 2)) as f64) as f32
     }
 }
 
@@ -318,15 +329,26 @@ mod tests {
     }
 
     /// The temporal estimate is honest for a stratified mean: over many
-    /// replicas of a step function sampled with one jittered sample per stratum,
-    /// its mean is at least the true variance and within a small factor of it
-    /// (a step between strata adds its square to the differences: up to ~4×
-    /// here).
+    /// replicas of shading sampled with one jittered sample per stratum, its
+    /// mean is at least the true variance and within a small factor of it — for
+    /// steps (a step shows in the strata beside it: up to ~4× here) and, tighter,
+    /// for smooth shading, where a trend must not count as noise (first
+    /// differences gave 7× on the ramp, 4–7× on the sine).
     #[test]
     fn the_temporal_estimate_bounds_the_stratified_variance() {
         let s = PixelStream::new(3, 1, 2, 9);
-        for (n, edge) in [(2u32, 0.3), (4, 0.55), (8, 0.19), (16, 0.77)] {
-            let f = |t: f64| if t < edge { 1.0f32 } else { 0.25 };
+        let step = |edge: f64| move |t: f64| if t < edge { 1.0f32 } else { 0.25 };
+        let cases: [(u32, Box<dyn Fn(f64) -> f32>, f64); 8] = [
+            (2, Box::new(step(0.3)), 6.0),
+            (4, Box::new(step(0.55)), 6.0),
+            (8, Box::new(step(0.19)), 6.0),
+            (16, Box::new(step(0.77)), 6.0),
+            (8, Box::new(|t: f64| t as f32), 1.5),
+            (32, Box::new(|t: f64| (3.0 * t * t) as f32), 1.5),
+            (16, Box::new(|t: f64| (std::f64::consts::TAU * 2.0 * t).sin() as f32), 3.0),
+            (32, Box::new(|t: f64| (std::f64::consts::TAU * 2.0 * t).sin() as f32), 2.0),
+        ];
+        for (n, f, most) in cases {
             let (mut sum, mut sum2, mut est) = (0.0, 0.0, 0.0);
             let reps = 20_000u32;
             for r in 0..reps {
@@ -341,7 +363,7 @@ mod tests {
             let mean = sum / reps as f64;
             let var = sum2 / reps as f64 - mean * mean;
             let est = est / reps as f64;
-            assert!(est >= 0.9 * var && est <= 6.0 * var, "n {n}: estimate {est:.3e} vs variance {var:.3e}");
+            assert!(est >= 0.9 * var && est <= most * var, "n {n}: estimate {est:.3e} vs variance {var:.3e}");
         }
     }
 }
