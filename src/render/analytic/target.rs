@@ -338,7 +338,8 @@ mod tests {
     fn the_temporal_estimate_bounds_the_stratified_variance() {
         let s = PixelStream::new(3, 1, 2, 9);
         let step = |edge: f64| move |t: f64| if t < edge { 1.0f32 } else { 0.25 };
-        let cases: [(u32, Box<dyn Fn(f64) -> f32>, f64); 8] = [
+        type Shading = Box<dyn Fn(f64) -> f32>;
+        let cases: [(u32, Shading, f64); 8] = [
             (2, Box::new(step(0.3)), 6.0),
             (4, Box::new(step(0.55)), 6.0),
             (8, Box::new(step(0.19)), 6.0),
