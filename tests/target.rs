@@ -114,3 +114,16 @@ fn the_measured_error_of_a_target_render_is_near_its_estimate() {
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+/// Target-error mode reports every visibility counter the plain analytic path
+/// does: the empty solves, quick rejects and (with `count_ideal`) the ideal
+/// candidates were once left at zero there.
+#[test]
+fn target_mode_reports_the_visibility_counters() {
+    let s = paper("door_swing.toml", &[("render.width", "32"), ("render.height", "32"), ("render.target_error", "0.02"), ("render.max_samples", "64")]);
+    let (_, stats) = render(&s, RenderOptions { count_ideal: true, ..RenderOptions::default() });
+    let c = stats.counters.analytic().expect("analytic counters");
+    assert!(c.visibility_samples > 0 && c.candidates > 0);
+    assert!(c.ideal_candidates > 0 && c.ideal_candidates <= c.candidates, "ideal {} of {}", c.ideal_candidates, c.candidates);
+    assert!(c.empty_coverage_solves + c.quick_rejects > 0, "empty {} quick {}", c.empty_coverage_solves, c.quick_rejects);
+}

@@ -602,28 +602,14 @@ impl RegionSampler for Analytic<'_> {
                     cell.error = tp.error;
                 }
             }
-            let (shadow_rays_skipped, shadow_rays_cast) = self.shadow_plan.take_counts();
             counters.merge(&AnalyticCounters {
-                visibility_samples: vstats.samples,
-                shadow_rays_cast,
-                shadow_rays_skipped,
-                candidates: vstats.candidates,
-                static_coverage_tests: vstats.static_tests,
-                moving_coverage_solves: vstats.moving_solves,
-                back_faces_skipped: vstats.back_faces_skipped,
-                occluded_skipped: vstats.occluded_skipped,
-                visible_spans: vstats.spans,
-                depth_solves: vstats.depth_solves,
                 nonbg_pixels: stats.0,
                 nonbg_visibility_samples: stats.1,
                 nonbg_shading_samples: stats.2,
                 target_variance_sum: stats.3,
-                seconds_candidates: vstats.seconds_candidates,
-                seconds_coverage: vstats.seconds_coverage,
-                seconds_depth: vstats.seconds_depth,
                 seconds_shading: t_shade.elapsed().as_secs_f64() - (vis_seconds(&vstats) - vis_before),
                 seconds_aov: stats.4,
-                ..AnalyticCounters::default()
+                ..self.visibility_counters(&vstats)
             });
             return;
         }
@@ -773,8 +759,25 @@ impl RegionSampler for Analytic<'_> {
                 cell.mattes = mattes;
             }
         }
-        let (shadow_rays_skipped, shadow_rays_cast) = self.shadow_plan.take_counts();
         counters.merge(&AnalyticCounters {
+            shading_positions_adaptive: extra_positions_total,
+            shading_positions_temporal: temporal_positions,
+            nonbg_pixels: stats.0,
+            nonbg_visibility_samples: stats.1,
+            nonbg_shading_samples: stats.2,
+            seconds_shading: t_shade.elapsed().as_secs_f64(),
+            seconds_aov: aov_seconds,
+            ..self.visibility_counters(&vstats)
+        });
+    }
+}
+
+impl Analytic<'_> {
+    /// The counters of a region's visibility (`vstats`) and of its shadow rays
+    /// (taken from the plan's per-thread counts); the shading fields are zero.
+    fn visibility_counters(&self, vstats: &VisStats) -> AnalyticCounters {
+        let (shadow_rays_skipped, shadow_rays_cast) = self.shadow_plan.take_counts();
+        AnalyticCounters {
             visibility_samples: vstats.samples,
             shadow_rays_cast,
             shadow_rays_skipped,
@@ -788,17 +791,10 @@ impl RegionSampler for Analytic<'_> {
             occluded_skipped: vstats.occluded_skipped,
             visible_spans: vstats.spans,
             depth_solves: vstats.depth_solves,
-            shading_positions_adaptive: extra_positions_total,
-            shading_positions_temporal: temporal_positions,
-            nonbg_pixels: stats.0,
-            nonbg_visibility_samples: stats.1,
-            nonbg_shading_samples: stats.2,
-            target_variance_sum: 0.0,
             seconds_candidates: vstats.seconds_candidates,
             seconds_coverage: vstats.seconds_coverage,
             seconds_depth: vstats.seconds_depth,
-            seconds_shading: t_shade.elapsed().as_secs_f64(),
-            seconds_aov: aov_seconds,
-        });
+            ..AnalyticCounters::default()
+        }
     }
 }
