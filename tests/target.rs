@@ -127,3 +127,28 @@ fn target_mode_reports_the_visibility_counters() {
     assert!(c.ideal_candidates > 0 && c.ideal_candidates <= c.candidates, "ideal {} of {}", c.ideal_candidates, c.candidates);
     assert!(c.empty_coverage_solves + c.quick_rejects > 0, "empty {} quick {}", c.empty_coverage_solves, c.quick_rejects);
 }
+
+/// A sharp edge that lies between all of a pixel's initial positions is found:
+/// the rim of spot_sweep's spot (a static circle of contrast ~2 over the sliding
+/// checker) along the top of the circle, at 256², against analytic 1024
+/// positions. Reading only the pixel's own positions, 4 of them often all fell
+/// outside a pixel the rim cuts and the pixel stopped (errors up to 0.5, RMS
+/// 0.017–0.029 over this crop for seeds 0–2); the neighbours' floor finds them
+/// (max 0.05–0.06, RMS ~0.004).
+#[test]
+fn an_edge_the_initial_positions_miss_is_refined() {
+    let res = [("render.width", "256"), ("render.height", "256")];
+    let crop = Some(Rect::new(78, 76, 180, 84));
+    let mut o = vec![("render.visibility_samples", "1024"), ("render.shading_samples", "4"), ("render.visibility_adaptive", "0")];
+    o.extend(res);
+    let reference = rgb(&render(&paper("spot_sweep.toml", &o), RenderOptions { crop, ..RenderOptions::default() }).0);
+    for seed in ["0", "1"] {
+        let mut o = vec![("render.target_error", "0.004"), ("render.seed", seed)];
+        o.extend(res);
+        let img = rgb(&render(&paper("spot_sweep.toml", &o), RenderOptions { crop, ..RenderOptions::default() }).0);
+        let rms = mse(&img, &reference).sqrt();
+        let max = img.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        eprintln!("seed {seed}: RMS {rms:.4} max {max:.3}");
+        assert!(rms <= 0.01 && max <= 0.15, "seed {seed}: RMS {rms:.4}, max {max:.3} against the converged rim");
+    }
+}

@@ -182,6 +182,16 @@ impl PixelStream {
         to_unit_f64(nested_uniform_scramble(r as u32, seed))
     }
 
+    /// Dimension 2 of the stream's point `index`, under its own Owen scramble for
+    /// `salt`, in `[0, 1)`. Unlike [`PixelStream::stratum_f64`] it needs no point
+    /// count: every power-of-two prefix of the stream, with dimensions 0 and 1, is a
+    /// (1, k, 3)-net (Sobol's first three dimensions), so a stream that grows keeps
+    /// its points jointly stratified in `(x, y, t)`; each value alone is uniform.
+    pub fn sequence_f64(&self, index: u32, salt: u64) -> f64 {
+        let seed = mix64(self.key ^ mix64(salt ^ 0x7365_7175_656e_6365)) as u32; // "sequence"
+        to_unit_f64(nested_uniform_scramble(sobol_u32(self.shuffled(index), 2), seed))
+    }
+
     /// A hashed uniform number in `[0, 1)` for `(index, dim, extra)`.
     pub fn uniform(&self, index: u32, dim: u32, extra: u32) -> f64 {
         let h = hash(&[self.key, ((index as u64) << 32) | dim as u64, extra as u64]);
@@ -259,6 +269,49 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The growing stream's time coordinate: every power-of-two prefix, with
+    /// dimensions 0 and 1, is a (1, k, 3)-net (each elementary box of volume
+    /// `2^(1-k)` holds exactly two of its `2^k` points), whatever the salt; alone it
+    /// is stratified in `1/2^k` for every prefix, and uniform over pixels.
+    #[test]
+    fn the_sequence_coordinate_makes_each_power_of_two_prefix_a_1_m_3_net() {
+        for pixel in 0..6u32 {
+            let s = PixelStream::new(11, pixel, 2 * pixel + 1, 3);
+            for salt in [0u64, 1, 1 << 32 | 5, u64::MAX] {
+                let pts: Vec<[f64; 3]> =
+                    (0..256).map(|i| [s.sobol_f64(i, 0), s.sobol_f64(i, 1), s.sequence_f64(i, salt)]).collect();
+                for bits in 1..=8u32 {
+                    let n = 1usize << bits;
+                    let mut strata = vec![false; n];
+                    for p in &pts[..n] {
+                        let k = (p[2] * n as f64) as usize;
+                        assert!(!strata[k], "pixel {pixel}, salt {salt}, prefix {n}: stratum {k} twice");
+                        strata[k] = true;
+                    }
+                    let b = bits - 1;
+                    for i in 0..=b {
+                        for j in 0..=b - i {
+                            let l = b - i - j;
+                            let mut count = vec![0u8; 1 << b];
+                            for p in &pts[..n] {
+                                let cell = ((p[0] * (1u64 << i) as f64) as usize) << (j + l)
+                                    | ((p[1] * (1u64 << j) as f64) as usize) << l
+                                    | (p[2] * (1u64 << l) as f64) as usize;
+                                count[cell] += 1;
+                            }
+                            assert!(count.iter().all(|&c| c == 2), "pixel {pixel}, salt {salt}, prefix {n}: box {i},{j},{l}");
+                        }
+                    }
+                }
+            }
+        }
+        let mut bins = [0u32; 16];
+        for p in 0..32_000u32 {
+            bins[(PixelStream::new(1, p % 200, p / 200, 0).sequence_f64(5, 7) * 16.0) as usize] += 1;
+        }
+        assert!(bins.iter().all(|&c| (c as f64 - 2000.0).abs() < 5.0 * 2000f64.sqrt()), "{bins:?}");
     }
 
     #[test]

@@ -490,21 +490,37 @@ impl<'a> Analytic<'a> {
 /// power of two (the positions' sub-strata of each temporal stratum are all
 /// distinct, and jointly stratified with where the positions lie), and each
 /// jitter alone is uniform in `[0, 1)`, so every estimate stays unbiased.
+///
+/// Target-error mode adds positions, so its count is not known ahead:
+/// [`TimeJitter::growing`] takes the jitter from the stream's dimension 2
+/// ([`PixelStream::sequence_f64`]), a (1, k, 3)-net for every power-of-two
+/// prefix (with the point-set jitters, positions added later fell in the sub-strata
+/// of the first ones, and a pixel of 128 positions near the spot's rim on
+/// `spot_sweep` had 3× the error of the fixed 128 positions).
 #[derive(Debug, Clone, Copy)]
 struct TimeJitter<'s> {
     stream: &'s PixelStream,
     index: u32,
-    bits: u32,
+    /// `None`: the growing stream's jitter.
+    bits: Option<u32>,
 }
 
 impl TimeJitter<'_> {
     fn new(stream: &PixelStream, index: u32, positions: u32) -> TimeJitter<'_> {
-        TimeJitter { stream, index, bits: positions.max(1).next_power_of_two().trailing_zeros() }
+        TimeJitter { stream, index, bits: Some(positions.max(1).next_power_of_two().trailing_zeros()) }
+    }
+
+    fn growing(stream: &PixelStream, index: u32) -> TimeJitter<'_> {
+        TimeJitter { stream, index, bits: None }
     }
 
     /// The jitter in `[0, 1)` of temporal stratum `k` of `object`.
     fn at(&self, object: u32, k: u32) -> f64 {
-        self.stream.stratum_f64(self.index, self.bits, ((object as u64) << 32) | k as u64)
+        let salt = ((object as u64) << 32) | k as u64;
+        match self.bits {
+            Some(bits) => self.stream.stratum_f64(self.index, bits, salt),
+            None => self.stream.sequence_f64(self.index, salt),
+        }
     }
 }
 
@@ -532,7 +548,8 @@ impl RegionSampler for Analytic<'_> {
         // shading is adaptive); visibility decisions need initial neighbours
         // (r2 = r1 + 1 when visibility is adaptive).
         let shading_adaptive = !target && (s.shading_adaptive > 0 || s.shading_samples_adaptive > 0);
-        let r1 = region.expand(shading_adaptive as u32, self.full);
+        // Target-error mode reads its neighbours' initial samples (the missed-edge floor).
+        let r1 = region.expand((shading_adaptive || target) as u32, self.full);
         let r2 = r1.expand((s.visibility_adaptive > 0) as u32, self.full);
         let mut vis = Visibility::new(self.scene, self.accel, &self.temporal, self.shortcuts, &self.front_only);
         vis.count_ideal = self.count_ideal;
@@ -579,11 +596,27 @@ impl RegionSampler for Analytic<'_> {
             let vis_seconds = |v: &VisStats| v.seconds_candidates + v.seconds_coverage + v.seconds_depth;
             let vis_before = vis_seconds(&vstats);
             let mut stats = (0u64, 0u64, 0u64, 0.0f64, 0.0f64); // non-bg pixels, vis, shading, variance, aov s
+            // Initial samples on r1: the ring's feed its neighbours' floors only.
+            let mut starts: Vec<Option<target::TargetStart>> = (0..r1.area()).map(|_| None).collect();
+            for ((px, py), start) in r1.pixels().zip(starts.iter_mut()) {
+                if let Some(i) = at(px, py) {
+                    *start = Some(self.target_start(px, py, std::mem::take(&mut work[i].vis)));
+                }
+            }
+            let summaries: Vec<Option<target::Summary>> =
+                starts.iter().map(|st| st.as_ref().map(|st| self.target_summary(st))).collect();
             for (px, py) in region.pixels() {
-                let Some(i) = at(px, py) else { continue };
-                let v = std::mem::take(&mut work[i].vis);
-                let covered = v.iter().any(|v| !v.list.spans.is_empty());
-                let tp = self.target_pixel(&mut vis, &mut vstats, px, py, v);
+                let Some(start) = r1.index(px, py).and_then(|k| starts[k].take()) else { continue };
+                let mut neighbours = Vec::with_capacity(8);
+                for qy in py.saturating_sub(1)..=py + 1 {
+                    for qx in px.saturating_sub(1)..=px + 1 {
+                        if (qx, qy) != (px, py) {
+                            neighbours.extend(r1.index(qx, qy).and_then(|k| summaries[k]));
+                        }
+                    }
+                }
+                let covered = start.covered();
+                let tp = self.target_pixel(&mut vis, &mut vstats, px, py, start, &neighbours);
                 let n_vis = tp.samples.len() as u32;
                 stats.4 += tp.aov_seconds;
                 if core.contains(px, py) {

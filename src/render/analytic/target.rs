@@ -27,7 +27,16 @@
 //!   `V_pair = (1/m²) Σ_i (v_2i − v_2i+1)²` estimates — from above — the variance of
 //!   the mean of the `m` values, temporal noise included.
 //!
-//! The pixel's variance estimate is `V = max(V_pair, V_t)`, per channel, with
+//! * **an edge between the positions**: a sharp edge (a spot's rim, a shadow, a
+//!   texture) that cuts off part of the pixel can miss all of its few positions,
+//!   which then agree and whose pairs see nothing: on `spot_sweep` such pixels
+//!   stopped at 4 positions with errors up to 0.5. The pixel therefore also reads
+//!   its eight neighbours' initial means (a pure function of those pixels): a
+//!   difference beyond its own spread and their noise is taken for an edge's
+//!   contrast `Δ`, and `V_edge = 0.2 Δ² / m^1.5` (the variance of `m` stratified
+//!   positions across a straight edge) floors the estimate ([`edge_floor`]).
+//!
+//! The pixel's variance estimate is `V = max(V_pair, V_t, V_edge)`, per channel, with
 //! `V_t = (1/m²) Σ_j Σ_l V_t(j, l)` (the temporal part alone, better determined
 //! than the pairs of positions). Refinement, while `V > E²` in some channel and
 //! the budget allows it, doubles what dominates: where the spatial part
@@ -35,8 +44,11 @@
 //! positions continuing the pixel's Sobol stream: exact visibility, no borrowing);
 //! otherwise every temporal stratum of every position is halved (the sample
 //! already in it keeps its half; the other half takes a new jittered sample, so
-//! the set stays one sample per stratum, each uniform in its cell). Everything
-//! reads only the pixel's own samples: the image is a pure function of the pixel.
+//! the set stays one sample per stratum, each uniform in its cell). The temporal
+//! jitters come from the pixel stream's third dimension (`TimeJitter::growing`),
+//! so positions and times stay one (1, k, 3)-net in `(x, y, t)` however far the
+//! positions grow. Everything reads only the pixel's own samples and its
+//! neighbours' initial ones: the image is a pure function of the pixel.
 
 use super::{Analytic, ShadeAt, TimeJitter, VisPos, DOMAIN_VIS};
 use crate::math::sampling::PixelStream;
@@ -53,9 +65,6 @@ const MIN_STRATA: u32 = 8;
 /// one pair alone a sub-pixel feature, a highlight, was missed by both points
 /// too often on `spot_sweep`).
 pub(super) const MIN_POSITIONS: u32 = 4;
-
-/// Stream of the new temporal samples of a refinement ("ATTI").
-const DOMAIN_TARGET_TIME: u64 = 0x4154_5449;
 
 /// One object's temporal samples at one position: one per stratum of its visible
 /// measure `[0, τ)`, in stratum order, as `(measure, radiance)`.
@@ -158,23 +167,74 @@ pub(super) struct TargetPixel {
     pub(super) aov_seconds: f64,
 }
 
+/// A pixel's initial samples in target-error mode (its positions before any
+/// refinement), kept so that its neighbours can read their [`Summary`].
+pub(super) struct TargetStart {
+    positions: Vec<Position>,
+    aov_seconds: f64,
+}
+
+impl TargetStart {
+    /// Whether some position sees an object at some time.
+    pub(super) fn covered(&self) -> bool {
+        self.positions.iter().any(|p| !p.list.spans.is_empty())
+    }
+}
+
+/// What the neighbours of a pixel read of its initial samples: their mean and
+/// its estimated variance, per channel.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Summary {
+    mean: Rgb,
+    variance: Rgb,
+}
+
+/// The spatial variance of a stratified mean over `m` positions of a pixel that
+/// a straight edge of contrast `Δ` crosses: `C_EDGE · Δ² / m^1.5` (jittered
+/// strata of side `1/√m`: the edge crosses about `1.3 √m` of them, each an
+/// indicator of variance `Δ²/6` on average, weighted `1/m²`).
+const C_EDGE: f64 = 0.2;
+
 impl Analytic<'_> {
-    /// Samples pixel `(px, py)` to the error target, starting from its visibility
-    /// positions `vis` (initial and contrast-refined).
-    pub(super) fn target_pixel(&self, visibility: &mut Visibility, vstats: &mut VisStats, px: u32, py: u32, vis: Vec<VisPos>) -> TargetPixel {
+    /// The initial positions `vis` of pixel `(px, py)` (initial and
+    /// contrast-refined), shaded with the initial temporal strata.
+    pub(super) fn target_start(&self, px: u32, py: u32, vis: Vec<VisPos>) -> TargetStart {
+        let s = &self.scene.settings;
+        let stream = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
+        let mut aov_seconds = 0.0;
+        let positions = vis
+            .into_iter()
+            .enumerate()
+            .map(|(j, v)| self.target_position(v, TimeJitter::growing(&stream, j as u32), 0, &mut aov_seconds))
+            .collect();
+        TargetStart { positions, aov_seconds }
+    }
+
+    /// What the neighbours of a pixel read of its start.
+    pub(super) fn target_summary(&self, start: &TargetStart) -> Summary {
+        let m = start.positions.len().max(1) as f32;
+        let mean = start.positions.iter().fold(Rgb::ZERO, |a, p| a + self.position_value(p)) / m;
+        Summary { mean, variance: self.target_estimate(&start.positions, &[]).0 }
+    }
+
+    /// Samples pixel `(px, py)` to the error target from its start; `neighbours`
+    /// are the summaries of the pixels around it (those in the frame).
+    pub(super) fn target_pixel(
+        &self,
+        visibility: &mut Visibility,
+        vstats: &mut VisStats,
+        px: u32,
+        py: u32,
+        start: TargetStart,
+        neighbours: &[Summary],
+    ) -> TargetPixel {
         let s = &self.scene.settings;
         let target = (s.target_error as f64).powi(2);
         let budget = s.max_samples as u64;
         let stream = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
-        let extra = PixelStream::new(s.seed, px, py, DOMAIN_TARGET_TIME);
         let mut level = 0u32; // temporal doublings so far
-        let mut aov_seconds = 0.0;
-        let m0 = vis.len() as u32;
-        let mut positions: Vec<Position> = Vec::with_capacity(vis.len());
-        for (j, v) in vis.into_iter().enumerate() {
-            positions.push(self.target_position(v, TimeJitter::new(&stream, j as u32, m0), level, &mut aov_seconds));
-        }
-        let mut estimate = self.target_estimate(&positions);
+        let TargetStart { mut positions, mut aov_seconds } = start;
+        let mut estimate = self.target_estimate(&positions, neighbours);
         loop {
             let (v, vt) = estimate;
             if (0..3).all(|c| v[c] as f64 <= target) || level > 24 {
@@ -191,7 +251,7 @@ impl Analytic<'_> {
                 }
                 level += 1;
                 for (j, p) in positions.iter_mut().enumerate() {
-                    self.halve_position(p, j as u32, &extra);
+                    self.halve_position(p, TimeJitter::growing(&stream, j as u32));
                 }
             } else {
                 // Doubling the positions costs about what they cost so far.
@@ -201,10 +261,10 @@ impl Analytic<'_> {
                 let mut new = Vec::with_capacity(m as usize);
                 self.visibility(visibility, vstats, px, py, m..2 * m, &mut new);
                 for (j, v) in (m..).zip(new) {
-                    positions.push(self.target_position(v, TimeJitter::new(&stream, j, 2 * m), level, &mut aov_seconds));
+                    positions.push(self.target_position(v, TimeJitter::growing(&stream, j), level, &mut aov_seconds));
                 }
             }
-            estimate = self.target_estimate(&positions);
+            estimate = self.target_estimate(&positions, neighbours);
         }
         let (v, _) = estimate;
         let samples = positions
@@ -256,13 +316,14 @@ impl Analytic<'_> {
     }
 
     /// Halves every temporal stratum of position `j` (see [`halve_strata`]).
-    fn halve_position(&self, p: &mut Position, j: u32, extra: &PixelStream) {
+    fn halve_position(&self, p: &mut Position, jitter: TimeJitter) {
         let wo = -p.list.dir.as_vec3();
         for st in p.strata.iter_mut().filter(|st| !st.constant) {
             let n = st.samples.len() as u32;
             let old: Vec<f64> = st.samples.iter().map(|s| s.0).collect();
-            // Stratum k of level 2n draws from index 2n + k: unique per level.
-            let halves = halve_strata(&old, st.tau, |k| extra.uniform(j, st.object, 2 * n + k));
+            // Stratum k of level 2n draws under salt 2n + k: unique per level (the
+            // initial strata use k < n), stratified across the positions.
+            let halves = halve_strata(&old, st.tau, |k| jitter.at(st.object, 2 * n + k));
             let mut kept = st.samples.iter();
             st.samples = halves
                 .into_iter()
@@ -284,13 +345,40 @@ impl Analytic<'_> {
         rgb + self.scene.background * (1.0 - p.alpha)
     }
 
-    /// `(V, V_t)` of the pixel, per channel (module docs).
-    fn target_estimate(&self, positions: &[Position]) -> (Rgb, Rgb) {
-        let m2 = (positions.len().max(1) as f32).powi(2);
-        let vt = positions.iter().flat_map(|p| &p.strata).fold(Rgb::ZERO, |a, st| a + st.variance()) / m2;
-        let vpair = pair_sum(positions.iter().map(|p| self.position_value(p))).map_or(vt, |v| v / m2);
-        (vpair.max(vt), vt)
+    /// `(V, V_t)` of the pixel, per channel (module docs): `V` the largest of the
+    /// temporal estimate `V_t`, the pairs' `V_pair` and the missed-edge floor
+    /// from `neighbours` ([`edge_floor`]).
+    fn target_estimate(&self, positions: &[Position], neighbours: &[Summary]) -> (Rgb, Rgb) {
+        let m = positions.len().max(1) as f32;
+        let vt = positions.iter().flat_map(|p| &p.strata).fold(Rgb::ZERO, |a, st| a + st.variance()) / (m * m);
+        let values: Vec<Rgb> = positions.iter().map(|p| self.position_value(p)).collect();
+        let vpair = pair_sum(values.iter().copied()).map_or(vt, |v| v / (m * m));
+        let v = vpair.max(vt);
+        (v.max(edge_floor(&values, v, neighbours)), vt)
     }
+}
+
+/// The missed-edge floor of a pixel whose positions have `values` and whose
+/// estimate so far is `v`: an edge (a shadow, a texture, a spot's rim) that
+/// cuts off part of the pixel can lie between all its positions, so that they
+/// agree and their pairs see nothing, while the pixel beside it differs.
+/// Per channel, the largest difference to a neighbour's initial mean beyond
+/// what the pixel's own spread (twice its range: a smooth gradient) and three
+/// standard errors of both explain is taken for the contrast `Δ` of an edge
+/// crossing the pixel, whose variance is [`C_EDGE`]` · Δ² / m^1.5`. Where the
+/// positions find the edge their range takes it up and the floor goes; where it
+/// lies in the neighbour only, the floor falls with `m` like the error of an
+/// edge would. Reads only the pixel's and its neighbours' own samples.
+pub(crate) fn edge_floor(values: &[Rgb], v: Rgb, neighbours: &[Summary]) -> Rgb {
+    let Some(&first) = values.first() else { return Rgb::ZERO };
+    let m = values.len() as f32;
+    let (lo, hi) = values.iter().fold((first, first), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    let mean = values.iter().fold(Rgb::ZERO, |a, &x| a + x) / m;
+    let delta = neighbours.iter().fold(Rgb::ZERO, |d, q| {
+        let explained = (hi - lo) * 2.0 + ((v + q.variance).max(Rgb::ZERO)).powf(0.5) * 3.0;
+        d.max(((mean - q.mean).abs() - explained).max(Rgb::ZERO))
+    });
+    delta * delta * (C_EDGE as f32 / m.powf(1.5))
 }
 
 fn evaluations(positions: &[Position]) -> u64 {
@@ -326,6 +414,34 @@ mod tests {
         assert_eq!(pair_sum([r(1.0), r(3.0), r(0.0), r(1.0)].into_iter()), Some(r(5.0)));
         // Three values: one pair, scaled by 3/2.
         assert_eq!(pair_sum([r(1.0), r(3.0), r(9.0)].into_iter()), Some(r(6.0)));
+    }
+
+    /// The missed-edge floor: nothing where the neighbours agree within noise or a
+    /// smooth gradient the pixel's own spread shows; `C_EDGE · Δ² / m^1.5` for the
+    /// contrast `Δ` beyond them where the positions all agree; gone once they
+    /// straddle the edge.
+    #[test]
+    fn the_edge_floor_sees_an_edge_between_the_positions_only() {
+        let r = Rgb::splat;
+        let nb = |mean: f32, variance: f32| Summary { mean: r(mean), variance: r(variance) };
+        let quiet = [r(0.1); 4];
+        // Neighbours equal, or different within three standard errors: no floor.
+        assert_eq!(edge_floor(&quiet, r(0.0), &[nb(0.1, 0.0); 8]), Rgb::ZERO);
+        assert_eq!(edge_floor(&quiet, r(1e-4), &[nb(0.13, 0.0)]), Rgb::ZERO);
+        // A smooth gradient: the pixel's positions spread by 0.05 and its
+        // neighbour is 0.08 away.
+        let ramp = [r(0.08), r(0.13), r(0.1), r(0.11)];
+        assert_eq!(edge_floor(&ramp, r(0.0), &[nb(0.185, 0.0), nb(0.025, 0.0)]), Rgb::ZERO);
+        // All four positions outside a bright region the neighbour sees.
+        let f = edge_floor(&quiet, r(0.0), &[nb(0.1, 0.0), nb(1.7, 0.0)]);
+        let want = (C_EDGE * 1.6f64.powi(2) / 8.0) as f32;
+        assert!((f.x - want).abs() < 1e-5 * want && f.x == f.y && f.y == f.z, "{f} against {want}");
+        // Per channel, and falling as m^1.5 while the positions still agree.
+        let f8 = edge_floor(&[r(0.1); 8], r(0.0), &[Summary { mean: Rgb::new(1.7, 0.1, 0.1), variance: Rgb::ZERO }]);
+        assert!((f8.x - want / 8f32.sqrt()).abs() < 1e-5 && f8.y < 1e-12 && f8.z < 1e-12, "{f8}");
+        // The positions straddle the edge: their range explains the neighbour.
+        let straddle = [r(0.1), r(1.7), r(0.1), r(1.6)];
+        assert_eq!(edge_floor(&straddle, r(0.0), &[nb(1.7, 0.0), nb(0.1, 0.0)]), Rgb::ZERO);
     }
 
     /// The temporal estimate is honest for a stratified mean: over many
