@@ -75,10 +75,19 @@ fn target_images_do_not_depend_on_tiles_threads_or_crops() {
 
 #[test]
 fn the_error_aov_needs_target_error_mode() {
-    let s = paper("checker_fall.toml", &[("render.width", "8"), ("render.height", "8")]);
-    let a = accel::build(&s, s.settings.accel).unwrap();
-    let e = render::render(&s, a.as_ref(), &RenderOptions { aovs: ERROR_AOV, ..RenderOptions::default() }).err().unwrap();
-    assert!(e.to_string().contains("target_error"), "{e}");
+    let res = [("render.width", "8"), ("render.height", "8")];
+    // Fixed counts: by `target_error = 0`, or by setting a count.
+    for fixed in [("render.target_error", "0"), ("render.visibility_samples", "2")] {
+        let s = paper("checker_fall.toml", &[res[0], res[1], fixed]);
+        let a = accel::build(&s, s.settings.accel).unwrap();
+        let e = render::render(&s, a.as_ref(), &RenderOptions { aovs: ERROR_AOV, ..RenderOptions::default() }).err().unwrap();
+        assert!(e.to_string().contains("target_error"), "{fixed:?}: {e}");
+    }
+    // The paper scenes set no count: the default is target-error mode.
+    let s = paper("checker_fall.toml", &res);
+    assert!(s.settings.target_error > 0.0);
+    let (f, _) = render(&s, RenderOptions { aovs: ERROR_AOV, ..RenderOptions::default() });
+    assert!(f.channel("error").is_some_and(|e| e.iter().all(|v| v.is_finite() && *v >= 0.0)));
 }
 
 /// The measured RMSE of a target-error render against a converged reference

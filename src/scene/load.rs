@@ -592,11 +592,33 @@ pub(crate) mod tests {
         assert!(d.bake(Some(40)).unwrap().objects[0].mesh.is_static(), "after every key: nothing moves");
     }
 
+    /// `target_error` defaults to the clean default only for an analytic render
+    /// that fixes no sample count (in the scene, by `--set` or by `--spp`).
+    #[test]
+    fn the_target_error_default_gives_way_to_fixed_counts() {
+        use crate::scene::settings::DEFAULT_TARGET_ERROR;
+        let p = Path::new("/x/s.toml");
+        let target = |text: &str, o: &Overrides| SceneDescription::from_str(p, text, o).and_then(|d| d.bake(None)).unwrap().settings.target_error;
+        let none = Overrides::default();
+        assert_eq!(target("", &none), DEFAULT_TARGET_ERROR);
+        assert_eq!(target("[render]\nmax_samples = 64\nvisibility_contrast = 0.2\n", &none), DEFAULT_TARGET_ERROR);
+        for key in ["visibility_samples", "shading_samples", "visibility_adaptive", "shading_adaptive", "shading_samples_adaptive"] {
+            assert_eq!(target(&format!("[render]\n{key} = 2\n"), &none), 0.0, "{key}");
+            let set = Overrides { set: vec![(format!("render.{key}"), "2".into())], ..Overrides::default() };
+            assert_eq!(target("", &set), 0.0, "--set render.{key}");
+        }
+        assert_eq!(target("", &Overrides { spp: Some(4), ..Overrides::default() }), 0.0, "--spp");
+        assert_eq!(target("[render]\nmethod = \"stochastic\"\n", &none), 0.0);
+        assert_eq!(target("[render]\nvisibility_samples = 8\ntarget_error = 0.01\n", &none), 0.01);
+        assert_eq!(target("[render]\ntarget_error = 0\n", &none), 0.0);
+    }
+
     #[test]
     fn empty_scene_is_valid_and_defaulted() {
         let s = load("").unwrap();
         assert!(s.objects.is_empty() && s.lights.is_empty());
-        assert_eq!(s.settings, RenderSettings::default());
+        // The clean default: target-error mode (no sample count set).
+        assert_eq!(s.settings, RenderSettings { target_error: crate::scene::settings::DEFAULT_TARGET_ERROR, ..RenderSettings::default() });
         assert_eq!(s.shutter, Shutter { open: 0.0, close: 1.0 });
         assert_eq!(s.background, Vec3::ZERO);
         assert!((s.camera.fov_y as f64 - 2.0 * 0.5f64.atan()).abs() < 1e-6);

@@ -17,6 +17,12 @@ pub const MAX_PIXELS: u64 = 1 << 28;
 /// Largest per-pixel sample count (`spp`, `visibility_samples`, `shading_samples`)
 /// and largest adaptive budget (`visibility_adaptive`, `shading_adaptive`).
 pub const MAX_SAMPLES: u32 = 1 << 16;
+
+/// `render.target_error` of an analytic render that sets no sample count: the
+/// largest of the bench's targets (0.008 to 0.001, 256², docs/BENCHMARKS.md) with
+/// which every paper scene renders with an RMSE well under 0.004 against its
+/// converged reference (issue 12).
+pub const DEFAULT_TARGET_ERROR: f32 = 0.005;
 /// The channels every render has (R, G, B, A, Z).
 pub const DEFAULT_CHANNELS: u64 = 5;
 /// Bytes per pixel of a render's frame beyond its float channels: the EXR
@@ -555,6 +561,9 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
             return Err(ld.err(&path.key("target_error"), format!("{}: must be a finite number >= 0 (0: off)", n.0)))
         }
         Some(n) => n.0 as f32,
+        // The clean default (DESIGN.md §5): target-error mode, unless the scene
+        // or the command line fixes a sample count of the analytic method.
+        None if r.method.unwrap_or(d.method) == Method::Analytic && !fixes_counts(r) => DEFAULT_TARGET_ERROR,
         None => d.target_error,
     };
     let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
@@ -619,6 +628,14 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
     };
     tile_memory(ld, &settings, r, path)?;
     Ok(settings)
+}
+
+/// Whether `[render]` sets one of the analytic method's fixed sample counts
+/// (then `target_error` defaults to 0: those counts, as written).
+fn fixes_counts(r: &RenderSpec) -> bool {
+    [r.visibility_samples, r.shading_samples, r.visibility_adaptive, r.shading_adaptive, r.shading_samples_adaptive]
+        .iter()
+        .any(Option::is_some)
 }
 
 /// Refuses sample counts whose per-tile sample lists would not fit in
