@@ -3,12 +3,14 @@
 #
 #   benches/stress.sh [--res WxH] [--threads N] [--accel embree|bvh] [--out DIR]
 #                     [--scale S] [--repeat N] [--tag TEXT] [--no-build]
-#                     [--no-shortcuts] [--doc FILE]
+#                     [--no-shortcuts] [--target-error E] [--doc FILE]
 #
 # Builds staa (release), generates the scene into DIR (default target/stress),
-# renders it with the analytic method and the scene's default adaptive settings
-# under `/usr/bin/time -v` (peak RSS) with `--stats` (per-phase seconds and
-# counters), and prints one Markdown table row per render, also appended to
+# renders it with the analytic method and the fixed default counts (1 visibility
+# position, 8 adaptive ones at contrast: `--target-error 0`, what docs/STRESS.md was
+# measured with; --target-error E renders to that error target instead, E = 0.005 the
+# renderer's default for a scene without sample counts) under `/usr/bin/time -v`
+# (peak RSS) with `--stats` (per-phase seconds and counters), and prints one Markdown table row per render, also appended to
 # DIR/results.md. Defaults: 3840x2160, 2 threads, Embree, 1 render.
 # --no-shortcuts passes staa's flag (to measure the exact shortcuts). With
 # --doc FILE (docs/STRESS.md for the record) it also writes FILE: machine,
@@ -30,6 +32,7 @@ tag=""
 build=1
 doc=""
 extra=()
+target=0
 while [ $# -gt 0 ]; do
     case "$1" in
         --res) res=$2; shift 2 ;;
@@ -41,8 +44,9 @@ while [ $# -gt 0 ]; do
         --tag) tag=$2; shift 2 ;;
         --no-build) build=0; shift ;;
         --no-shortcuts) extra+=(--no-shortcuts); tag="${tag:+$tag, }no shortcuts"; shift ;;
+        --target-error) target=$2; tag="${tag:+$tag, }target $2"; shift 2 ;;
         --doc) doc=$2; shift 2 ;;
-        -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
         *) echo "stress.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
 done
@@ -69,7 +73,7 @@ for i in $(seq 1 "$repeat"); do
     stems+=("$stem")
     load=$(cut -d' ' -f1-3 /proc/loadavg)
     /usr/bin/time -v -o "$stem.time" "$staa" render "$out/stress.toml" --res "$res" --threads "$threads" \
-        --accel "$accel" --stats "$stem.json" -o "$stem.exr" --quiet ${extra[@]+"${extra[@]}"}
+        --accel "$accel" --stats "$stem.json" -o "$stem.exr" --quiet --target-error "$target" ${extra[@]+"${extra[@]}"}
     row=$(python3 - "$stem.json" "$stem.time" "$res" "$accel" "$threads" "$load" "$tag" <<'PY'
 import json, sys, time
 stats_path, time_path, res, accel, threads, load, tag = sys.argv[1:8]

@@ -288,8 +288,10 @@ background = [0.32, 0.42, 0.58]
 width = %d
 height = %d
 method = "analytic"
-# Default adaptive settings: visibility_samples = 1, visibility_adaptive = 8,
-# visibility_contrast = 0.1, shading_samples = 1, shading_adaptive = 0.
+# No sample counts: rendered as is, the renderer's default applies (target-error
+# mode, target_error = 0.005). benches/stress.sh renders it with --target-error 0,
+# the fixed defaults docs/STRESS.md was measured with: visibility_samples = 1,
+# visibility_adaptive = 8, visibility_contrast = 0.1, shading_samples = 1.
 
 # A 180-degree shutter: keys are per frame (scene times 0 and 1), the shutter
 # sees the first half of the frame.
