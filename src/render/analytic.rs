@@ -596,7 +596,7 @@ impl RegionSampler for Analytic<'_> {
             let vis_seconds = |v: &VisStats| v.seconds_candidates + v.seconds_coverage + v.seconds_depth;
             let vis_before = vis_seconds(&vstats);
             let mut stats = (0u64, 0u64, 0u64, 0.0f64, 0.0f64); // non-bg pixels, vis, shading, variance, aov s
-            // Initial samples on r1: the ring's feed its neighbours' floors only.
+            // Initial samples on r1; those of the ring only feed their neighbours' floors.
             let mut starts: Vec<Option<target::TargetStart>> = (0..r1.area()).map(|_| None).collect();
             for ((px, py), start) in r1.pixels().zip(starts.iter_mut()) {
                 if let Some(i) = at(px, py) {
