@@ -524,6 +524,13 @@ impl TimeJitter<'_> {
     }
 }
 
+/// The 3 × 3 block of pixels around `(px, py)`, itself included, row by row;
+/// those beyond the top or left edge of the frame are left out, the rest are for
+/// the caller's region to look up.
+fn block3(px: u32, py: u32) -> impl Iterator<Item = (u32, u32)> {
+    (py.saturating_sub(1)..=py + 1).flat_map(move |qy| (px.saturating_sub(1)..=px + 1).map(move |qx| (qx, qy)))
+}
+
 /// Film position of visibility position `j` of pixel `(px, py)` under `seed`: the
 /// `j`-th point of the pixel's Owen-scrambled Sobol stream (stratified for every
 /// power-of-two prefix; adaptive positions continue the stream), placed in the
@@ -570,12 +577,8 @@ impl RegionSampler for Analytic<'_> {
             let mut refine = vec![false; r1.area()];
             for (k, (px, py)) in r1.pixels().enumerate() {
                 let mut positions: Vec<&[(u64, f32)]> = Vec::new();
-                for qy in py.saturating_sub(1)..=py + 1 {
-                    for qx in px.saturating_sub(1)..=px + 1 {
-                        if let Some(i) = at(qx, qy) {
-                            positions.extend(work[i].vis.iter().map(|v| v.patch_tau.as_slice()));
-                        }
-                    }
+                for i in block3(px, py).filter_map(|(qx, qy)| at(qx, qy)) {
+                    positions.extend(work[i].vis.iter().map(|v| v.patch_tau.as_slice()));
                 }
                 refine[k] = visibility_refine(&positions, s.visibility_contrast);
             }
@@ -607,14 +610,10 @@ impl RegionSampler for Analytic<'_> {
                 starts.iter().map(|st| st.as_ref().map(|st| self.target_summary(st))).collect();
             for (px, py) in region.pixels() {
                 let Some(start) = r1.index(px, py).and_then(|k| starts[k].take()) else { continue };
-                let mut neighbours = Vec::with_capacity(8);
-                for qy in py.saturating_sub(1)..=py + 1 {
-                    for qx in px.saturating_sub(1)..=px + 1 {
-                        if (qx, qy) != (px, py) {
-                            neighbours.extend(r1.index(qx, qy).and_then(|k| summaries[k]));
-                        }
-                    }
-                }
+                let neighbours: Vec<target::Summary> = block3(px, py)
+                    .filter(|&q| q != (px, py))
+                    .filter_map(|(qx, qy)| r1.index(qx, qy).and_then(|k| summaries[k]))
+                    .collect();
                 let covered = start.covered();
                 let tp = self.target_pixel(&mut vis, &mut vstats, px, py, start, &neighbours);
                 let n_vis = tp.samples.len() as u32;
@@ -679,12 +678,8 @@ impl RegionSampler for Analytic<'_> {
             let mut own: Vec<Shaded> = work[i].shaded.iter().map(|sh| sh.0).collect();
             if shading_adaptive {
                 let mut contribs: Vec<&Vec<Contribution>> = Vec::new();
-                for qy in py.saturating_sub(1)..=py + 1 {
-                    for qx in px.saturating_sub(1)..=px + 1 {
-                        if let Some(q) = at(qx, qy) {
-                            contribs.extend(work[q].shaded.iter().map(|sh| &sh.1));
-                        }
-                    }
+                for q in block3(px, py).filter_map(|(qx, qy)| at(qx, qy)) {
+                    contribs.extend(work[q].shaded.iter().map(|sh| &sh.1));
                 }
                 let w = &work[i];
                 let covered = w.vis.iter().any(|v| !v.list.spans.is_empty());

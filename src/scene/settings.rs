@@ -18,10 +18,10 @@ pub const MAX_PIXELS: u64 = 1 << 28;
 /// and largest adaptive budget (`visibility_adaptive`, `shading_adaptive`).
 pub const MAX_SAMPLES: u32 = 1 << 16;
 
-/// `render.target_error` of an analytic render that sets no sample count: the
-/// largest of the bench's targets (0.008 to 0.001, 256², docs/BENCHMARKS.md) with
-/// which every paper scene renders with an RMSE well under 0.004 against its
-/// converged reference (issue 12).
+/// `render.target_error` of an analytic render that sets no sample count. Chosen
+/// from the bench (256², docs/BENCHMARKS.md): targets from 0.004 to 0.012 all
+/// leave every paper scene under RMSE 0.004 against its converged reference, and
+/// 0.005 keeps a margin of ~1.5 on the worst one (spot_sweep, 2.68e-3).
 pub const DEFAULT_TARGET_ERROR: f32 = 0.005;
 /// The channels every render has (R, G, B, A, Z).
 pub const DEFAULT_CHANNELS: u64 = 5;
