@@ -427,6 +427,10 @@ impl PreparedTriangle {
     /// Canonical (unoriented) edge polynomials for direction `dir`.
     #[inline]
     fn canonical(&self, dir: DVec3) -> [Poly<3>; 3] {
+        if self.is_static {
+            // What `poly` gives with the motion coefficients exactly zero.
+            return [0, 1, 2].map(|k| Poly::new([self.edges[k].coeff0(dir, &self.tri), 0.0, 0.0]));
+        }
         [
             self.edges[0].poly(dir, &self.tri),
             self.edges[1].poly(dir, &self.tri),
@@ -459,6 +463,14 @@ impl PreparedTriangle {
             return;
         }
         self.covered_general(dir, out);
+    }
+
+    /// For a static triangle (one with no motion): whether the ray `s dir`, `s > 0`,
+    /// hits it, what [`static_covers`] answers and [`Self::covered`] gives as
+    /// `[(0, 1)]`; `false` for a moving one.
+    #[inline]
+    pub fn covers_static(&self, dir: DVec3) -> bool {
+        self.valid && self.is_static && dir.is_finite() && self.static_pred(dir)
     }
 
     /// The static predicate on the `u = 0` geometry.

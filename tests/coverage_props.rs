@@ -645,8 +645,9 @@ proptest! {
         check(&tri, x, [false; 3])?;
     }
 
-    /// `static_covers` agrees with the general path on zero-motion triangles,
-    /// including rays exactly through edges and vertices (tie-breaking).
+    /// `static_covers` and `PreparedTriangle::covers_static` agree with the general
+    /// path on zero-motion triangles, including rays exactly through edges and
+    /// vertices (tie-breaking).
     #[test]
     fn static_covers_agrees(seed in any::<u64>()) {
         let mut rng = Rng(seed);
@@ -669,6 +670,8 @@ proptest! {
         tp.covered_general(&mut general);
         prop_assert!(general.is_empty() || general == vec![(0.0, 1.0)], "{:?}", general);
         prop_assert_eq!(static_covers(d, tri, ids), !general.is_empty());
+        // The visibility stage's form of the same predicate, on a prepared triangle.
+        prop_assert_eq!(PreparedTriangle::new(&mt).covers_static(d), !general.is_empty());
     }
 }
 

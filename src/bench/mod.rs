@@ -515,8 +515,36 @@ fn shortcuts_suite(sources: &[SceneSource], base: &[(String, String)], opts: &Be
             return Err(Error::Internal(format!("{}: asking for AOVs changed the colour", src.name())));
         }
     }
+    // A scene where nothing moves: what the analytic method costs beyond an
+    // instantaneous render with as many samples per pixel, when there is no motion
+    // to solve (the same fixed positions, no adaptivity).
+    let still = SceneSource::Text { name: STILL_SCENE.into(), text: sphere_scene(32, 64, 0.0, 1) };
+    let configs = [
+        cfg(
+            STILL_ANALYTIC,
+            &[
+                ("render.method", "\"analytic\""),
+                ("render.visibility_samples", "4"),
+                ("render.visibility_adaptive", "0"),
+                ("render.shading_adaptive", "0"),
+                ("render.shading_samples_adaptive", "0"),
+            ],
+        ),
+        cfg(STILL_INSTANT, &[("render.method", "\"instantaneous\""), ("render.spp", "4")]),
+    ];
+    for c in configs {
+        eprintln!("staa bench: shortcuts {} — {}", still.name(), c.label);
+        let m = render_config(&still, base, &c, opts)?;
+        rows.push(row("shortcuts", &still.name(), &c, &m, None, None));
+    }
     Ok(rows)
 }
+
+/// The shortcuts suite's scene where nothing moves (a sphere of 4k triangles in
+/// front of the backdrop) and its two configurations.
+pub(crate) const STILL_SCENE: &str = "static_sphere";
+pub(crate) const STILL_ANALYTIC: &str = "analytic, 4 positions, no adaptivity";
+pub(crate) const STILL_INSTANT: &str = "instantaneous 4 spp";
 
 pub fn accel_name(a: AccelKind) -> &'static str {
     match a {

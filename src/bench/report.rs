@@ -447,6 +447,17 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
             );
         }
         let _ = writeln!(md);
+        let still = |l: &str| sc.iter().find(|r| r.scene == super::STILL_SCENE && r.label == l);
+        if let (Some(a), Some(i)) = (still(super::STILL_ANALYTIC), still(super::STILL_INSTANT)) {
+            let _ = writeln!(
+                md,
+                "A scene where nothing moves (`{}`: a static sphere of 4k triangles before the backdrop): the analytic method with 4 fixed positions per pixel and no adaptivity renders in {:.3} s, an instantaneous render of 4 samples per pixel in {:.3} s: **{:.2}×**.\n",
+                super::STILL_SCENE,
+                a.seconds,
+                i.seconds,
+                a.seconds / i.seconds
+            );
+        }
     }
 
     let _ = writeln!(md, "## The 4K production stress frame\n");

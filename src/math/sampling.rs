@@ -68,13 +68,11 @@ pub fn sobol_u32(index: u32, dim: usize) -> u32 {
     let v = &DIRECTIONS[dim % SOBOL_DIMS];
     let mut x = 0u32;
     let mut i = index;
-    let mut bit = 0;
+    // Over the set bits only: the streams' indices are scrambled 32-bit words, and
+    // a test of every bit mispredicts half the time.
     while i != 0 {
-        if i & 1 == 1 {
-            x ^= v[bit];
-        }
-        i >>= 1;
-        bit += 1;
+        x ^= v[i.trailing_zeros() as usize];
+        i &= i - 1;
     }
     x
 }
@@ -177,9 +175,25 @@ impl PixelStream {
     /// `[0, 1)`, whatever `bits`; points beyond `2^bits` (or fewer than `2^bits`
     /// points) are still uniform, only less evenly spread.
     pub fn stratum_f64(&self, index: u32, bits: u32, salt: u64) -> f64 {
-        let r = if bits == 0 { 0 } else { (self.shuffled(index) << (32 - bits.min(32))) as u64 };
+        self.stratum_scrambled(self.stratum_word(index, bits), salt)
+    }
+
+    /// The unscrambled coordinate of [`PixelStream::stratum_f64`] (the same for
+    /// every salt): point `index`'s place among `2^bits`, as a 32-bit fraction.
+    #[inline]
+    pub fn stratum_word(&self, index: u32, bits: u32) -> u32 {
+        if bits == 0 {
+            0
+        } else {
+            self.shuffled(index) << (32 - bits.min(32))
+        }
+    }
+
+    /// [`PixelStream::stratum_f64`] from its [`PixelStream::stratum_word`].
+    #[inline]
+    pub fn stratum_scrambled(&self, word: u32, salt: u64) -> f64 {
         let seed = mix64(self.key ^ mix64(salt ^ 0x7374_7261_7475_6d00)) as u32; // "stratum"
-        to_unit_f64(nested_uniform_scramble(r as u32, seed))
+        to_unit_f64(nested_uniform_scramble(word, seed))
     }
 
     /// Dimension 2 of the stream's point `index`, under its own Owen scramble for
@@ -188,8 +202,21 @@ impl PixelStream {
     /// (1, k, 3)-net (Sobol's first three dimensions), so a stream that grows keeps
     /// its points jointly stratified in `(x, y, t)`; each value alone is uniform.
     pub fn sequence_f64(&self, index: u32, salt: u64) -> f64 {
+        self.sequence_scrambled(self.sequence_word(index), salt)
+    }
+
+    /// The unscrambled coordinate of [`PixelStream::sequence_f64`] (the same for
+    /// every salt): Sobol dimension 2 of point `index`'s shuffled index.
+    #[inline]
+    pub fn sequence_word(&self, index: u32) -> u32 {
+        sobol_u32(self.shuffled(index), 2)
+    }
+
+    /// [`PixelStream::sequence_f64`] from its [`PixelStream::sequence_word`].
+    #[inline]
+    pub fn sequence_scrambled(&self, word: u32, salt: u64) -> f64 {
         let seed = mix64(self.key ^ mix64(salt ^ 0x7365_7175_656e_6365)) as u32; // "sequence"
-        to_unit_f64(nested_uniform_scramble(sobol_u32(self.shuffled(index), 2), seed))
+        to_unit_f64(nested_uniform_scramble(word, seed))
     }
 
     /// A hashed uniform number in `[0, 1)` for `(index, dim, extra)`.
@@ -212,6 +239,21 @@ mod tests {
         }
         // First dimension is van der Corput.
         assert_eq!(to_unit_f64(sobol_u32(3, 0)), 0.75);
+    }
+
+    #[test]
+    fn sobol_points_are_the_xor_of_the_direction_numbers_of_the_index_bits() {
+        // The definition, bit by bit, against the set-bit loop, on full 32-bit
+        // indices (the shuffled ones the streams use).
+        for k in 0..2000u64 {
+            let index = (mix64(k) >> 7) as u32 | if k % 7 == 0 { 1 << 31 } else { 0 };
+            for (dim, v) in DIRECTIONS.iter().enumerate() {
+                let naive = (0..32).filter(|b| index >> b & 1 == 1).fold(0u32, |x, b| x ^ v[b]);
+                assert_eq!(sobol_u32(index, dim), naive, "index {index:#x} dim {dim}");
+            }
+        }
+        assert_eq!(sobol_u32(0, 3), 0);
+        assert_eq!(sobol_u32(u32::MAX, 1), (0..32).fold(0, |x, b| x ^ DIRECTIONS[1][b]));
     }
 
     #[test]

@@ -87,6 +87,34 @@ const DOMAIN_SHADE_TIME: u64 = 0x4153_5449; // "ASTI"
 /// absent in the visibility contrast.
 const SLIVER: f64 = 1e-9;
 
+thread_local! {
+    /// Visible lists of finished regions, kept for the next positions of this
+    /// thread: a list's three vectors are then allocated once per thread rather
+    /// than once per position (a tenth of a static scene's render time).
+    static LISTS: std::cell::RefCell<Vec<VisibleList>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The most lists a thread keeps (a 32 × 32 tile of 16 positions per pixel).
+const POOLED_LISTS: usize = 1 << 14;
+
+/// An empty visible list, reusing a recycled one's storage where there is one.
+fn fresh_list() -> VisibleList {
+    LISTS.with(|p| p.borrow_mut().pop()).unwrap_or_default()
+}
+
+/// Gives lists back for [`fresh_list`].
+fn recycle_lists(lists: impl Iterator<Item = VisibleList>) {
+    LISTS.with(|p| {
+        let mut p = p.borrow_mut();
+        for l in lists {
+            if p.len() >= POOLED_LISTS {
+                break;
+            }
+            p.push(l);
+        }
+    });
+}
+
 pub struct Analytic<'a> {
     scene: &'a Scene,
     accel: &'a dyn Accel,
@@ -468,7 +496,7 @@ impl<'a> Analytic<'a> {
     fn visibility(&self, vis: &mut Visibility, stats: &mut VisStats, px: u32, py: u32, positions: Range<u32>, out: &mut Vec<VisPos>) {
         for j in positions {
             let (x, y) = visibility_position(self.scene.settings.seed, &self.filter, px, py, j);
-            let mut list = VisibleList::default();
+            let mut list = fresh_list();
             vis.solve(self.proj.dir(x, y), &mut list, stats);
             let patch_tau = self.patch_tau(&list);
             out.push(VisPos {
@@ -501,25 +529,32 @@ impl<'a> Analytic<'a> {
 struct TimeJitter<'s> {
     stream: &'s PixelStream,
     index: u32,
-    /// `None`: the growing stream's jitter.
-    bits: Option<u32>,
+    /// The point's coordinate before the per-(object, stratum) scramble (the same
+    /// for every stratum, so computed once).
+    word: u32,
+    /// `false`: the growing stream's jitter.
+    fixed: bool,
 }
 
 impl TimeJitter<'_> {
     fn new(stream: &PixelStream, index: u32, positions: u32) -> TimeJitter<'_> {
-        TimeJitter { stream, index, bits: Some(positions.max(1).next_power_of_two().trailing_zeros()) }
+        let bits = positions.max(1).next_power_of_two().trailing_zeros();
+        TimeJitter { stream, index, word: stream.stratum_word(index, bits), fixed: true }
     }
 
     fn growing(stream: &PixelStream, index: u32) -> TimeJitter<'_> {
-        TimeJitter { stream, index, bits: None }
+        TimeJitter { stream, index, word: stream.sequence_word(index), fixed: false }
     }
 
-    /// The jitter in `[0, 1)` of temporal stratum `k` of `object`.
+    /// The jitter in `[0, 1)` of temporal stratum `k` of `object`:
+    /// [`PixelStream::stratum_f64`] or [`PixelStream::sequence_f64`] of the point
+    /// under the salt `(object, k)`.
     fn at(&self, object: u32, k: u32) -> f64 {
         let salt = ((object as u64) << 32) | k as u64;
-        match self.bits {
-            Some(bits) => self.stream.stratum_f64(self.index, bits, salt),
-            None => self.stream.sequence_f64(self.index, salt),
+        if self.fixed {
+            self.stream.stratum_scrambled(self.word, salt)
+        } else {
+            self.stream.sequence_scrambled(self.word, salt)
         }
     }
 }
@@ -634,6 +669,8 @@ impl RegionSampler for Analytic<'_> {
                     cell.error = tp.error;
                 }
             }
+            recycle_lists(starts.into_iter().flatten().flat_map(|st| st.into_lists()));
+            recycle_lists(work.into_iter().flat_map(|w| w.vis).map(|v| v.list));
             counters.merge(&AnalyticCounters {
                 nonbg_pixels: stats.0,
                 nonbg_visibility_samples: stats.1,
@@ -787,6 +824,7 @@ impl RegionSampler for Analytic<'_> {
                 cell.mattes = mattes;
             }
         }
+        recycle_lists(work.into_iter().flat_map(|w| w.vis).map(|v| v.list));
         counters.merge(&AnalyticCounters {
             shading_positions_adaptive: extra_positions_total,
             shading_positions_temporal: temporal_positions,

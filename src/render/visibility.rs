@@ -113,6 +113,8 @@ pub struct VisStats {
     pub ideal: u64,
     pub spans: u64,
     pub depth_solves: u64,
+    /// Seconds gathering cells' candidates (the broad phase; finding a cached
+    /// cell counts towards coverage, which saves a clock read per sample).
     pub seconds_candidates: f64,
     pub seconds_coverage: f64,
     pub seconds_depth: f64,
@@ -134,6 +136,18 @@ struct LocalDepth {
     n: Poly<3>,
     lo: f64,
     hi: f64,
+}
+
+/// The per-sample work lists of depth resolution, kept between samples.
+#[derive(Debug, Default)]
+struct DepthScratch {
+    /// Pieces covering the current elementary interval.
+    live: Vec<u32>,
+    /// Their cell slots.
+    active: Vec<usize>,
+    locals: Vec<LocalDepth>,
+    /// Where the front-most candidate can change, in `[0, 1]`.
+    cuts: Vec<f64>,
 }
 
 /// Edge of a candidate cell in film pixels: the samples of a cell share one
@@ -269,6 +283,8 @@ pub struct Visibility<'a> {
     ranges: Vec<(f64, f64)>,
     /// The occlusion bound of the sample being solved.
     occ: Occluders,
+    /// Scratch of [`Self::resolve_depth`].
+    depth_scratch: DepthScratch,
     /// The current candidate's slabs that contain the point: (shutter-time
     /// range, near, far) as ray parameters.
     hit_slabs: Vec<([f64; 2], f64, f64, [f64; 2])>,
@@ -307,6 +323,7 @@ impl<'a> Visibility<'a> {
             events: Vec::new(),
             ranges: Vec::new(),
             occ: Occluders::default(),
+            depth_scratch: DepthScratch::default(),
             hit_slabs: Vec::new(),
             sample_id: 0,
             candidates: 0,
@@ -332,8 +349,8 @@ impl<'a> Visibility<'a> {
         // The ray's point on the image plane z = -1 (exactly (x, y) for the
         // camera's rays, whose d.z = -1).
         let key = if d.z < 0.0 && d.is_finite() { self.grid.cell_of(d.x / -d.z, d.y / -d.z) } else { None };
-        let ci = self.cell(key);
-        let t_cov = Instant::now();
+        let (ci, gathered) = self.cell(key);
+        let t_cov = if gathered { Instant::now() } else { t_start };
         stats.seconds_candidates += (t_cov - t_start).as_secs_f64();
 
         self.candidates = 0;
@@ -369,19 +386,22 @@ impl<'a> Visibility<'a> {
         stats.seconds_depth += t_depth.elapsed().as_secs_f64();
     }
 
-    /// The cache slot of cell `key` (`None`: everything), gathered if not cached.
+    /// The cache slot of cell `key` (`None`: everything), gathered if not cached,
+    /// and whether it was.
     ///
     /// This and the three other stages of a sample ([`Self::gather`],
     /// [`Self::coverage`], [`Self::resolve_depth`]) stay out of line on purpose:
     /// a profile then attributes a sample's time to its stages, and each is
     /// called at most once per sample, so the call itself costs nothing measurable.
     #[inline(never)]
-    fn cell(&mut self, key: Option<(i64, i64)>) -> usize {
+    fn cell(&mut self, key: Option<(i64, i64)>) -> (usize, bool) {
         self.clock += 1;
         let want = key.unwrap_or((i64::MIN, i64::MIN));
+        let mut gathered = false;
         let ci = match self.cells.iter().position(|c| c.key == want) {
             Some(i) => i,
             None => {
+                gathered = true;
                 let cell = self.gather(key);
                 if self.cells.len() < CELL_CACHE {
                     self.cells.push(cell);
@@ -400,7 +420,7 @@ impl<'a> Visibility<'a> {
             self.poly_slot.resize(n, u32::MAX);
             self.meta.resize(n, Candidate { object: 0, triangle: 0, segment: 0 });
         }
-        ci
+        (ci, gathered)
     }
 
     /// The candidates of cell `key` from the accelerator's broad phase; `None`:
@@ -574,8 +594,19 @@ impl<'a> Visibility<'a> {
                     self.back_faces += 1;
                     continue;
                 }
-                if coverage::static_covers(d, tri, idx) {
-                    let polys = TrianglePolys::new(d, &MovingTriangle { start: tri, end: tri, ids: idx });
+                // Prepared once per cell, when it first covers a sample (its
+                // hit distance needs it); from then on its own predicate, which
+                // is `static_covers` (see their tests), costs less.
+                let covers = match cell.prepared_at[slot] {
+                    u32::MAX => coverage::static_covers(d, tri, idx),
+                    at => cell.prepared[at as usize].covers_static(d),
+                };
+                if covers {
+                    if cell.prepared_at[slot] == u32::MAX {
+                        cell.prepared_at[slot] = cell.prepared.len() as u32;
+                        cell.prepared.push(PreparedTriangle::new(&MovingTriangle { start: tri, end: tri, ids: idx }));
+                    }
+                    let polys = TrianglePolys::from_prepared(d, &cell.prepared[cell.prepared_at[slot] as usize]);
                     let distance = polys.distance(0.5);
                     let bary = polys.barycentrics(0.5);
                     // Only the nearest static surface can ever be visible.
@@ -769,6 +800,21 @@ impl<'a> Visibility<'a> {
     /// Builds the visible list from the covering pieces.
     #[inline(never)]
     fn resolve_depth(&mut self, out: &mut VisibleList, stats: &mut VisStats) {
+        // One candidate (a static surface alone, a triangle the sample sees
+        // nothing behind): its pieces, in time order and disjoint, are the spans;
+        // what the sweep below makes of them too.
+        if let Some(first) = self.pieces.first() {
+            let cand = first.cand;
+            if self.pieces.iter().all(|p| p.cand == cand) {
+                let mut slot_of_cand = std::mem::take(&mut self.poly_slot);
+                for p in &self.pieces {
+                    push_span(out, &mut slot_of_cand, &self.meta, &self.geo, cand, p.t0, p.t1);
+                }
+                self.poly_slot = slot_of_cand;
+                self.object_times(out);
+                return;
+            }
+        }
         // Sweep the coverage ends in time order: `(time, is_start, piece)`, ends
         // before starts at equal times, so the active set between two consecutive
         // distinct times is exactly the pieces covering that elementary interval.
@@ -781,10 +827,10 @@ impl<'a> Visibility<'a> {
         self.ranges.clear();
         self.ranges.resize(self.pieces.len(), (f64::NAN, f64::NAN));
         let mut slot_of_cand = std::mem::take(&mut self.poly_slot);
-        let mut live: Vec<u32> = Vec::new();
-        let mut active: Vec<usize> = Vec::new();
-        let mut locals: Vec<LocalDepth> = Vec::new();
-        let mut cuts: Vec<f64> = Vec::new();
+        // Scratch kept between samples (taken out so `self` stays borrowable).
+        let mut scratch = std::mem::take(&mut self.depth_scratch);
+        let DepthScratch { live, active, locals, cuts } = &mut scratch;
+        live.clear();
         let mut e = 0;
         while e < self.events.len() {
             let a = self.events[e].0;
@@ -811,14 +857,14 @@ impl<'a> Visibility<'a> {
             // front of every other live piece's, it is the front-most here: no
             // per-interval bounds, no root solve (the common case of a closed
             // surface's front and back).
-            if let Some(front) = self.dominant(&live) {
+            if let Some(front) = self.dominant(live) {
                 push_span(out, &mut slot_of_cand, &self.meta, &self.geo, self.pieces[front as usize].cand, a, b);
                 continue;
             }
             active.sort_unstable();
             active.dedup();
             locals.clear();
-            for &slot in &active {
+            for &slot in active.iter() {
                 match self.local_depth(slot, a, b) {
                     Some(l) => locals.push(l),
                     None => locals.push(LocalDepth { d: Poly { c: [0.0; 4] }, n: Poly { c: [1.0, 0.0, 0.0] }, lo: f64::INFINITY, hi: f64::INFINITY }),
@@ -870,7 +916,12 @@ impl<'a> Visibility<'a> {
             }
         }
         self.poly_slot = slot_of_cand;
-        // τ per object, in object order.
+        self.depth_scratch = scratch;
+        self.object_times(out);
+    }
+
+    /// `τ` per object of the spans of `out`, in object order.
+    fn object_times(&self, out: &mut VisibleList) {
         out.objects.clear();
         for s in &out.spans {
             let m = self.temporal.measure(s.t0, s.t1);
@@ -1030,12 +1081,26 @@ impl Occluders {
         // The piece at i1 merges into the last new one when their depths are equal.
         let last = self.new_depth.last().copied().or(before);
         let tail = if i1 < n && last == Some(self.depth[i1]) { i1 + 1 } else { i1 };
-        self.starts.splice(i0..tail, self.new_starts.drain(..));
-        self.depth.splice(i0..tail, self.new_depth.drain(..));
+        replace_range(&mut self.starts, i0, tail, &self.new_starts);
+        replace_range(&mut self.depth, i0, tail, &self.new_depth);
         if lowered_max {
             self.max = self.depth.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v));
         }
     }
+}
+
+/// `v[start..end] = new` (what `Vec::splice` does, without its iterator; the
+/// occlusion bound is lowered many times per sample).
+fn replace_range(v: &mut Vec<f64>, start: usize, end: usize, new: &[f64]) {
+    let (old, n, len) = (end - start, new.len(), v.len());
+    if n < old {
+        v.copy_within(end..len, start + n);
+        v.truncate(len - (old - n));
+    } else if n > old {
+        v.resize(len + (n - old), 0.0);
+        v.copy_within(end..len, end + (n - old));
+    }
+    v[start..start + n].copy_from_slice(new);
 }
 
 /// Adds `[t0, t1]` to a sorted list of disjoint intervals, merging what touches.

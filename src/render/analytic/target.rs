@@ -175,6 +175,11 @@ pub(super) struct TargetStart {
 }
 
 impl TargetStart {
+    /// The positions' visible lists (for reuse).
+    pub(super) fn into_lists(self) -> impl Iterator<Item = VisibleList> {
+        self.positions.into_iter().map(|p| p.list)
+    }
+
     /// Whether some position sees an object at some time.
     pub(super) fn covered(&self) -> bool {
         self.positions.iter().any(|p| !p.list.spans.is_empty())
@@ -279,13 +284,15 @@ impl Analytic<'_> {
                 motion: p.motion,
             })
             .collect();
-        TargetPixel {
+        let pixel = TargetPixel {
             samples,
             evaluations: evaluations(&positions) as u32,
             error: v.max_element().max(0.0).sqrt(),
             variance: (v.x as f64 + v.y as f64 + v.z as f64) / 3.0,
             aov_seconds,
-        }
+        };
+        super::recycle_lists(positions.into_iter().map(|p| p.list));
+        pixel
     }
 
     /// Shades a new position: each visible object with `N_l · 2^level` temporal
