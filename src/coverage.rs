@@ -453,16 +453,27 @@ impl PreparedTriangle {
     /// The covered intervals for ray direction `dir` (see [`TrianglePolys::covered`]).
     #[inline]
     pub fn covered(&self, dir: DVec3, out: &mut impl Extend<(f64, f64)>) {
+        self.covered_with_edges(dir, out);
+    }
+
+    /// [`Self::covered`], and the oriented edge polynomials ([`Self::edge_polys`])
+    /// where it computed them on the way: always when the general path found
+    /// coverage (a caller that keeps the geometry of what it covers then need not
+    /// compute them again).
+    #[inline]
+    pub fn covered_with_edges(&self, dir: DVec3, out: &mut impl Extend<(f64, f64)>) -> Option<[Poly<3>; 3]> {
         if !self.valid || !dir.is_finite() {
-            return;
+            return None;
         }
         if self.is_static {
             if self.static_pred(dir) {
                 out.extend(std::iter::once((0.0, 1.0)));
             }
-            return;
+            return None;
         }
-        self.covered_general(dir, out);
+        let canon = self.covered_general(dir, out)?;
+        // Oriented as `edge_polys` orients them.
+        Some([0, 1, 2].map(|k| if self.edges[k].orient > 0 { canon[k] } else { canon[k].neg() }))
     }
 
     /// For a static triangle (one with no motion): whether the ray `s dir`, `s > 0`,
@@ -491,8 +502,9 @@ impl PreparedTriangle {
         })
     }
 
-    /// The general path (root solving), without the static shortcut.
-    fn covered_general(&self, dir: DVec3, out: &mut impl Extend<(f64, f64)>) {
+    /// The general path (root solving), without the static shortcut; the canonical
+    /// edge polynomials once all three are computed (always where it covers).
+    fn covered_general(&self, dir: DVec3, out: &mut impl Extend<(f64, f64)>) -> Option<[Poly<3>; 3]> {
         // Fixed signs: D's from its precomputed runs, the edges' from their bounds,
         // edge by edge so that a contradiction rejects before the next edge is built.
         let mut fixed = [0i8; 4];
@@ -500,7 +512,7 @@ impl PreparedTriangle {
         if self.d_changes.n == 0 {
             let s = self.d_changes.s0;
             if s == 0 {
-                return;
+                return None;
             }
             fixed[3] = s;
             pos |= s > 0;
@@ -520,13 +532,13 @@ impl PreparedTriangle {
             pos |= s > 0;
             neg |= s < 0;
             if pos && neg {
-                return;
+                return None;
             }
         }
         if fixed.iter().all(|&s| s != 0) {
             // All fixed and (no contradiction) equal.
             out.extend(std::iter::once((0.0, 1.0)));
-            return;
+            return Some(canon);
         }
         // Full sign descriptions of the edges without a fixed sign; the fixed ones
         // only require their sign.
@@ -555,7 +567,7 @@ impl PreparedTriangle {
             let r = self.edges[k].runs(dir, &canon[k], exact_coeffs[k], &self.tri);
             if r.n == 0 {
                 if r.s0 == 0 || (req != 0 && r.s0 != req) {
-                    return;
+                    return Some(canon);
                 }
                 req = r.s0;
             } else {
@@ -569,9 +581,10 @@ impl PreparedTriangle {
             if req != 0 {
                 out.extend(std::iter::once((0.0, 1.0)));
             }
-            return;
+            return Some(canon);
         }
         sweep(nv, s, &xs, ns, req, out);
+        Some(canon)
     }
 }
 
@@ -677,7 +690,7 @@ impl TrianglePolys {
         if !self.prep.valid || !self.dir.is_finite() {
             return;
         }
-        self.prep.covered_general(self.dir, out);
+        let _ = self.prep.covered_general(self.dir, out);
     }
 
     /// Hit distance `s(u) = D(u) / N(u)` along the ray, in units of `|dir|`. Meaningful

@@ -290,6 +290,19 @@ fn solve(tri: &MovingTriangle, d: DVec3) -> Result<Vec<(f64, f64)>, TestCaseErro
     let mut general = Vec::new();
     tp.covered_general(&mut general);
     prop_assert_eq!(&out, &general, "static shortcut and general path differ");
+    // The visibility stage's call: the same intervals, and where it returns the edge
+    // polynomials it computed on the way, bit for bit those `edge_polys` gives.
+    let prep = PreparedTriangle::new(tri);
+    let mut with = Vec::new();
+    let edges = prep.covered_with_edges(d, &mut with);
+    prop_assert_eq!(&with, &out);
+    prop_assert!(out.is_empty() || tri.start == tri.end || edges.is_some(), "covered without its edges");
+    if let Some(e) = edges {
+        let want = prep.edge_polys(d);
+        for k in 0..3 {
+            prop_assert!(e[k].c.iter().zip(&want[k].c).all(|(a, b)| a.to_bits() == b.to_bits()), "edge {k}: {:?} vs {:?}", e[k], want[k]);
+        }
+    }
     let mut prev = f64::NEG_INFINITY;
     for &(a, b) in &out {
         prop_assert!(

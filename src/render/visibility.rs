@@ -576,7 +576,7 @@ impl<'a> Visibility<'a> {
                 }
                 // Hidden at every time it can cover the point: behind a nearer
                 // covering surface throughout each of its slabs' time ranges.
-                if self.shortcuts && self.hit_slabs.iter().all(|&(t, near, _, _)| self.occ.max_over(t[0], t[1]) < near) {
+                if self.shortcuts && self.hit_slabs.iter().all(|&(t, near, _, _)| self.occ.below(t[0], t[1], near)) {
                     self.occluded += 1;
                     continue;
                 }
@@ -659,7 +659,7 @@ impl<'a> Visibility<'a> {
                 continue;
             }
             self.intervals.clear();
-            prep.covered(d, &mut self.intervals);
+            let edges = prep.covered_with_edges(d, &mut self.intervals);
             if front_only && d_runs.single_sign().is_none() {
                 clip_to_negative(&mut self.intervals, &d_runs);
             }
@@ -667,7 +667,8 @@ impl<'a> Visibility<'a> {
                 self.empty_solves += 1;
                 continue;
             }
-            let geometry = SpanGeometry::Moving { edges: prep.edge_polys(d), d: prep.d_poly(), segments: mesh.segments().max(1) };
+            let edges = edges.unwrap_or_else(|| prep.edge_polys(d));
+            let geometry = SpanGeometry::Moving { edges, d: prep.d_poly(), segments: mesh.segments().max(1) };
             let segments = mesh.segments();
             let k = c.segment as f64;
             for &(u0, u1) in &self.intervals {
@@ -1003,6 +1004,9 @@ struct Occluders {
     depth: Vec<f64>,
     /// The largest `depth` (beyond it everything is hidden at every time).
     max: f64,
+    /// How many pieces are infinitely deep (times nothing covers yet): while
+    /// some are, `max` is infinite without looking.
+    gaps: usize,
     new_starts: Vec<f64>,
     new_depth: Vec<f64>,
 }
@@ -1014,9 +1018,28 @@ impl Occluders {
         self.starts.push(0.0);
         self.depth.push(f64::INFINITY);
         self.max = f64::INFINITY;
+        self.gaps = 1;
+    }
+
+    /// Whether every piece that meets the open interval `(t0, t1)` is nearer than
+    /// `near` (`max_over(t0, t1) < near`, stopping at the first that is not: a
+    /// visible candidate finds a gap in the bound at its own time).
+    fn below(&self, t0: f64, t1: f64, near: f64) -> bool {
+        let n = self.starts.len();
+        let mut i = self.starts.partition_point(|&s| s <= t0).saturating_sub(1);
+        loop {
+            if !(self.depth[i] < near) {
+                return false;
+            }
+            i += 1;
+            if i >= n || self.starts[i] >= t1 {
+                return true;
+            }
+        }
     }
 
     /// The largest bound over the pieces that meet the open interval `(t0, t1)`.
+    #[cfg(test)]
     fn max_over(&self, t0: f64, t1: f64) -> f64 {
         let mut m = f64::NEG_INFINITY;
         let n = self.starts.len();
@@ -1081,9 +1104,11 @@ impl Occluders {
         // The piece at i1 merges into the last new one when their depths are equal.
         let last = self.new_depth.last().copied().or(before);
         let tail = if i1 < n && last == Some(self.depth[i1]) { i1 + 1 } else { i1 };
+        let infinite = |d: &[f64]| d.iter().filter(|v| **v == f64::INFINITY).count();
+        self.gaps = self.gaps + infinite(&self.new_depth) - infinite(&self.depth[i0..tail]);
         replace_range(&mut self.starts, i0, tail, &self.new_starts);
         replace_range(&mut self.depth, i0, tail, &self.new_depth);
-        if lowered_max {
+        if lowered_max && !(self.max == f64::INFINITY && self.gaps > 0) {
             self.max = self.depth.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v));
         }
     }
@@ -1216,9 +1241,13 @@ mod tests {
                 prop_assert_eq!(&got, &reference);
                 let max = reference.iter().fold(f64::NEG_INFINITY, |m, p| m.max(p.1));
                 prop_assert_eq!(occ.max, max);
+                prop_assert_eq!(occ.gaps, reference.iter().filter(|p| p.1 == f64::INFINITY).count());
                 for (c, d) in [(0.0, 1.0), (0.25, 0.5), (0.3, 0.31), (0.9, 1.0)] {
                     let want = reference.iter().enumerate().filter(|&(i, p)| p.0 < d && reference.get(i + 1).map_or(1.0, |q| q.0) > c).fold(f64::NEG_INFINITY, |m, (_, p)| m.max(p.1));
                     prop_assert_eq!(occ.max_over(c, d), want);
+                    for near in [0.5, 3.0, 3.5, 7.0, f64::INFINITY] {
+                        prop_assert_eq!(occ.below(c, d, near), want < near);
+                    }
                 }
             }
         }
