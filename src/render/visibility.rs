@@ -824,7 +824,9 @@ impl<'a> Visibility<'a> {
             self.events.push((p.t0, true, i as u32));
             self.events.push((p.t1, false, i as u32));
         }
-        self.events.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        // By time (`total_cmp`), ends first, then piece: one integer per event
+        // (every key is distinct, so the order is the same for any sort).
+        self.events.sort_unstable_by_key(|&(t, start, piece)| ((total_order_key(t) as u128) << 33) | ((start as u128) << 32) | piece as u128);
         self.ranges.clear();
         self.ranges.resize(self.pieces.len(), (f64::NAN, f64::NAN));
         let mut slot_of_cand = std::mem::take(&mut self.poly_slot);
@@ -1114,6 +1116,18 @@ impl Occluders {
     }
 }
 
+/// An integer in the order of `f64::total_cmp`: negative values (sign bit set)
+/// have every bit flipped, the others only their sign bit.
+#[inline]
+fn total_order_key(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 {
+        !b
+    } else {
+        b | 1 << 63
+    }
+}
+
 /// `v[start..end] = new` (what `Vec::splice` does, without its iterator; the
 /// occlusion bound is lowered many times per sample).
 fn replace_range(v: &mut Vec<f64>, start: usize, end: usize, new: &[f64]) {
@@ -1249,6 +1263,16 @@ mod tests {
                         prop_assert_eq!(occ.below(c, d, near), want < near);
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_total_order_key_orders_as_total_cmp() {
+        let xs = [f64::NEG_INFINITY, -1e300, -1.0, -f64::MIN_POSITIVE, -0.0, 0.0, 5e-324, 1e-300, 0.5, 1.0, 1.0 + f64::EPSILON, f64::MAX, f64::INFINITY, f64::NAN, -f64::NAN];
+        for a in xs {
+            for b in xs {
+                assert_eq!(super::total_order_key(a).cmp(&super::total_order_key(b)), a.total_cmp(&b), "{a} {b}");
             }
         }
     }
