@@ -199,6 +199,8 @@ struct Cell {
     prepared: Vec<PreparedTriangle>,
     quick_at: Vec<u32>,
     quick: Vec<QuickReject>,
+    /// Per static entry: some sample has tested it (it is prepared at the second).
+    met: Vec<bool>,
     /// Every (object, triangle, segment) of the scene, no boxes: the fallback for
     /// directions outside the view window.
     everything: bool,
@@ -493,6 +495,7 @@ impl<'a> Visibility<'a> {
         cell.seen = vec![u32::MAX; cell.entries.len()];
         cell.prepared_at = vec![u32::MAX; cell.entries.len()];
         cell.quick_at = vec![u32::MAX; cell.entries.len()];
+        cell.met = vec![false; cell.entries.len()];
         cell
     }
 
@@ -594,18 +597,23 @@ impl<'a> Visibility<'a> {
                     self.back_faces += 1;
                     continue;
                 }
-                // Prepared once per cell, when it first covers a sample (its
-                // hit distance needs it); from then on its own predicate, which
-                // is `static_covers` (see their tests), costs less.
+                // Prepared once per cell, when a second sample meets it or it
+                // first covers one (its hit distance needs it); from then on its
+                // own predicate, which is `static_covers` (see their tests), costs
+                // less. (A triangle of a dense mesh met once is not prepared.)
                 let covers = match cell.prepared_at[slot] {
-                    u32::MAX => coverage::static_covers(d, tri, idx),
+                    u32::MAX => {
+                        let covers = coverage::static_covers(d, tri, idx);
+                        if covers || cell.met[slot] {
+                            cell.prepared_at[slot] = cell.prepared.len() as u32;
+                            cell.prepared.push(PreparedTriangle::new(&MovingTriangle { start: tri, end: tri, ids: idx }));
+                        }
+                        cell.met[slot] = true;
+                        covers
+                    }
                     at => cell.prepared[at as usize].covers_static(d),
                 };
                 if covers {
-                    if cell.prepared_at[slot] == u32::MAX {
-                        cell.prepared_at[slot] = cell.prepared.len() as u32;
-                        cell.prepared.push(PreparedTriangle::new(&MovingTriangle { start: tri, end: tri, ids: idx }));
-                    }
                     let polys = TrianglePolys::from_prepared(d, &cell.prepared[cell.prepared_at[slot] as usize]);
                     let distance = polys.distance(0.5);
                     let bary = polys.barycentrics(0.5);
@@ -990,6 +998,7 @@ impl Cell {
             prepared_at: Vec::new(),
             prepared: Vec::new(),
             quick_at: Vec::new(),
+            met: Vec::new(),
             quick: Vec::new(),
             everything: false,
         }
