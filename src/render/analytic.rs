@@ -97,6 +97,11 @@ thread_local! {
 /// The most lists a thread keeps (a 32 × 32 tile of 16 positions per pixel).
 const POOLED_LISTS: usize = 1 << 14;
 
+/// Lists that held more spans than this are freed, not kept: what they would
+/// save is nothing next to solving that many spans, and a pool of them would hold
+/// memory long after the dense part of the frame.
+const POOLED_SPANS: usize = 256;
+
 /// An empty visible list, reusing a recycled one's storage where there is one.
 fn fresh_list() -> VisibleList {
     LISTS.with(|p| p.borrow_mut().pop()).unwrap_or_default()
@@ -110,7 +115,9 @@ fn recycle_lists(lists: impl Iterator<Item = VisibleList>) {
             if p.len() >= POOLED_LISTS {
                 break;
             }
-            p.push(l);
+            if l.spans.capacity() <= POOLED_SPANS {
+                p.push(l);
+            }
         }
     });
 }
