@@ -601,12 +601,12 @@ impl<'a> Visibility<'a> {
                 // first covers one (its hit distance needs it); from then on its
                 // own predicate, which is `static_covers` (see their tests), costs
                 // less. (A triangle of a dense mesh met once is not prepared.)
+                let still = move || MovingTriangle { start: tri, end: tri, ids: idx };
                 let covers = match cell.prepared_at[slot] {
                     u32::MAX => {
                         let covers = coverage::static_covers(d, tri, idx);
                         if covers || cell.met[slot] {
-                            cell.prepared_at[slot] = cell.prepared.len() as u32;
-                            cell.prepared.push(PreparedTriangle::new(&MovingTriangle { start: tri, end: tri, ids: idx }));
+                            cell.prepared_index(slot, still);
                         }
                         cell.met[slot] = true;
                         covers
@@ -614,7 +614,8 @@ impl<'a> Visibility<'a> {
                     at => cell.prepared[at as usize].covers_static(d),
                 };
                 if covers {
-                    let polys = TrianglePolys::from_prepared(d, &cell.prepared[cell.prepared_at[slot] as usize]);
+                    let at = cell.prepared_index(slot, still);
+                    let polys = TrianglePolys::from_prepared(d, &cell.prepared[at]);
                     let distance = polys.distance(0.5);
                     let bary = polys.barycentrics(0.5);
                     // Only the nearest static surface can ever be visible.
@@ -653,11 +654,8 @@ impl<'a> Visibility<'a> {
             }
 
             self.moving_solves += 1;
-            if cell.prepared_at[slot] == u32::MAX {
-                cell.prepared_at[slot] = cell.prepared.len() as u32;
-                cell.prepared.push(PreparedTriangle::new(&tri()));
-            }
-            let prep = &cell.prepared[cell.prepared_at[slot] as usize];
+            let at = cell.prepared_index(slot, tri);
+            let prep = &cell.prepared[at];
             // Back faces of a closed mesh seen from outside are never visible: skip
             // the solve where `D > 0` throughout (front-facing is `D < 0`), clip the
             // covered set to `D < 0` otherwise.
@@ -979,6 +977,16 @@ fn round_f32(x: f64, up: bool) -> f32 {
 }
 
 impl Cell {
+    /// Where in `prepared` entry `slot`'s solver state is, made from `tri` on
+    /// first use.
+    fn prepared_index(&mut self, slot: usize, tri: impl FnOnce() -> MovingTriangle) -> usize {
+        if self.prepared_at[slot] == u32::MAX {
+            self.prepared_at[slot] = self.prepared.len() as u32;
+            self.prepared.push(PreparedTriangle::new(&tri()));
+        }
+        self.prepared_at[slot] as usize
+    }
+
     fn empty() -> Cell {
         Cell {
             key: (i64::MAX, i64::MAX),
