@@ -22,10 +22,18 @@
 //!   Objects whose shading is constant over the shutter take one sample and
 //!   contribute nothing;
 //! * **in space**, over the positions' values `v_j` (each including its own
-//!   temporal noise): stream positions `2i` and `2i + 1` are a stratified pair of
-//!   the pixel (the two points of an aligned pair of Sobol indices), so
-//!   `V_pair = (1/m²) Σ_i (v_2i − v_2i+1)²` estimates — from above — the variance of
-//!   the mean of the `m` values, temporal noise included.
+//!   temporal noise), `V_space` ([`spatial_variance`]): from 8 positions on, the
+//!   least-squares plane through the values is taken out and `V_space = Σ r² /
+//!   (m (m − 3)) + (b² Sxx + c² Syy) / m⁴` — the residuals' spread as if the
+//!   positions were independent (an edge, a highlight, temporal noise), plus a
+//!   stratified mean's error on the plane itself (a gradient across the pixel is
+//!   not noise to stratified positions). With fewer, stream positions `2i` and
+//!   `2i + 1` are a stratified pair of the pixel (the two points of an aligned
+//!   pair of Sobol indices), and `V_pair = (1/m²) Σ_i (v_2i − v_2i+1)²`. Both
+//!   estimate the variance of the mean of the `m` values from above; the pairs
+//!   count a gradient as noise (simulated in the tests: 5–18× the variance at an
+//!   edge or a disc's rim, 160–5000× on a ramp, against 1.4–3.1× for the plane's
+//!   residuals).
 //!
 //! * **an edge between the positions**: a sharp edge (a spot's rim, a shadow, a
 //!   texture) that cuts off part of the pixel can miss all of its few positions,
@@ -36,11 +44,11 @@
 //!   contrast `Δ`, and `V_edge = 0.2 Δ² / m^1.5` (the variance of `m` stratified
 //!   positions across a straight edge) floors the estimate ([`edge_floor`]).
 //!
-//! The pixel's variance estimate is `V = max(V_pair, V_t, V_edge)`, per channel, with
+//! The pixel's variance estimate is `V = max(V_space, V_t, V_edge)`, per channel, with
 //! `V_t = (1/m²) Σ_j Σ_l V_t(j, l)` (the temporal part alone, better determined
-//! than the pairs of positions). Refinement, while `V > E²` in some channel and
+//! than the spread of the positions). Refinement, while `V > E²` in some channel and
 //! the budget allows it, doubles what dominates: where the spatial part
-//! `V_pair − V_t` exceeds the temporal one, the positions (new visibility
+//! `V_space − V_t` exceeds the temporal one, the positions (new visibility
 //! positions continuing the pixel's Sobol stream: exact visibility, no borrowing);
 //! otherwise every temporal stratum of every position is halved (the sample
 //! already in it keeps its half; the other half takes a new jittered sample, so
@@ -353,16 +361,96 @@ impl Analytic<'_> {
     }
 
     /// `(V, V_t)` of the pixel, per channel (module docs): `V` the largest of the
-    /// temporal estimate `V_t`, the pairs' `V_pair` and the missed-edge floor
+    /// temporal estimate `V_t`, the spatial `V_space` and the missed-edge floor
     /// from `neighbours` ([`edge_floor`]).
     fn target_estimate(&self, positions: &[Position], neighbours: &[Summary]) -> (Rgb, Rgb) {
         let m = positions.len().max(1) as f32;
         let vt = positions.iter().flat_map(|p| &p.strata).fold(Rgb::ZERO, |a, st| a + st.variance()) / (m * m);
         let values: Vec<Rgb> = positions.iter().map(|p| self.position_value(p)).collect();
-        let vpair = pair_sum(values.iter().copied()).map_or(vt, |v| v / (m * m));
-        let v = vpair.max(vt);
+        let points: Vec<(f64, f64)> = positions.iter().map(|p| (p.x, p.y)).collect();
+        let v = spatial_variance(&points, &values).unwrap_or(vt).max(vt);
         (v.max(edge_floor(&values, v, neighbours)), vt)
     }
+}
+
+/// The fewest positions whose spatial estimate is taken from the residuals of
+/// a plane fitted through their values (fewer use the stream's pairs): with 8
+/// the residuals keep 5 degrees of freedom; with 4 (one) a pixel at a spot's rim
+/// stopped on a small estimate too often (`spot_sweep` at `E = 0.002`: RMSE
+/// 2.7e-3 against 2.0e-3).
+const PLANE_POSITIONS: usize = 8;
+
+/// `V_space`, the estimated variance of the mean of the positions' `values` (at
+/// `points`, temporal noise included), per channel; `None` for fewer than two.
+///
+/// From [`PLANE_POSITIONS`] positions on, the plane `a + b x + c y` through the
+/// values is fitted by least squares ([`plane_fit`]) and `V_space = Σ r² / (m (m −
+/// 3)) + (b² Sxx + c² Syy) / m⁴`: the variance of the mean of `m` independent
+/// values of the residuals' spread (an edge, a highlight, temporal noise stay in
+/// the residuals; stratification only lowers their error), plus the stratified
+/// positions' error on the plane itself, which they integrate almost exactly (the
+/// far pairs count a gradient across the pixel as noise: on `door_swing` at `E =
+/// 0.016`, over 8 seeds, the pixels whose estimate they made had ~25× the
+/// variance measured between the seeds). Below that, `V_pair = Σ_i (v_2i −
+/// v_2i+1)² / m²` over the stream's aligned pairs. Both estimate the variance of the
+/// stratified mean from above (tests: within 1.0–3.1× for edges, a disc's rim,
+/// noise and a gradient; the pairs 5–5000×).
+pub(crate) fn spatial_variance(points: &[(f64, f64)], values: &[Rgb]) -> Option<Rgb> {
+    let m = values.len() as f32;
+    if values.len() >= PLANE_POSITIONS {
+        if let Some((r, plane)) = plane_fit(points, values) {
+            return Some(r / (m * (m - 3.0)) + plane);
+        }
+    }
+    pair_sum(values.iter().copied()).map(|v| v / (m * m))
+}
+
+/// Per channel, the least-squares plane `a + b x + c y` through `values` at
+/// `points`: the sum of squared residuals, and the variance of a stratified
+/// mean of that plane over the points, `(b² Sxx + c² Syy) / m⁴` (each axis
+/// stratified into `m` intervals, whose jitter leaves `b²/(12 m³)` per unit of
+/// extent squared; `Sxx/m` is the points' extent squared over 12). `None` for
+/// fewer than four points or points that do not determine a plane (all on one
+/// line).
+pub(crate) fn plane_fit(points: &[(f64, f64)], values: &[Rgb]) -> Option<(Rgb, Rgb)> {
+    let m = points.len().min(values.len());
+    if m < 4 {
+        return None;
+    }
+    let (points, values) = (&points[..m], &values[..m]);
+    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (cx, cy) = (sx / m as f64, sy / m as f64);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for &(x, y) in points {
+        let (dx, dy) = (x - cx, y - cy);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let det = sxx * syy - sxy * sxy;
+    if !(det > 1e-9 * sxx * syy) {
+        return None;
+    }
+    let (mut out, mut plane) = ([0f32; 3], [0f32; 3]);
+    let m4 = (m as f64).powi(4);
+    for (c, (o, pv)) in out.iter_mut().zip(&mut plane).enumerate() {
+        let mean = values.iter().map(|v| v[c] as f64).sum::<f64>() / m as f64;
+        let (mut sxv, mut syv) = (0.0, 0.0);
+        for (&(x, y), v) in points.iter().zip(values) {
+            let dv = v[c] as f64 - mean;
+            sxv += (x - cx) * dv;
+            syv += (y - cy) * dv;
+        }
+        let (b, g) = ((syy * sxv - sxy * syv) / det, (sxx * syv - sxy * sxv) / det);
+        let sum: f64 = points
+            .iter()
+            .zip(values)
+            .map(|(&(x, y), v)| (v[c] as f64 - mean - b * (x - cx) - g * (y - cy)).powi(2))
+            .sum();
+        *o = sum as f32;
+        *pv = ((b * b * sxx + g * g * syy) / m4) as f32;
+    }
+    Some((Rgb::from_array(out), Rgb::from_array(plane)))
 }
 
 /// The missed-edge floor of a pixel whose positions have `values` and whose
@@ -421,6 +509,62 @@ mod tests {
         assert_eq!(pair_sum([r(1.0), r(3.0), r(0.0), r(1.0)].into_iter()), Some(r(5.0)));
         // Three values: one pair, scaled by 3/2.
         assert_eq!(pair_sum([r(1.0), r(3.0), r(9.0)].into_iter()), Some(r(6.0)));
+    }
+
+    #[test]
+    fn plane_residuals_vanish_on_a_plane_and_measure_what_is_off_it() {
+        let pts = [(0.1, 0.2), (0.9, 0.15), (0.4, 0.7), (0.8, 0.95), (0.3, 0.45)];
+        let plane: Vec<Rgb> = pts.iter().map(|&(x, y)| Rgb::new(0.3, 1.0, -2.0) + Rgb::new(0.2, -3.0, 0.0) * x as f32 + Rgb::new(-0.5, 4.0, 1.0) * y as f32).collect();
+        let (r, _) = plane_fit(&pts, &plane).expect("a plane");
+        assert!(r.max_element() < 1e-10, "{r}");
+        // The corners of a square with x·y: the plane leaves ±1/4 at each corner.
+        let square = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
+        let xy: Vec<Rgb> = square.iter().map(|&(x, y)| Rgb::splat((x * y) as f32)).collect();
+        let (r, plane) = plane_fit(&square, &xy).expect("a plane");
+        assert!((r - Rgb::splat(0.25)).abs().max_element() < 1e-7, "{r}");
+        // Its plane is x/2 + y/2 − 1/4 (Sxx = Syy = 1): (1/4 + 1/4) / 4⁴.
+        assert!((plane - Rgb::splat(0.5 / 256.0)).abs().max_element() < 1e-9, "{plane}");
+        // Points on one line determine no plane; three points leave nothing over.
+        let line = [(0.0, 0.0), (0.5, 0.5), (0.25, 0.25), (1.0, 1.0)];
+        assert!(plane_fit(&line, &xy).is_none());
+        assert!(plane_fit(&square[..3], &xy[..3]).is_none());
+    }
+
+    /// The spatial estimate over replicas of a pixel's stratified positions (its
+    /// stream under other seeds): at least the variance of their mean, and within
+    /// a small factor of it, for an edge, a disc's rim and independent (temporal)
+    /// noise over a gradient, and a gradient alone, which is not counted as noise
+    /// (the pairs count it: their estimate is ~100× the variance there).
+    #[test]
+    fn the_spatial_estimate_bounds_a_stratified_mean() {
+        type Field = Box<dyn Fn(f64, f64, f64) -> f32>;
+        let edge: Field = Box::new(|x, y, _| if 0.8 * x + 0.6 * y > 0.55 { 1.0 } else { 0.1 });
+        let rim: Field = Box::new(|x, y, _| if (x - 1.1).powi(2) + (y - 0.4).powi(2) < 0.5 { 0.9 } else { 0.0 });
+        let noisy: Field = Box::new(|x, y, u| (0.5 + 0.3 * x - 0.2 * y + 0.2 * (u - 0.5)) as f32);
+        let ramp: Field = Box::new(|x, y, _| (0.2 + 0.5 * x + 0.3 * y) as f32);
+        let cases: [(&str, Field, f64, f64); 4] = [("edge", edge, 0.9, 8.0), ("rim", rim, 0.9, 8.0), ("noisy ramp", noisy, 0.9, 2.0), ("ramp", ramp, 0.9, 4.0)];
+        for (name, f, least, most) in cases {
+            for m in [8u32, 16, 32] {
+                let reps = 4000u64;
+                let (mut sum, mut sum2, mut est, mut pairs) = (0.0, 0.0, 0.0, 0.0);
+                for r in 0..reps {
+                    let stream = PixelStream::new(r, 3, 5, 1);
+                    let pts: Vec<(f64, f64)> = (0..m).map(|j| (stream.sobol_f64(j, 0), stream.sobol_f64(j, 1))).collect();
+                    let vals: Vec<Rgb> = pts.iter().enumerate().map(|(j, &(x, y))| Rgb::splat(f(x, y, stream.uniform(j as u32, 7, 0)))).collect();
+                    let mean = vals.iter().map(|v| v.x as f64).sum::<f64>() / m as f64;
+                    sum += mean;
+                    sum2 += mean * mean;
+                    est += spatial_variance(&pts, &vals).expect("an estimate").x as f64;
+                    pairs += pair_sum(vals.iter().copied()).expect("pairs").x as f64 / (m * m) as f64;
+                }
+                let var = sum2 / reps as f64 - (sum / reps as f64).powi(2);
+                let (est, pairs) = (est / reps as f64, pairs / reps as f64);
+                assert!(est >= least * var && est <= most * var, "{name}, m {m}: estimate {est:.3e} vs variance {var:.3e}");
+                if name == "ramp" {
+                    assert!(est < 0.05 * pairs, "{name}, m {m}: estimate {est:.3e}, variance {var:.3e}, pairs {pairs:.3e}");
+                }
+            }
+        }
     }
 
     /// The missed-edge floor: nothing where the neighbours agree within noise or a
