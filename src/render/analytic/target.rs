@@ -202,11 +202,17 @@ pub(super) struct Summary {
     variance: Rgb,
 }
 
-/// The spatial variance of a stratified mean over `m` positions of a pixel that
-/// a straight edge of contrast `Δ` crosses: `C_EDGE · Δ² / m^1.5` (jittered
-/// strata of side `1/√m`: the edge crosses about `1.3 √m` of them, each an
-/// indicator of variance `Δ²/6` on average, weighted `1/m²`).
-const C_EDGE: f64 = 0.2;
+/// The missed-edge floor's constant: a straight edge of contrast `Δ` that
+/// crosses a pixel while every one of its `m` stratified positions lies on one
+/// side cuts off a sliver of area fraction `f` of order `1/m` (a strip between
+/// the pixel's border and the positions nearest it), so the error of their mean
+/// is `Δ f` and the floor is `C_MISS · Δ² / m²`. In the unit test's simulation
+/// (random lines, the pixel stream's positions, 4–128 of them) `E[f² | all on
+/// one side] · m²` is 0.11–0.12 at every `m`; 0.5 keeps a margin of 4 and, at 4
+/// positions, about the floor of before (`0.2 Δ² / m^1.5`, the variance of
+/// positions across an edge — which once they straddle it explain it
+/// themselves), which `spot_sweep`'s rim needs.
+const C_MISS: f64 = 0.5;
 
 impl Analytic<'_> {
     /// The initial positions `vis` of pixel `(px, py)` (initial and
@@ -460,10 +466,11 @@ pub(crate) fn plane_fit(points: &[(f64, f64)], values: &[Rgb]) -> Option<(Rgb, R
 /// Per channel, the largest difference to a neighbour's initial mean beyond
 /// what the pixel's own spread (twice its range: a smooth gradient) and three
 /// standard errors of both explain is taken for the contrast `Δ` of an edge
-/// crossing the pixel, whose variance is [`C_EDGE`]` · Δ² / m^1.5`. Where the
+/// that crosses the pixel but misses its positions, whose error is then that of
+/// the sliver they miss: the floor is [`C_MISS`]` · Δ² / m²`. Where the
 /// positions find the edge their range takes it up and the floor goes; where it
-/// lies in the neighbour only, the floor falls with `m` like the error of an
-/// edge would. Reads only the pixel's and its neighbours' own samples.
+/// lies in the neighbour only, the floor falls with `m` like the error of a
+/// missed sliver would. Reads only the pixel's and its neighbours' own samples.
 pub(crate) fn edge_floor(values: &[Rgb], v: Rgb, neighbours: &[Summary]) -> Rgb {
     let Some(&first) = values.first() else { return Rgb::ZERO };
     let m = values.len() as f32;
@@ -473,7 +480,7 @@ pub(crate) fn edge_floor(values: &[Rgb], v: Rgb, neighbours: &[Summary]) -> Rgb 
         let explained = (hi - lo) * 2.0 + ((v + q.variance).max(Rgb::ZERO)).powf(0.5) * 3.0;
         d.max(((mean - q.mean).abs() - explained).max(Rgb::ZERO))
     });
-    delta * delta * (C_EDGE as f32 / m.powf(1.5))
+    delta * delta * (C_MISS as f32 / (m * m))
 }
 
 fn evaluations(positions: &[Position]) -> u64 {
@@ -567,8 +574,57 @@ mod tests {
         }
     }
 
+    /// The missed-edge floor bounds the error of a sliver that a straight edge
+    /// cuts off a pixel while all its stratified positions lie on the other side:
+    /// over random lines through the pixel and the stream's positions under many
+    /// seeds, `E[f² | missed]` of the sliver's area fraction `f` is below
+    /// `C_MISS / m²` (and not far below: within 10×).
+    #[test]
+    fn the_missed_edge_floor_bounds_a_missed_sliver() {
+        // The area of the unit square where `n · p > c` (the square clipped by
+        // the half-plane, shoelace formula).
+        let area = |n: (f64, f64), c: f64| {
+            let sq = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
+            let side = |p: (f64, f64)| n.0 * p.0 + n.1 * p.1 - c;
+            let mut poly = Vec::new();
+            for i in 0..4 {
+                let (a, b) = (sq[i], sq[(i + 1) % 4]);
+                let (sa, sb) = (side(a), side(b));
+                if sa > 0.0 {
+                    poly.push(a);
+                }
+                if (sa > 0.0) != (sb > 0.0) {
+                    let t = sa / (sa - sb);
+                    poly.push((a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)));
+                }
+            }
+            let k = poly.len();
+            (0..k).map(|i| poly[i].0 * poly[(i + 1) % k].1 - poly[(i + 1) % k].0 * poly[i].1).sum::<f64>().abs() / 2.0
+        };
+        for m in [4u32, 8, 16, 32, 64, 128] {
+            let (mut missed, mut f2) = (0u32, 0.0);
+            for r in 0..20_000u64 {
+                let stream = PixelStream::new(r, 7, 1, 2);
+                let theta = stream.uniform(0, 0, 1) * std::f64::consts::TAU;
+                let n = (theta.cos(), theta.sin());
+                // An offset between the square's extremes along n: the line crosses it.
+                let corners = [0.0, n.0, n.1, n.0 + n.1];
+                let (lo, hi) = corners.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+                let c = lo + (hi - lo) * stream.uniform(0, 1, 1);
+                let above = (0..m).filter(|&j| n.0 * stream.sobol_f64(j, 0) + n.1 * stream.sobol_f64(j, 1) > c).count() as u32;
+                if above == 0 || above == m {
+                    let f = if above == 0 { area(n, c) } else { 1.0 - area(n, c) };
+                    missed += 1;
+                    f2 += f * f;
+                }
+            }
+            let scaled = f2 / missed.max(1) as f64 * (m * m) as f64;
+            assert!(missed > 100 && scaled <= C_MISS && scaled >= 0.1 * C_MISS, "m {m}: E[f² | missed] m² = {scaled:.3} over {missed} misses");
+        }
+    }
+
     /// The missed-edge floor: nothing where the neighbours agree within noise or a
-    /// smooth gradient the pixel's own spread shows; `C_EDGE · Δ² / m^1.5` for the
+    /// smooth gradient the pixel's own spread shows; `C_MISS · Δ² / m²` for the
     /// contrast `Δ` beyond them where the positions all agree; gone once they
     /// straddle the edge.
     #[test]
@@ -585,11 +641,11 @@ mod tests {
         assert_eq!(edge_floor(&ramp, r(0.0), &[nb(0.185, 0.0), nb(0.025, 0.0)]), Rgb::ZERO);
         // All four positions outside a bright region the neighbour sees.
         let f = edge_floor(&quiet, r(0.0), &[nb(0.1, 0.0), nb(1.7, 0.0)]);
-        let want = (C_EDGE * 1.6f64.powi(2) / 8.0) as f32;
+        let want = (C_MISS * 1.6f64.powi(2) / 16.0) as f32;
         assert!((f.x - want).abs() < 1e-5 * want && f.x == f.y && f.y == f.z, "{f} against {want}");
-        // Per channel, and falling as m^1.5 while the positions still agree.
+        // Per channel, and falling as m² while the positions still agree.
         let f8 = edge_floor(&[r(0.1); 8], r(0.0), &[Summary { mean: Rgb::new(1.7, 0.1, 0.1), variance: Rgb::ZERO }]);
-        assert!((f8.x - want / 8f32.sqrt()).abs() < 1e-5 && f8.y < 1e-12 && f8.z < 1e-12, "{f8}");
+        assert!((f8.x - want / 4.0).abs() < 1e-5 && f8.y < 1e-12 && f8.z < 1e-12, "{f8}");
         // The positions straddle the edge: their range explains the neighbour.
         let straddle = [r(0.1), r(1.7), r(0.1), r(1.6)];
         assert_eq!(edge_floor(&straddle, r(0.0), &[nb(1.7, 0.0), nb(0.1, 0.0)]), Rgb::ZERO);
