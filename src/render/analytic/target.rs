@@ -619,7 +619,7 @@ mod tests {
                 }
             }
             let scaled = f2 / missed.max(1) as f64 * (m * m) as f64;
-            assert!(missed > 100 && scaled <= C_MISS && scaled >= 0.1 * C_MISS, "m {m}: E[f² | missed] m² = {scaled:.3} over {missed} misses");
+            assert!(missed > 100 && (0.1 * C_MISS..=C_MISS).contains(&scaled), "m {m}: E[f² | missed] m² = {scaled:.3} over {missed} misses");
         }
     }
 
