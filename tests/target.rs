@@ -94,8 +94,8 @@ fn the_error_aov_needs_target_error_mode() {
 /// (two stochastic seeds; their own noise subtracted), at 64²: never more than
 /// twice the estimated RMSE (the estimate does not flatter), and at most the
 /// target where the estimate says the target was reached. (The estimate is
-/// conservative where shading is smooth, DESIGN §5: on door_swing at 64² it is
-/// several times the measured error; that is reported, not asserted.)
+/// conservative, DESIGN §5: at 64² about 2× the measured error on checker_fall
+/// and spot_sweep, 2.6× on door_swing; that is reported, not asserted.)
 #[test]
 fn the_measured_error_of_a_target_render_is_near_its_estimate() {
     let e = 0.004;
