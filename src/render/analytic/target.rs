@@ -32,7 +32,7 @@
 //!   pair of Sobol indices), and `V_pair = (1/m²) Σ_i (v_2i − v_2i+1)²`. Both
 //!   estimate the variance of the mean of the `m` values from above; the pairs
 //!   count a gradient as noise (simulated in the tests: 5–18× the variance at an
-//!   edge or a disc's rim, 160–5000× on a ramp, against 1.4–3.1× for the plane's
+//!   edge or a disc's rim, 160–5400× on a ramp, against 1.0–3.1× for the plane's
 //!   residuals).
 //!
 //! * **an edge between the positions**: a sharp edge (a spot's rim, a shadow, a
@@ -41,8 +41,9 @@
 //!   stopped at 4 positions with errors up to 0.5. The pixel therefore also reads
 //!   its eight neighbours' initial means (a pure function of those pixels): a
 //!   difference beyond its own spread and their noise is taken for an edge's
-//!   contrast `Δ`, and `V_edge = 0.2 Δ² / m^1.5` (the variance of `m` stratified
-//!   positions across a straight edge) floors the estimate ([`edge_floor`]).
+//!   contrast `Δ`, and `V_edge = 0.5 Δ² / m²` (the error of the sliver such an
+//!   edge cuts off beside `m` stratified positions that all miss it, with a
+//!   margin of 4) floors the estimate ([`edge_floor`]).
 //!
 //! The pixel's variance estimate is `V = max(V_space, V_t, V_edge)`, per channel, with
 //! `V_t = (1/m²) Σ_j Σ_l V_t(j, l)` (the temporal part alone, better determined
@@ -541,7 +542,7 @@ mod tests {
     /// stream under other seeds): at least the variance of their mean, and within
     /// a small factor of it, for an edge, a disc's rim and independent (temporal)
     /// noise over a gradient, and a gradient alone, which is not counted as noise
-    /// (the pairs count it: their estimate is ~100× the variance there).
+    /// (the pairs count it: their estimate is 160–5400× the variance there).
     #[test]
     fn the_spatial_estimate_bounds_a_stratified_mean() {
         type Field = Box<dyn Fn(f64, f64, f64) -> f32>;
