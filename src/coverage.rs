@@ -440,14 +440,13 @@ impl PreparedTriangle {
 
     /// Oriented edge polynomials `(e_bc, e_ca, e_ab)` for direction `dir`.
     pub fn edge_polys(&self, dir: DVec3) -> [Poly<3>; 3] {
-        let c = self.canonical(dir);
-        [0, 1, 2].map(|k| {
-            if self.edges[k].orient > 0 {
-                c[k]
-            } else {
-                c[k].neg()
-            }
-        })
+        self.oriented(self.canonical(dir))
+    }
+
+    /// The canonical edge polynomials `c` with each edge's orientation applied.
+    #[inline]
+    fn oriented(&self, c: [Poly<3>; 3]) -> [Poly<3>; 3] {
+        [0, 1, 2].map(|k| if self.edges[k].orient > 0 { c[k] } else { c[k].neg() })
     }
 
     /// The covered intervals for ray direction `dir` (see [`TrianglePolys::covered`]).
@@ -471,9 +470,7 @@ impl PreparedTriangle {
             }
             return None;
         }
-        let canon = self.covered_general(dir, out)?;
-        // Oriented as `edge_polys` orients them.
-        Some([0, 1, 2].map(|k| if self.edges[k].orient > 0 { canon[k] } else { canon[k].neg() }))
+        self.covered_general(dir, out).map(|canon| self.oriented(canon))
     }
 
     /// For a static triangle (one with no motion): whether the ray `s dir`, `s > 0`,
