@@ -43,6 +43,15 @@ fn with_samples(scene: &Scene) -> Frame {
     render_aovs(scene, Aovs { samples: true, ..Aovs::default() }).0
 }
 
+/// As [`with_samples`] with `render.closed_form = false`: every object's shading
+/// sampled in time (else the paper scenes' sliding checkers are integrated in time
+/// in closed form and there is nothing to refine in time).
+fn sampled_in_time(scene: &Scene) -> Frame {
+    let mut scene = scene.clone();
+    scene.settings.closed_form = false;
+    with_samples(&scene)
+}
+
 /// A static quad (x, y ∈ [-1, 1]) in front of a static full-frame backdrop, or
 /// alone on black. Lambert under a sun; `size` of the backdrop 0 = none.
 fn quad_scene(backdrop: bool) -> String {
@@ -192,8 +201,8 @@ fn temporal_shading_change_triggers_temporal_refinement_only_where_it_happens() 
         ("render.shading_samples", "6"),
         ("render.shading_samples_adaptive", "24"),
     ];
-    let refined = with_samples(&paper("checker_fall.toml", &o));
-    let plain = with_samples(&paper("checker_fall.toml", &o[..4]));
+    let refined = sampled_in_time(&paper("checker_fall.toml", &o));
+    let plain = sampled_in_time(&paper("checker_fall.toml", &o[..4]));
     let (r, p, a) = (
         refined.channel("samples.shading").unwrap(),
         plain.channel("samples.shading").unwrap(),
@@ -233,7 +242,7 @@ fn moving_texture_edges_trigger_shading_refinement() {
         "spot_sweep.toml",
         &[("render.width", "64"), ("render.height", "64"), ("render.shading_samples", "8"), ("render.shading_adaptive", "8")],
     );
-    let f = with_samples(&s);
+    let f = sampled_in_time(&s);
     let shade = f.channel("samples.shading").unwrap();
     let n = 64usize;
     // The spot's circle: radius 0.75 on z = 0, i.e. 12 pixels around the centre.

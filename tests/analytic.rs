@@ -490,3 +490,75 @@ rotate = { axis = [1, 1, 0], angle = 130 }
     assert!(hits > 1000, "most rays should meet the objects: {hits}");
     assert!(odd_total < 1e-9, "gaps or double coverage in time: {odd_total:.3e}");
 }
+
+/// A checkered square turning 120° in its own plane (the view plane z = 0, so the
+/// rest point under a pixel follows a rational path) while it slides, lit by a
+/// sun and a hard-edged spot, half hidden by a static grey quad in front: its
+/// shading is integrated in time in closed form (the checker's steps solved
+/// exactly). Fixed counts, no adaptivity.
+const TURNING_CHECKER: &str = r#"
+[render]
+width = 24
+height = 24
+method = "analytic"
+visibility_samples = 4
+visibility_adaptive = 0
+shading_samples = 1
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[materials.checker]
+albedo = { checker = { cell = 0.3, offset = [0.13, 0.41], even = 0.9, odd = 0.15 } }
+[[objects]]
+name = "disc"
+shape = { quad = { size = [3, 3] } }
+material = "checker"
+motion_segments = 6
+[[objects.keys]]
+time = 0
+translate = [-0.3, 0.1, 0]
+rotate = { axis = [0, 0, 1], angle = 0 }
+[[objects.keys]]
+time = 1
+translate = [0.4, -0.2, 0]
+rotate = { axis = [0, 0, 1], angle = 120 }
+[[objects]]
+name = "shield"
+shape = { quad = { size = [1.2, 1.2] } }
+translate = [0.9, 0.9, 0.5]
+material = { albedo = 0.3 }
+[[lights]]
+type = "sun"
+direction = [0.2, 0.1, 1]
+irradiance = 2.0
+[[lights]]
+type = "spot"
+position = [-0.5, 0, 3]
+axis = [0, 0, -1]
+half_angle = 15
+intensity = 6.0
+"#;
+
+/// The closed form is the limit of the temporal sampler: the same positions with
+/// 2048 stratified temporal samples each (`render.closed_form = false`)
+/// agree pixel for pixel to the sampler's own error, which a missed or misplaced
+/// checker step (contrast 0.75 times the lighting) would exceed many times over.
+#[test]
+fn closed_form_shading_is_the_limit_of_temporal_sampling() {
+    let exact = from_text(TURNING_CHECKER, &[]);
+    let dense = from_text(TURNING_CHECKER, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
+    let a = accel::build(&exact, exact.settings.accel).unwrap();
+    let (fe, se) = render_with(&exact, a.as_ref(), true);
+    let (fd, _) = render_with(&dense, a.as_ref(), true);
+    let (e, d) = (rgb(&fe), rgb(&fd));
+    let worst = e.iter().zip(&d).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+    let mean = e.iter().zip(&d).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / e.len() as f64;
+    assert!(worst < 2e-3 && mean < 2.5e-4, "closed form against 2048 samples: max {worst}, mean {mean}");
+    // The scene is not trivial: the checker's steps show in the image.
+    let spread = e.iter().fold(0.0f32, |m, &x| m.max(x)) - e.iter().fold(f32::INFINITY, |m, &x| m.min(x));
+    assert!(spread > 0.3, "image range {spread}");
+    // The closed form took a few evaluations per position, not one per sample.
+    let c = se.counters.analytic().unwrap();
+    let per_position = c.nonbg_shading_samples as f64 / c.nonbg_visibility_samples.max(1) as f64;
+    assert!(per_position < 40.0, "{per_position} shading evaluations per position");
+}

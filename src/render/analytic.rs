@@ -55,9 +55,15 @@
 //!
 //! **Shortcuts** (exact, DESIGN.md §9): time-constant shading (a static object under
 //! static lights, when no moving object casts shadows) takes one shading sample
-//! per object; static meshes take the
-//! static visibility path. `shortcuts = false` turns all of them off.
+//! per object; static meshes take the static visibility path. `shortcuts = false`
+//! turns all of them off (the same image, slower).
+//!
+//! **Shading in closed form** (`render.closed_form`, on by default; DESIGN.md §5):
+//! an object moving in its own fixed plane under fixed lighting, with a constant
+//! or checker albedo, is integrated in time exactly ([`closed_form`]) instead of
+//! sampled: not the same image as the sampler's, but its limit.
 
+mod closed_form;
 mod target;
 
 use super::adaptive::{completion_measures, shading_refine, temporal_split, visibility_refine, Contribution, ShadingRefine};
@@ -135,6 +141,9 @@ pub struct Analytic<'a> {
     pub count_ideal: bool,
     /// Per object: whether its shading is constant over the shutter.
     constant_shading: Vec<bool>,
+    /// Per object: whether its shading is integrated in time in closed form
+    /// ([`closed_form`]).
+    closed_form: Vec<bool>,
     /// Per object: only its front faces can be visible (closed, seen from outside).
     front_only: Vec<bool>,
     /// Per object, per triangle: its smooth patch (only with adaptive visibility).
@@ -212,6 +221,7 @@ impl<'a> Analytic<'a> {
                 .iter()
                 .map(|o| shortcuts && lights_static && o.mesh.is_static())
                 .collect(),
+            closed_form: closed_form::closed_form_objects(scene, s.closed_form),
             front_only: if shortcuts {
                 super::visibility::front_faces_only(scene)
             } else {
@@ -257,9 +267,12 @@ impl<'a> Analytic<'a> {
             if !(tau > 0.0) {
                 continue;
             }
-            let n = self.temporal_count(object, tau);
-            let times = (0..n).map(|k| (k as f64 + jitter.at(object, k)) / n as f64 * tau);
-            let c = self.shade_object(list, object, tau, at, wo, times);
+            let closed = if self.closed_form[object as usize] { self.closed_form_contribution(list, object, at, wo) } else { None };
+            let c = closed.unwrap_or_else(|| {
+                let n = self.temporal_count(object, tau);
+                let times = (0..n).map(|k| (k as f64 + jitter.at(object, k)) / n as f64 * tau);
+                self.shade_object(list, object, tau, at, wo, times)
+            });
             evaluations += c.n;
             rgb = saturate(rgb + c.value);
             contrib.push(c);
@@ -268,6 +281,13 @@ impl<'a> Analytic<'a> {
         rgb = saturate(rgb + saturate(self.scene.background) * (1.0 - alpha) as f32);
         let (depth, id, motion, aov_seconds) = self.front_aovs(list);
         Shaded { rgb, alpha: alpha as f32, depth, id, motion, evaluations, aov_seconds }
+    }
+
+    /// The contribution `∫ L dμ` of a closed-form object ([`closed_form`]): no
+    /// temporal noise, so its range is its value.
+    fn closed_form_contribution(&self, list: &VisibleList, object: u32, at: ShadeAt, wo: Vec3) -> Option<Contribution> {
+        let (value, n) = self.closed_form_integral(list, object, at, wo)?;
+        Some(Contribution { object, value, n, lo: value, hi: value })
     }
 
     /// `N_l`: the temporal samples of an object visible for `τ_l` (one when its
@@ -334,7 +354,7 @@ impl<'a> Analytic<'a> {
         let mut evaluations = 0;
         let index = jitter.index;
         for &(object, tau) in &list.objects {
-            if !(tau > 0.0) || self.constant_shading[object as usize] || !objects.contains(&object) {
+            if !(tau > 0.0) || self.constant_shading[object as usize] || self.closed_form[object as usize] || !objects.contains(&object) {
                 continue;
             }
             let n = self.temporal_count(object, tau);
@@ -391,6 +411,14 @@ impl<'a> Analytic<'a> {
     }
 
     fn shade_at(&self, list: &VisibleList, span: &Span, t: f64, at: ShadeAt, wo: Vec3) -> Rgb {
+        let sp = self.surface_at(list, span, t, at, wo);
+        shade::shade(self.scene, self.accel, shade::Shadows::Exact, Some(&self.shadow_plan), &sp, wo, t as f32)
+    }
+
+    /// The surface point `span` gives at time `t`, at the list's own ray (the
+    /// solver's barycentrics and distance) or at a borrowing ray (its point on
+    /// the triangle's plane, pulled to the triangle).
+    fn surface_at(&self, list: &VisibleList, span: &Span, t: f64, at: ShadeAt, wo: Vec3) -> shade::SurfacePoint {
         let (b, position) = match at {
             ShadeAt::Own => {
                 let (bary, distance) = list.polys[span.poly as usize].at(span.segment, t);
@@ -403,8 +431,7 @@ impl<'a> Analytic<'a> {
                 (bary.map(|x| x as f32), p.as_vec3())
             }
         };
-        let sp = surface_point(self.scene, span.object, span.triangle, t as f32, b, Some(position), wo);
-        shade::shade(self.scene, self.accel, shade::Shadows::Exact, Some(&self.shadow_plan), &sp, wo, t as f32)
+        surface_point(self.scene, span.object, span.triangle, t as f32, b, Some(position), wo)
     }
 
     /// Depth and id of the nearest surface the position sees during the shutter,

@@ -152,6 +152,7 @@ impl Scene {
                 s.shading_contrast.iter().for_each(|c| h.f32(*c));
                 h.f32(s.target_error);
                 h.word(s.max_samples as u64);
+                h.word(s.closed_form as u64);
             }
             Method::Stochastic => {
                 h.word(2);

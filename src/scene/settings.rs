@@ -215,6 +215,10 @@ pub struct RenderSettings {
     /// The most shading evaluations (and positions) a pixel may take in
     /// target-error mode.
     pub max_samples: u32,
+    /// Integrate in time in closed form the shading of objects moving in their own
+    /// plane under fixed lighting (analytic method, DESIGN.md §5); `false` samples
+    /// them in time like every other object.
+    pub closed_form: bool,
 }
 
 impl Default for RenderSettings {
@@ -239,6 +243,7 @@ impl Default for RenderSettings {
             tile_size: 32,
             target_error: 0.0,
             max_samples: 1024,
+            closed_form: true,
         }
     }
 }
@@ -475,6 +480,7 @@ pub struct RenderSpec {
     pub tile_size: Option<u32>,
     pub target_error: Option<Num>,
     pub max_samples: Option<u32>,
+    pub closed_form: Option<bool>,
     /// The frame being rendered (scene time of its start); the shutter is relative
     /// to it. `staa render --frames` renders other frames of the same loaded scene.
     pub frame: Option<Num>,
@@ -625,6 +631,7 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
         tile_size,
         target_error,
         max_samples,
+        closed_form: r.closed_form.unwrap_or(d.closed_form),
     };
     tile_memory(ld, &settings, r, path)?;
     Ok(settings)

@@ -81,9 +81,12 @@ pub(super) const MIN_POSITIONS: u32 = 4;
 pub(crate) struct Strata {
     pub(crate) object: u32,
     pub(crate) tau: f64,
-    /// Shading constant over the shutter: one sample, no temporal variance.
+    /// Shading constant over the shutter, or integrated in closed form: one
+    /// sample (the mean), no temporal variance.
     pub(crate) constant: bool,
     pub(crate) samples: Vec<(f64, Rgb)>,
+    /// The shading evaluations behind a closed-form mean; `None`: one per sample.
+    pub(crate) evaluations: Option<u32>,
 }
 
 impl Strata {
@@ -320,6 +323,14 @@ impl Analytic<'_> {
             if !(tau > 0.0) {
                 continue;
             }
+            if self.closed_form[object as usize] {
+                if let Some((integral, evaluations)) = self.closed_form_integral(&v.list, object, ShadeAt::Own, wo) {
+                    // One exact value: the mean radiance over the visible time.
+                    let samples = vec![(0.5 * tau, integral / tau as f32)];
+                    strata.push(Strata { object, tau, constant: true, samples, evaluations: Some(evaluations) });
+                    continue;
+                }
+            }
             let constant = self.constant_shading[object as usize];
             let n = if constant { 1 } else { self.temporal_count(object, tau).max(MIN_STRATA) << level.min(16) };
             let samples = (0..n)
@@ -329,7 +340,7 @@ impl Analytic<'_> {
                     (p, self.shade_at(&v.list, &span, t, ShadeAt::Own, wo))
                 })
                 .collect();
-            strata.push(Strata { object, tau, constant, samples });
+            strata.push(Strata { object, tau, constant, samples, evaluations: None });
         }
         let alpha = v.list.coverage().clamp(0.0, 1.0) as f32;
         let (depth, id, motion, secs) = self.front_aovs(&v.list);
@@ -485,7 +496,7 @@ pub(crate) fn edge_floor(values: &[Rgb], v: Rgb, neighbours: &[Summary]) -> Rgb 
 }
 
 fn evaluations(positions: &[Position]) -> u64 {
-    positions.iter().flat_map(|p| &p.strata).map(|st| st.samples.len() as u64).sum()
+    positions.iter().flat_map(|p| &p.strata).map(|st| st.evaluations.map_or(st.samples.len() as u64, u64::from)).sum()
 }
 
 #[cfg(test)]
@@ -679,7 +690,7 @@ mod tests {
             for r in 0..reps {
                 let samples: Vec<(f64, Rgb)> =
                     (0..n).map(|k| (k as f64 + s.uniform(r, k, n)) / n as f64).map(|t| (t, Rgb::splat(f(t)))).collect();
-                let st = Strata { object: 0, tau: 1.0, constant: false, samples };
+                let st = Strata { object: 0, tau: 1.0, constant: false, samples, evaluations: None };
                 let v = st.value().x as f64;
                 sum += v;
                 sum2 += v * v;
