@@ -207,6 +207,7 @@ impl<'a> Analytic<'a> {
         let moving_casters = scene.objects.iter().any(|o| o.casts_shadows && !o.mesh.is_static());
         let shadows_static = !moving_casters || scene.lights.iter().all(|l| !l.casts_shadows);
         let lights_static = lights_static && shadows_static;
+        let shadow_plan = ShadowPlan::new(scene, shortcuts);
         Analytic {
             scene,
             accel,
@@ -221,7 +222,7 @@ impl<'a> Analytic<'a> {
                 .iter()
                 .map(|o| shortcuts && lights_static && o.mesh.is_static())
                 .collect(),
-            closed_form: closed_form::closed_form_objects(scene, s.closed_form),
+            closed_form: closed_form::closed_form_objects(scene, s.closed_form, &shadow_plan),
             front_only: if shortcuts {
                 super::visibility::front_faces_only(scene)
             } else {
@@ -236,7 +237,7 @@ impl<'a> Analytic<'a> {
             } else {
                 Vec::new()
             },
-            shadow_plan: ShadowPlan::new(scene, shortcuts),
+            shadow_plan,
             full: Rect::new(0, 0, s.width, s.height),
         }
     }

@@ -184,6 +184,9 @@ impl Planar {
 struct Pair {
     /// Some caster other than the object may block its rays.
     others: bool,
+    /// Some *moving* caster other than the object may block its rays (whatever
+    /// `enabled`: the closed-form shading asks, [`ShadowPlan::fixed_shadows`]).
+    moving_others: bool,
     /// The region every ray of the pair lies in (checked per ray).
     region: Region,
 }
@@ -293,22 +296,31 @@ impl ShadowPlan {
                             }
                             (_, None) => (Region::Sun([None; 3]), None),
                         };
-                        let others = !enabled
-                            || match area {
-                                None => true,
-                                Some(area) => scene.objects.iter().enumerate().any(|(ci, c)| {
-                                    ci != oi
-                                        && c.casts_shadows
-                                        && c.mesh.triangle_count() > 0
-                                        && boxes[ci].is_none_or(|cb| cb.meets(&area))
-                                }),
-                            };
-                        Pair { others, region }
+                        let may_block = |moving_only: bool| match area {
+                            None => true,
+                            Some(area) => scene.objects.iter().enumerate().any(|(ci, c)| {
+                                ci != oi
+                                    && c.casts_shadows
+                                    && c.mesh.triangle_count() > 0
+                                    && !(moving_only && c.mesh.is_static())
+                                    && boxes[ci].is_none_or(|cb| cb.meets(&area))
+                            }),
+                        };
+                        let others = !enabled || may_block(false);
+                        Pair { others, moving_others: may_block(true), region }
                     })
                     .collect()
             })
             .collect();
         ShadowPlan { pairs, objects }
+    }
+
+    /// Whether no caster other than `object` that moves can block a shadow ray
+    /// of `object` towards any light that casts shadows (by the regions above,
+    /// which hold for every ray of the object): its shadows from others do not
+    /// change over the shutter. Lights must be static for this to mean anything.
+    pub fn fixed_shadows(&self, scene: &Scene, object: u32) -> bool {
+        scene.lights.iter().zip(&self.pairs).all(|(l, pairs)| !l.casts_shadows || !pairs[object as usize].moving_others)
     }
 
     /// Whether the shadow ray from `origin` along `dir` (the segment to `origin +

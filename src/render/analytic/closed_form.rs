@@ -6,7 +6,8 @@
 //! the same at every shutter time (a floor or a wall sliding or turning in its own
 //! plane, a conveyor belt, a turntable), the ray meets it at the same point `p`
 //! with the same normal all shutter long: only *which part of the object* is at
-//! `p` changes. With static lights and no moving shadow caster, its shading at the
+//! `p` changes. With static lights and no moving caster that can reach its shadow
+//! rays ([`ShadowPlan::fixed_shadows`]), its shading at the
 //! position is then a function of the albedo at `p` alone. For an albedo that is
 //! constant or a procedural checker, that is a step function of time whose steps
 //! are known exactly: the checker's lines `x_rest = c` (and `y_rest = c`) are
@@ -35,6 +36,7 @@
 use super::{Analytic, ShadeAt};
 use crate::coverage::{MovingTriangle, PreparedTriangle};
 use crate::render::shade;
+use crate::render::shadow_plan::{Planar, ShadowPlan};
 use crate::render::visibility::{Span, SpanGeometry, VisibleList};
 use crate::scene::{Albedo, Rgb, Scene};
 use glam::{DVec3, Vec3};
@@ -50,7 +52,7 @@ const MAX_LINES: f64 = 4096.0;
 /// Per object: whether its shading at a fixed eye ray is a step function of time
 /// with breakpoints solved here (module docs). `enabled` false
 /// (`render.closed_form = false`): none.
-pub(super) fn closed_form_objects(scene: &Scene, enabled: bool) -> Vec<bool> {
+pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPlan) -> Vec<bool> {
     let lights_static = scene.lights.iter().all(|l| l.is_static());
     let shadows = scene.lights.iter().any(|l| l.casts_shadows);
     scene
@@ -89,13 +91,13 @@ pub(super) fn closed_form_objects(scene: &Scene, enabled: bool) -> Vec<bool> {
             if !pattern_ok {
                 return false;
             }
-            // Its shadows must not change: every other caster static, and the
-            // object itself either casting none or axis-planar (a shadow ray
-            // leaving such a plane cannot meet it again).
+            // Its shadows must not change: no other caster that moves can reach
+            // its shadow rays (the shadow plan's regions), and the object itself
+            // either casts none or is axis-planar (a shadow ray leaving such a
+            // plane cannot meet it again).
             if shadows {
-                let others_static = scene.objects.iter().enumerate().all(|(j, q)| j == i || !q.casts_shadows || q.mesh.is_static());
-                let self_clear = !o.casts_shadows || crate::render::shadow_plan::Planar::of(&o.mesh).is_some();
-                if !(others_static && self_clear) {
+                let self_clear = !o.casts_shadows || Planar::of(&o.mesh).is_some();
+                if !(self_clear && plan.fixed_shadows(scene, i as u32)) {
                     return false;
                 }
             }
@@ -313,15 +315,20 @@ casts_shadows = {shadows}
     const TOWARDS: &str = "[[objects.keys]]\ntime = 0\ntranslate = [0, 0, 0]\n[[objects.keys]]\ntime = 1\ntranslate = [0, 0, 1]";
     const CHECKER: &str = "{ checker = { cell = 0.25, even = 0.8, odd = 0.2 } }";
 
+    /// Which objects of `s` qualify (the plan as a render builds it).
+    fn eligible(s: &Scene) -> Vec<bool> {
+        closed_form_objects(s, true, &ShadowPlan::new(s, true))
+    }
+
     #[test]
     fn objects_moving_in_their_own_plane_under_fixed_lighting_qualify() {
         for keys in [SLIDE, TURN] {
             for albedo in ["0.7", CHECKER] {
                 for shadows in [false, true] {
                     let s = scene(keys, albedo, shadows, "");
-                    assert_eq!(closed_form_objects(&s, true), vec![true], "{keys} {albedo} {shadows}");
+                    assert_eq!(eligible(&s), vec![true], "{keys} {albedo} {shadows}");
                     // Turned off: everything is sampled.
-                    assert_eq!(closed_form_objects(&s, false), vec![false]);
+                    assert_eq!(closed_form_objects(&s, false, &ShadowPlan::new(&s, true)), vec![false]);
                 }
             }
         }
@@ -331,22 +338,22 @@ casts_shadows = {shadows}
     fn anything_that_changes_the_shading_in_time_does_not() {
         // Leaving the plane (tilting, moving towards the camera): the hit point moves.
         for keys in [TILT, TOWARDS] {
-            assert_eq!(closed_form_objects(&scene(keys, CHECKER, false, ""), true), vec![false], "{keys}");
+            assert_eq!(eligible(&scene(keys, CHECKER, false, "")), vec![false], "{keys}");
         }
         // Static: the constant-shading shortcut's, not this one's.
-        assert_eq!(closed_form_objects(&scene("", CHECKER, false, ""), true), vec![false]);
+        assert_eq!(eligible(&scene("", CHECKER, false, "")), vec![false]);
         // A moving light.
         let moving_light = "[[lights]]\ntype = \"point\"\nintensity = 1\n[[lights.keys]]\ntime = 0\nposition = [0, 0, 2]\n[[lights.keys]]\ntime = 1\nposition = [1, 0, 2]";
-        assert_eq!(closed_form_objects(&scene(SLIDE, CHECKER, false, moving_light), true), vec![false]);
-        // A moving shadow caster beside it (with a light casting shadows).
-        let caster = "[[objects]]\nname = \"ball\"\nshape = { sphere = { radius = 0.2 } }\n[[objects.keys]]\ntime = 0\ntranslate = [0, 0, 1]\n[[objects.keys]]\ntime = 1\ntranslate = [0.5, 0, 1]";
-        let s = scene(SLIDE, CHECKER, true, caster);
-        assert!(!closed_form_objects(&s, true)[0]);
-        // ... which does not matter when no light casts shadows.
-        let s = scene(SLIDE, CHECKER, false, caster);
-        assert!(closed_form_objects(&s, true)[0]);
+        assert_eq!(eligible(&scene(SLIDE, CHECKER, false, moving_light)), vec![false]);
+        // A moving shadow caster between the plane and the sun (which casts shadows).
+        let ball = |z: f32| format!("[[objects]]\nname = \"ball\"\nshape = {{ sphere = {{ radius = 0.2 }} }}\n[[objects.keys]]\ntime = 0\ntranslate = [0, 0, {z}]\n[[objects.keys]]\ntime = 1\ntranslate = [0.5, 0, {z}]");
+        assert!(!eligible(&scene(SLIDE, CHECKER, true, &ball(1.0)))[0]);
+        // ... which does not matter when no light casts shadows, nor when it moves
+        // behind the plane, where no shadow ray of the plane can reach it.
+        assert!(eligible(&scene(SLIDE, CHECKER, false, &ball(1.0)))[0]);
+        assert!(eligible(&scene(SLIDE, CHECKER, true, &ball(-1.0)))[0]);
         // A checker too fine for its extent.
-        assert_eq!(closed_form_objects(&scene(SLIDE, "{ checker = { cell = 1e-4, even = 0.8, odd = 0.2 } }", false, ""), true), vec![false]);
+        assert_eq!(eligible(&scene(SLIDE, "{ checker = { cell = 1e-4, even = 0.8, odd = 0.2 } }", false, "")), vec![false]);
     }
 
     #[test]
