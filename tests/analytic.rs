@@ -562,3 +562,90 @@ fn closed_form_shading_is_the_limit_of_temporal_sampling() {
     let per_position = c.nonbg_shading_samples as f64 / c.nonbg_visibility_samples.max(1) as f64;
     assert!(per_position < 40.0, "{per_position} shading evaluations per position");
 }
+
+/// A static backdrop under a sun and a point light, shadowed by a box that turns
+/// and slides between them, and a static post casting a fixed shadow: the
+/// backdrop's shading changes only where its shadow rays are blocked, so it is
+/// integrated in time in closed form (the blocked times solved exactly).
+const SHADOWED_BACKDROP: &str = r#"
+[render]
+width = 24
+height = 24
+method = "analytic"
+visibility_samples = 4
+visibility_adaptive = 0
+shading_samples = 1
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[[objects]]
+name = "backdrop"
+shape = { quad = { size = [5, 5] } }
+translate = [0, 0, -1]
+material = { albedo = 0.7 }
+[[objects]]
+name = "post"
+shape = { box = { min = [-0.1, -1.5, -0.1], max = [0.1, 1.5, 0.1] } }
+translate = [-1.2, 0, -0.5]
+material = { albedo = 0.4 }
+[[objects]]
+name = "door"
+shape = { box = { min = [0, -0.8, -0.05], max = [1.2, 0.8, 0.05] } }
+material = { albedo = 0.8 }
+motion_segments = 7
+[[objects.keys]]
+time = 0
+translate = [-0.6, 0.2, 0.3]
+rotate = { axis = [0, 1, 0.2], angle = 0 }
+[[objects.keys]]
+time = 1
+translate = [0.1, -0.1, 0.4]
+rotate = { axis = [0, 1, 0.2], angle = 110 }
+[[lights]]
+type = "sun"
+direction = [0.6, 0.2, 1]
+irradiance = 2.0
+[[lights]]
+type = "point"
+position = [-1, 1, 2.5]
+intensity = 3.0
+"#;
+
+/// The blocked times are exact: the backdrop's closed form and 2048 stratified
+/// temporal samples per position (`render.closed_form = false`) agree pixel for
+/// pixel to the sampler's own error (measured: 4.6e-5 at most, 2.9e-6 on
+/// average); leaving out the point light's blocked times puts it 0.0126 off.
+#[test]
+fn shadowed_closed_form_is_the_limit_of_temporal_sampling() {
+    let exact = from_text(SHADOWED_BACKDROP, &[]);
+    let dense = from_text(SHADOWED_BACKDROP, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
+    let a = accel::build(&exact, exact.settings.accel).unwrap();
+    let opts = RenderOptions { aovs: staa::scene::Aovs { id: true, ..Default::default() }, ..RenderOptions::default() };
+    let out = render::render(&exact, a.as_ref(), &opts).unwrap();
+    let (fe, se) = (out.frame, out.stats);
+    let (fd, _) = render_with(&dense, a.as_ref(), true);
+    // Only the pixels that see nothing but the backdrop (the door and the post
+    // are sampled either way, differently).
+    let id = fe.channel("id");
+    assert!(id.is_some(), "no id channel");
+    let (e, d) = (rgb(&fe), rgb(&fd));
+    let mut worst = 0.0f32;
+    let mut sum = 0.0f64;
+    let mut n = 0usize;
+    for i in 0..e.len() / 3 {
+        if id.is_some_and(|c| c[i] != 0.0) {
+            continue;
+        }
+        for c in 0..3 {
+            let diff = (e[3 * i + c] - d[3 * i + c]).abs();
+            worst = worst.max(diff);
+            sum += diff as f64;
+            n += 1;
+        }
+    }
+    let mean = sum / n.max(1) as f64;
+    assert!(n > 600, "only {n} backdrop values");
+    assert!(worst < 1e-3 && mean < 1e-4, "shadowed closed form against 2048 samples: max {worst}, mean {mean}");
+    let c = se.counters.analytic().unwrap();
+    assert!(c.nonbg_shading_samples < 40 * c.nonbg_visibility_samples, "{} evaluations for {} positions", c.nonbg_shading_samples, c.nonbg_visibility_samples);
+}

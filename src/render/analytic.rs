@@ -60,8 +60,9 @@
 //!
 //! **Shading in closed form** (`render.closed_form`, on by default; DESIGN.md §5):
 //! an object moving in its own fixed plane under fixed lighting, with a constant
-//! or checker albedo, is integrated in time exactly ([`closed_form`]) instead of
-//! sampled: not the same image as the sampler's, but its limit.
+//! or checker albedo, and a static object whose shadows move, are integrated in
+//! time exactly ([`closed_form`]) instead of sampled: not the same image as the
+//! sampler's, but its limit.
 
 mod closed_form;
 mod target;
@@ -141,9 +142,9 @@ pub struct Analytic<'a> {
     pub count_ideal: bool,
     /// Per object: whether its shading is constant over the shutter.
     constant_shading: Vec<bool>,
-    /// Per object: whether its shading is integrated in time in closed form
-    /// ([`closed_form`]).
-    closed_form: Vec<bool>,
+    /// Per object: whether and how its shading is integrated in time in closed
+    /// form ([`closed_form`]).
+    closed_form: Vec<closed_form::ClosedForm>,
     /// Per object: only its front faces can be visible (closed, seen from outside).
     front_only: Vec<bool>,
     /// Per object, per triangle: its smooth patch (only with adaptive visibility).
@@ -208,6 +209,13 @@ impl<'a> Analytic<'a> {
         let shadows_static = !moving_casters || scene.lights.iter().all(|l| !l.casts_shadows);
         let lights_static = lights_static && shadows_static;
         let shadow_plan = ShadowPlan::new(scene, shortcuts);
+        let constant_shading: Vec<bool> = scene.objects.iter().map(|o| shortcuts && lights_static && o.mesh.is_static()).collect();
+        // Constant shading takes one sample: nothing to integrate.
+        let closed_form = closed_form::closed_form_objects(scene, s.closed_form, &shadow_plan)
+            .into_iter()
+            .zip(&constant_shading)
+            .map(|(c, &constant)| if constant { closed_form::ClosedForm::Sampled } else { c })
+            .collect();
         Analytic {
             scene,
             accel,
@@ -217,12 +225,8 @@ impl<'a> Analytic<'a> {
             aovs,
             shortcuts,
             count_ideal: false,
-            constant_shading: scene
-                .objects
-                .iter()
-                .map(|o| shortcuts && lights_static && o.mesh.is_static())
-                .collect(),
-            closed_form: closed_form::closed_form_objects(scene, s.closed_form, &shadow_plan),
+            constant_shading,
+            closed_form,
             front_only: if shortcuts {
                 super::visibility::front_faces_only(scene)
             } else {
@@ -268,7 +272,7 @@ impl<'a> Analytic<'a> {
             if !(tau > 0.0) {
                 continue;
             }
-            let closed = if self.closed_form[object as usize] { self.closed_form_contribution(list, object, at, wo) } else { None };
+            let closed = if self.closed_form[object as usize].is_closed() { self.closed_form_contribution(list, object, at, wo) } else { None };
             let c = closed.unwrap_or_else(|| {
                 let n = self.temporal_count(object, tau);
                 let times = (0..n).map(|k| (k as f64 + jitter.at(object, k)) / n as f64 * tau);
@@ -355,7 +359,7 @@ impl<'a> Analytic<'a> {
         let mut evaluations = 0;
         let index = jitter.index;
         for &(object, tau) in &list.objects {
-            if !(tau > 0.0) || self.constant_shading[object as usize] || self.closed_form[object as usize] || !objects.contains(&object) {
+            if !(tau > 0.0) || self.constant_shading[object as usize] || self.closed_form[object as usize].is_closed() || !objects.contains(&object) {
                 continue;
             }
             let n = self.temporal_count(object, tau);

@@ -187,6 +187,8 @@ struct Pair {
     /// Some *moving* caster other than the object may block its rays (whatever
     /// `enabled`: the closed-form shading asks, [`ShadowPlan::fixed_shadows`]).
     moving_others: bool,
+    /// The box every ray of the pair lies in (`None`: unknown, anywhere).
+    area: Option<Box3>,
     /// The region every ray of the pair lies in (checked per ray).
     region: Region,
 }
@@ -307,7 +309,7 @@ impl ShadowPlan {
                             }),
                         };
                         let others = !enabled || may_block(false);
-                        Pair { others, moving_others: may_block(true), region }
+                        Pair { others, moving_others: may_block(true), area, region }
                     })
                     .collect()
             })
@@ -321,6 +323,29 @@ impl ShadowPlan {
     /// change over the shutter. Lights must be static for this to mean anything.
     pub fn fixed_shadows(&self, scene: &Scene, object: u32) -> bool {
         scene.lights.iter().zip(&self.pairs).all(|(l, pairs)| !l.casts_shadows || !pairs[object as usize].moving_others)
+    }
+
+    /// The moving casters other than `object` whose swept box meets the region
+    /// of every shadow ray of `object` towards `light` (all moving casters where
+    /// that region is unknown), in object order.
+    pub fn moving_casters(&self, scene: &Scene, light: usize, object: u32) -> Vec<u32> {
+        let area = self.pairs.get(light).and_then(|p| p.get(object as usize)).and_then(|p| p.area);
+        scene
+            .objects
+            .iter()
+            .enumerate()
+            .filter(|&(ci, c)| {
+                ci != object as usize
+                    && c.casts_shadows
+                    && !c.mesh.is_static()
+                    && c.mesh.triangle_count() > 0
+                    && match (area, self.objects.get(ci).and_then(|o| o.0)) {
+                        (Some(a), Some(cb)) => cb.meets(&a),
+                        _ => true,
+                    }
+            })
+            .map(|(ci, _)| ci as u32)
+            .collect()
     }
 
     /// Whether the shadow ray from `origin` along `dir` (the segment to `origin +

@@ -25,6 +25,16 @@
 //! coefficients' ratios); only lines through that range are solved (the
 //! triangle's rest box where the weights change sign).
 //!
+//! **Moving shadows on a static object** ([`ClosedForm::Shadowed`]): a static
+//! object under static lights has a fixed point and normal; what changes is
+//! whether its shadow rays are blocked by the moving casters that can reach them
+//! (the shadow plan's regions). The times where a shadow ray may start or stop
+//! hitting a caster's triangle are where one edge function changes sign while the
+//! other two agree (and the hit is in front), or where `D` changes sign inside
+//! ([`coverage_changes`]); they cut each span into pieces, each shaded once at its
+//! midpoint with the exact shadow rays of that time. A superset of the changes:
+//! a breakpoint lost in rounding costs a piece's measure at most.
+//!
 //! What is approximate, and how much: the plane test allows each vertex
 //! [`PLANE_TOL`] (relative) off the plane (render-space vertices are `f32`
 //! transforms of the scene's), so `p` may move by that much; a piece's shading is
@@ -35,10 +45,11 @@
 
 use super::{Analytic, ShadeAt};
 use crate::coverage::{MovingTriangle, PreparedTriangle};
+use crate::math::poly::Poly;
 use crate::render::shade;
 use crate::render::shadow_plan::{Planar, ShadowPlan};
 use crate::render::visibility::{Span, SpanGeometry, VisibleList};
-use crate::scene::{Albedo, Rgb, Scene};
+use crate::scene::{Albedo, LightKind, Rgb, Scene};
 use glam::{DVec3, Vec3};
 
 /// Relative distance (of the object's largest coordinate) a vertex may lie off
@@ -49,61 +60,152 @@ pub(super) const PLANE_TOL: f64 = 1e-6;
 /// object is sampled in time (each span would solve up to this many quadratics).
 const MAX_LINES: f64 = 4096.0;
 
-/// Per object: whether its shading at a fixed eye ray is a step function of time
-/// with breakpoints solved here (module docs). `enabled` false
-/// (`render.closed_form = false`): none.
-pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPlan) -> Vec<bool> {
+/// How an object's shading at a fixed eye ray is integrated in time.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum ClosedForm {
+    /// Sampled in time (stratified temporal samples).
+    Sampled,
+    /// Moving in its own fixed plane under fixed lighting and shadows: a step
+    /// function of its albedo's steps (checker lines).
+    Plane,
+    /// Static under static lights, shadowed by moving casters: a step function
+    /// of the times its shadow rays are blocked, per light the (caster,
+    /// triangle, segment) sweeps that can block them.
+    Shadowed(Vec<Sweeps>),
+}
+
+impl ClosedForm {
+    pub(super) fn is_closed(&self) -> bool {
+        !matches!(self, ClosedForm::Sampled)
+    }
+}
+
+/// The (caster, triangle, segment) sweeps that can block one light's shadow rays
+/// of an object, grouped per (caster, segment) with the box of the group's sweep
+/// over the segment (padded by [`SWEEP_PAD`] of its magnitude): a shadow ray is
+/// tested against a group's box before any of its triangles.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(super) struct Sweeps {
+    groups: Vec<Group>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Group {
+    object: u32,
+    segment: u32,
+    lo: DVec3,
+    hi: DVec3,
+}
+
+impl Sweeps {
+    fn is_empty(&self) -> bool {
+        self.groups.is_empty()
+    }
+}
+
+/// Relative padding of a sweep's box.
+const SWEEP_PAD: f64 = 1e-6;
+
+/// The most sweeps a shadowed object may test per position, over all lights:
+/// beyond that it is sampled in time (each position would scan them all).
+const MAX_SWEEPS: usize = 1 << 16;
+
+/// Per object: how its shading at a fixed eye ray is integrated in time (module
+/// docs). `enabled` false (`render.closed_form = false`): all sampled.
+pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPlan) -> Vec<ClosedForm> {
     let lights_static = scene.lights.iter().all(|l| l.is_static());
-    let shadows = scene.lights.iter().any(|l| l.casts_shadows);
-    scene
-        .objects
-        .iter()
-        .enumerate()
-        .map(|(i, o)| {
-            if !enabled || !lights_static || o.mesh.is_static() {
-                return false;
+    (0..scene.objects.len())
+        .map(|i| {
+            if !enabled || !lights_static {
+                ClosedForm::Sampled
+            } else if scene.objects[i].mesh.is_static() {
+                shadowed(scene, plan, i as u32)
+            } else if moving_in_plane(scene, plan, i) {
+                ClosedForm::Plane
+            } else {
+                ClosedForm::Sampled
             }
-            let Some(normal) = fixed_plane(o.mesh.keys(), o.mesh.triangles()) else {
-                return false;
-            };
-            // Shading normals, where the mesh has them, must all be the plane's.
-            if let Some(normals) = o.mesh.normals() {
-                let along = |n: &Vec3| {
-                    let n = n.as_dvec3();
-                    n.length() > 0.0 && n.normalize().cross(normal).length() <= PLANE_TOL
-                };
-                if !normals.iter().flatten().all(along) {
-                    return false;
-                }
-            }
-            let pattern_ok = match &o.material.albedo {
-                Albedo::Constant(_) => true,
-                Albedo::Checker { cell, .. } => {
-                    let rest = o.mesh.rest();
-                    let extent = |k: usize| {
-                        let (lo, hi) = rest.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), r| (a.min(r[k]), b.max(r[k])));
-                        (hi - lo) as f64
-                    };
-                    *cell > 0.0 && cell.is_finite() && extent(0) / (*cell as f64) <= MAX_LINES && extent(1) / (*cell as f64) <= MAX_LINES
-                }
-                Albedo::Texture(..) => false,
-            };
-            if !pattern_ok {
-                return false;
-            }
-            // Its shadows must not change: no other caster that moves can reach
-            // its shadow rays (the shadow plan's regions), and the object itself
-            // either casts none or is axis-planar (a shadow ray leaving such a
-            // plane cannot meet it again).
-            if shadows {
-                let self_clear = !o.casts_shadows || Planar::of(&o.mesh).is_some();
-                if !(self_clear && plan.fixed_shadows(scene, i as u32)) {
-                    return false;
-                }
-            }
-            true
         })
         .collect()
+}
+
+/// A static object under static lights: [`ClosedForm::Shadowed`] by the moving
+/// casters that can reach its shadow rays (none: one evaluation per span), unless
+/// they have more than [`MAX_SWEEPS`] (triangle, segment) sweeps.
+fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32) -> ClosedForm {
+    let mut total = 0usize;
+    let mut per_light = Vec::with_capacity(scene.lights.len());
+    for (li, light) in scene.lights.iter().enumerate() {
+        let mut sweeps = Sweeps::default();
+        if light.casts_shadows {
+            for c in plan.moving_casters(scene, li, object) {
+                let mesh = &scene.objects[c as usize].mesh;
+                total += mesh.triangle_count() * mesh.segments() as usize;
+                if total > MAX_SWEEPS {
+                    return ClosedForm::Sampled;
+                }
+                for segment in 0..mesh.segments() {
+                    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+                    for &v in mesh.triangles().iter().flatten() {
+                        for key in [segment, segment + 1] {
+                            let p = mesh.keys()[key as usize][v as usize].as_dvec3();
+                            lo = lo.min(p);
+                            hi = hi.max(p);
+                        }
+                    }
+                    let pad = SWEEP_PAD * lo.abs().max(hi.abs()).max_element() + 1e-30;
+                    sweeps.groups.push(Group { object: c, segment, lo: lo - DVec3::splat(pad), hi: hi + DVec3::splat(pad) });
+                }
+            }
+        }
+        per_light.push(sweeps);
+    }
+    ClosedForm::Shadowed(per_light)
+}
+
+/// Whether moving `object` qualifies as [`ClosedForm::Plane`] (module docs).
+fn moving_in_plane(scene: &Scene, plan: &ShadowPlan, i: usize) -> bool {
+    let shadows = scene.lights.iter().any(|l| l.casts_shadows);
+    let o = &scene.objects[i];
+    let Some(normal) = fixed_plane(o.mesh.keys(), o.mesh.triangles()) else {
+        return false;
+    };
+    // Shading normals, where the mesh has them, must all be the plane's.
+    if let Some(normals) = o.mesh.normals() {
+        let along = |n: &Vec3| {
+            let n = n.as_dvec3();
+            n.length() > 0.0 && n.normalize().cross(normal).length() <= PLANE_TOL
+        };
+        if !normals.iter().flatten().all(along) {
+            return false;
+        }
+    }
+    let pattern_ok = match &o.material.albedo {
+        Albedo::Constant(_) => true,
+        Albedo::Checker { cell, .. } => {
+            let rest = o.mesh.rest();
+            let extent = |k: usize| {
+                let (lo, hi) = rest.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), r| (a.min(r[k]), b.max(r[k])));
+                (hi - lo) as f64
+            };
+            *cell > 0.0 && cell.is_finite() && extent(0) / (*cell as f64) <= MAX_LINES && extent(1) / (*cell as f64) <= MAX_LINES
+        }
+        Albedo::Texture(..) => false,
+    };
+    if !pattern_ok {
+        return false;
+    }
+    // Its shadows must not change: no other caster that moves can reach
+    // its shadow rays (the shadow plan's regions), and the object itself
+    // either casts none or is axis-planar (a shadow ray leaving such a
+    // plane cannot meet it again).
+    if shadows {
+        let self_clear = !o.casts_shadows || Planar::of(&o.mesh).is_some();
+        if !(self_clear && plan.fixed_shadows(scene, i as u32)) {
+            return false;
+        }
+    }
+    true
 }
 
 /// The unit normal of the one plane every vertex of every key lies in (within
@@ -145,6 +247,9 @@ impl Analytic<'_> {
     /// point on the plane (the edge functions of its direction) and is shaded as
     /// any borrowing sample is.
     pub(super) fn closed_form_integral(&self, list: &VisibleList, object: u32, at: ShadeAt, wo: Vec3) -> Option<(Rgb, u32)> {
+        if let ClosedForm::Shadowed(sweeps) = &self.closed_form[object as usize] {
+            return Some(self.shadowed_integral(list, object, at, wo, sweeps));
+        }
         let obj = &self.scene.objects[object as usize];
         let lines = match &obj.material.albedo {
             Albedo::Checker { cell, offset, .. } => Some([
@@ -191,6 +296,71 @@ impl Analytic<'_> {
             }
         }
         Some((sum, evaluations))
+    }
+
+    /// [`Self::closed_form_integral`] of a [`ClosedForm::Shadowed`] object: its
+    /// point does not move, so its shading changes only where one of its shadow
+    /// rays starts or stops being blocked, which is where the ray starts or stops
+    /// covering one of the sweeps — the exact coverage solver's interval ends, the
+    /// shadow ray taken as a ray from its origin. Every piece between successive
+    /// ends (a superset of the changes) is shaded at its midpoint, with the exact
+    /// shadow rays of that time.
+    fn shadowed_integral(&self, list: &VisibleList, object: u32, at: ShadeAt, wo: Vec3, sweeps: &[Sweeps]) -> (Rgb, u32) {
+        let mut sum = Rgb::ZERO;
+        let mut evaluations = 0u32;
+        let mut breaks = Vec::new();
+        for span in list.spans.iter().filter(|s| s.object == object) {
+            breaks.clear();
+            breaks.push(span.t0);
+            breaks.push(span.t1);
+            let sp = self.surface_at(list, span, 0.5 * (span.t0 + span.t1), at, wo);
+            for (li, light) in self.scene.lights.iter().enumerate() {
+                let Some(groups) = sweeps.get(li).filter(|s| !s.is_empty()) else { continue };
+                let state = light.at(0.0);
+                let (wi, dir, smax) = match light.kind {
+                    LightKind::Sun => (state.direction, state.direction, f64::INFINITY),
+                    LightKind::Point | LightKind::Spot { .. } => {
+                        let d = state.position - sp.position;
+                        (d.normalize_or_zero(), d, 1.0)
+                    }
+                };
+                if wi == Vec3::ZERO || !wi.is_finite() {
+                    continue;
+                }
+                let origin = shade::shadow_origin(self.scene, &sp, span.t0 as f32, wi, shade::Shadows::Exact).as_dvec3();
+                let d = dir.as_dvec3();
+                for g in &groups.groups {
+                    let mesh = &self.scene.objects[g.object as usize].mesh;
+                    let segs = mesh.segments().max(1) as f64;
+                    let k = g.segment as f64;
+                    let (u0, u1) = ((span.t0 * segs - k).max(0.0), (span.t1 * segs - k).min(1.0));
+                    if !(u1 > u0) || !ray_meets_box(origin, d, smax, g.lo, g.hi) {
+                        continue;
+                    }
+                    for tri in 0..mesh.triangle_count() as u32 {
+                        let v = mesh.segment_vertices(tri, g.segment).map(|p| [p[0].as_dvec3() - origin, p[1].as_dvec3() - origin]);
+                        // The triangle's own sweep box (relative to the origin) first.
+                        let (lo, hi) = v.iter().flatten().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), &p| (a.min(p), b.max(p)));
+                        let pad = DVec3::splat(SWEEP_PAD * lo.abs().max(hi.abs()).max_element() + 1e-30);
+                        if ray_meets_box(DVec3::ZERO, d, smax, lo - pad, hi + pad) {
+                            coverage_changes(v, d, u0, u1, |u| breaks.push((k + u) / segs));
+                        }
+                    }
+                }
+            }
+            breaks.sort_by(f64::total_cmp);
+            breaks.dedup();
+            for w in breaks.windows(2) {
+                let (a, b) = (w[0].max(span.t0), w[1].min(span.t1));
+                if !(b > a) {
+                    continue;
+                }
+                let l = self.shade_at(list, span, 0.5 * (a + b), at, wo);
+                sum += l * self.temporal.measure(a, b) as f32;
+                evaluations += 1;
+            }
+        }
+        (sum, evaluations)
     }
 
     /// The albedo of `span`'s surface point at time `t` (the point shading takes:
@@ -277,6 +447,71 @@ impl Analytic<'_> {
     }
 }
 
+/// Calls `push(u)` at every `u` of `(u0, u1)` where the ray `s d`, `s > 0`, may
+/// start or stop hitting the triangle whose vertices move from `v[i][0]` to
+/// `v[i][1]` (relative to the ray's origin): where one edge function `e_ij =
+/// d · (v_i × v_j)` changes sign while the other two agree in sign (the hit point
+/// crosses that edge) and the hit lies in front (`D = v_0 · (v_1 × v_2)` of their
+/// sign), or where `D` changes sign with all three agreeing (the triangle's plane
+/// passes the origin). Plain `f64`: a change missed in rounding costs only the
+/// measure of a piece, whose shading is evaluated exactly at its midpoint.
+fn coverage_changes(v: [[DVec3; 2]; 3], d: DVec3, u0: f64, u1: f64, mut push: impl FnMut(f64)) {
+    let p = v.map(|x| x[0]);
+    let dp = v.map(|x| x[1] - x[0]);
+    let edge = |i: usize, j: usize| {
+        let k0 = p[i].cross(p[j]);
+        let k1 = p[i].cross(dp[j]) + dp[i].cross(p[j]);
+        let k2 = dp[i].cross(dp[j]);
+        Poly::new([d.dot(k0), d.dot(k1), d.dot(k2)])
+    };
+    let e = [edge(1, 2), edge(2, 0), edge(0, 1)];
+    // Cheap rejection: an edge function of one sign throughout, against another
+    // of the other sign throughout, leaves the ray outside at every u.
+    let signs = e.map(|q| q.fixed_sign(u0, u1));
+    if signs.contains(&1) && signs.contains(&-1) {
+        return;
+    }
+    let bc = [p[1].cross(p[2]), p[1].cross(dp[2]) + dp[1].cross(p[2]), dp[1].cross(dp[2])];
+    let dd = Poly::new([p[0].dot(bc[0]), p[0].dot(bc[1]) + dp[0].dot(bc[0]), p[0].dot(bc[2]) + dp[0].dot(bc[1]), dp[0].dot(bc[2])]);
+    for i in 0..3 {
+        for &u in e[i].sign_change_roots(u0, u1).as_slice() {
+            let (a, b) = (e[(i + 1) % 3].eval(u), e[(i + 2) % 3].eval(u));
+            let dv = dd.eval(u);
+            if a * b >= 0.0 && dv * (a + b) >= 0.0 {
+                push(u);
+            }
+        }
+    }
+    for &u in dd.sign_change_roots(u0, u1).as_slice() {
+        let x = e.map(|q| q.eval(u));
+        if (x[0] >= 0.0 && x[1] >= 0.0 && x[2] >= 0.0) || (x[0] <= 0.0 && x[1] <= 0.0 && x[2] <= 0.0) {
+            push(u);
+        }
+    }
+}
+
+/// Whether the ray `o + s d`, `0 < s < smax`, meets the closed box `[lo, hi]`
+/// (slabs; a zero component must lie inside its slab).
+fn ray_meets_box(o: DVec3, d: DVec3, smax: f64, lo: DVec3, hi: DVec3) -> bool {
+    let (mut s0, mut s1) = (0.0f64, smax);
+    for k in 0..3 {
+        if d[k] == 0.0 {
+            if o[k] < lo[k] || o[k] > hi[k] {
+                return false;
+            }
+            continue;
+        }
+        let (a, b) = ((lo[k] - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
+        let (a, b) = if a <= b { (a, b) } else { (b, a) };
+        s0 = s0.max(a);
+        s1 = s1.min(b);
+        if !(s0 <= s1) {
+            return false;
+        }
+    }
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -317,7 +552,7 @@ casts_shadows = {shadows}
 
     /// Which objects of `s` qualify (the plan as a render builds it).
     fn eligible(s: &Scene) -> Vec<bool> {
-        closed_form_objects(s, true, &ShadowPlan::new(s, true))
+        closed_form_objects(s, true, &ShadowPlan::new(s, true)).iter().map(ClosedForm::is_closed).collect()
     }
 
     #[test]
@@ -328,7 +563,7 @@ casts_shadows = {shadows}
                     let s = scene(keys, albedo, shadows, "");
                     assert_eq!(eligible(&s), vec![true], "{keys} {albedo} {shadows}");
                     // Turned off: everything is sampled.
-                    assert_eq!(closed_form_objects(&s, false, &ShadowPlan::new(&s, true)), vec![false]);
+                    assert_eq!(closed_form_objects(&s, false, &ShadowPlan::new(&s, true)), vec![ClosedForm::Sampled]);
                 }
             }
         }
@@ -340,8 +575,13 @@ casts_shadows = {shadows}
         for keys in [TILT, TOWARDS] {
             assert_eq!(eligible(&scene(keys, CHECKER, false, "")), vec![false], "{keys}");
         }
-        // Static: the constant-shading shortcut's, not this one's.
-        assert_eq!(eligible(&scene("", CHECKER, false, "")), vec![false]);
+        // Static: shadowed by nothing (a render's constant-shading shortcut takes
+        // it); by a moving caster between it and the sun, when that casts shadows.
+        let sweeps = |s: &Scene| match &closed_form_objects(s, true, &ShadowPlan::new(s, true))[0] {
+            ClosedForm::Shadowed(per_light) => per_light.iter().map(|g| g.groups.len()).collect::<Vec<_>>(),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(sweeps(&scene("", CHECKER, true, "")), vec![0]);
         // A moving light.
         let moving_light = "[[lights]]\ntype = \"point\"\nintensity = 1\n[[lights.keys]]\ntime = 0\nposition = [0, 0, 2]\n[[lights.keys]]\ntime = 1\nposition = [1, 0, 2]";
         assert_eq!(eligible(&scene(SLIDE, CHECKER, false, moving_light)), vec![false]);
@@ -352,6 +592,12 @@ casts_shadows = {shadows}
         // behind the plane, where no shadow ray of the plane can reach it.
         assert!(eligible(&scene(SLIDE, CHECKER, false, &ball(1.0)))[0]);
         assert!(eligible(&scene(SLIDE, CHECKER, true, &ball(-1.0)))[0]);
+        // The static plane under that ball: its shadow rays meet the ball's sweeps
+        // (one group per segment of its motion: one), none when the ball is
+        // behind it or the sun casts no shadows.
+        assert_eq!(sweeps(&scene("", CHECKER, true, &ball(1.0))), vec![1]);
+        assert_eq!(sweeps(&scene("", CHECKER, true, &ball(-1.0))), vec![0]);
+        assert_eq!(sweeps(&scene("", CHECKER, false, &ball(1.0))), vec![0]);
         // A checker too fine for its extent.
         assert_eq!(eligible(&scene(SLIDE, "{ checker = { cell = 1e-4, even = 0.8, odd = 0.2 } }", false, "")), vec![false]);
     }

@@ -323,7 +323,7 @@ impl Analytic<'_> {
             if !(tau > 0.0) {
                 continue;
             }
-            if self.closed_form[object as usize] {
+            if self.closed_form[object as usize].is_closed() {
                 if let Some((integral, evaluations)) = self.closed_form_integral(&v.list, object, ShadeAt::Own, wo) {
                     // One exact value: the mean radiance over the visible time.
                     let samples = vec![(0.5 * tau, integral / tau as f32)];
