@@ -51,6 +51,8 @@ use crate::render::shadow_plan::{Planar, ShadowPlan};
 use crate::render::visibility::{Span, SpanGeometry, VisibleList};
 use crate::scene::{Albedo, LightKind, Rgb, Scene};
 use glam::{DVec3, Vec3};
+use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Relative distance (of the object's largest coordinate) a vertex may lie off
 /// the object's plane at any key.
@@ -95,6 +97,16 @@ struct Group {
     segment: u32,
     lo: DVec3,
     hi: DVec3,
+    /// Per triangle of the caster, the padded box of its sweep over the segment
+    /// (shared by every object the caster can shadow).
+    triangles: Arc<[(DVec3, DVec3)]>,
+}
+
+/// The padded box of `points`.
+fn padded_box(points: impl Iterator<Item = DVec3>) -> (DVec3, DVec3) {
+    let (lo, hi) = points.fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), p| (a.min(p), b.max(p)));
+    let pad = DVec3::splat(SWEEP_PAD * lo.abs().max(hi.abs()).max_element() + 1e-30);
+    (lo - pad, hi + pad)
 }
 
 impl Sweeps {
@@ -114,12 +126,13 @@ const MAX_SWEEPS: usize = 1 << 16;
 /// docs). `enabled` false (`render.closed_form = false`): all sampled.
 pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPlan) -> Vec<ClosedForm> {
     let lights_static = scene.lights.iter().all(|l| l.is_static());
+    let mut boxes = HashMap::new();
     (0..scene.objects.len())
         .map(|i| {
             if !enabled || !lights_static {
                 ClosedForm::Sampled
             } else if scene.objects[i].mesh.is_static() {
-                shadowed(scene, plan, i as u32)
+                shadowed(scene, plan, i as u32, &mut boxes)
             } else if moving_in_plane(scene, plan, i) {
                 ClosedForm::Plane
             } else {
@@ -132,7 +145,7 @@ pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPla
 /// A static object under static lights: [`ClosedForm::Shadowed`] by the moving
 /// casters that can reach its shadow rays (none: one evaluation per span), unless
 /// they have more than [`MAX_SWEEPS`] (triangle, segment) sweeps.
-fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32) -> ClosedForm {
+fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32, boxes: &mut HashMap<(u32, u32), Arc<[(DVec3, DVec3)]>>) -> ClosedForm {
     let mut total = 0usize;
     let mut per_light = Vec::with_capacity(scene.lights.len());
     for (li, light) in scene.lights.iter().enumerate() {
@@ -145,16 +158,16 @@ fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32) -> ClosedForm {
                     return ClosedForm::Sampled;
                 }
                 for segment in 0..mesh.segments() {
-                    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-                    for &v in mesh.triangles().iter().flatten() {
-                        for key in [segment, segment + 1] {
-                            let p = mesh.keys()[key as usize][v as usize].as_dvec3();
-                            lo = lo.min(p);
-                            hi = hi.max(p);
-                        }
-                    }
-                    let pad = SWEEP_PAD * lo.abs().max(hi.abs()).max_element() + 1e-30;
-                    sweeps.groups.push(Group { object: c, segment, lo: lo - DVec3::splat(pad), hi: hi + DVec3::splat(pad) });
+                    let triangles = boxes
+                        .entry((c, segment))
+                        .or_insert_with(|| {
+                            (0..mesh.triangle_count() as u32)
+                                .map(|t| padded_box(mesh.segment_vertices(t, segment).iter().flat_map(|p| [p[0].as_dvec3(), p[1].as_dvec3()])))
+                                .collect()
+                        })
+                        .clone();
+                    let (lo, hi) = triangles.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), t| (a.min(t.0), b.max(t.1)));
+                    sweeps.groups.push(Group { object: c, segment, lo, hi, triangles });
                 }
             }
         }
@@ -337,12 +350,10 @@ impl Analytic<'_> {
                     if !(u1 > u0) || !ray_meets_box(origin, d, smax, g.lo, g.hi) {
                         continue;
                     }
-                    for tri in 0..mesh.triangle_count() as u32 {
-                        let v = mesh.segment_vertices(tri, g.segment).map(|p| [p[0].as_dvec3() - origin, p[1].as_dvec3() - origin]);
-                        // The triangle's own sweep box (relative to the origin) first.
-                        let (lo, hi) = v.iter().flatten().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), &p| (a.min(p), b.max(p)));
-                        let pad = DVec3::splat(SWEEP_PAD * lo.abs().max(hi.abs()).max_element() + 1e-30);
-                        if ray_meets_box(DVec3::ZERO, d, smax, lo - pad, hi + pad) {
+                    for (tri, &(lo, hi)) in g.triangles.iter().enumerate() {
+                        // The triangle's own sweep box first.
+                        if ray_meets_box(origin, d, smax, lo, hi) {
+                            let v = mesh.segment_vertices(tri as u32, g.segment).map(|p| [p[0].as_dvec3() - origin, p[1].as_dvec3() - origin]);
                             coverage_changes(v, d, u0, u1, |u| breaks.push((k + u) / segs));
                         }
                     }
