@@ -102,6 +102,9 @@ struct Group {
     triangles: Arc<[(DVec3, DVec3)]>,
 }
 
+/// Per (caster, segment): its triangles' sweep boxes ([`Group::triangles`]).
+type BoxCache = HashMap<(u32, u32), Arc<[(DVec3, DVec3)]>>;
+
 /// The padded box of `points`.
 fn padded_box(points: impl Iterator<Item = DVec3>) -> (DVec3, DVec3) {
     let (lo, hi) = points.fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), p| (a.min(p), b.max(p)));
@@ -145,7 +148,7 @@ pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPla
 /// A static object under static lights: [`ClosedForm::Shadowed`] by the moving
 /// casters that can reach its shadow rays (none: one evaluation per span), unless
 /// they have more than [`MAX_SWEEPS`] (triangle, segment) sweeps.
-fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32, boxes: &mut HashMap<(u32, u32), Arc<[(DVec3, DVec3)]>>) -> ClosedForm {
+fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32, boxes: &mut BoxCache) -> ClosedForm {
     let mut total = 0usize;
     let mut per_light = Vec::with_capacity(scene.lights.len());
     for (li, light) in scene.lights.iter().enumerate() {
