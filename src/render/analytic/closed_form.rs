@@ -248,6 +248,25 @@ fn fixed_plane(keys: &[Vec<Vec3>], triangles: &[[u32; 3]]) -> Option<DVec3> {
     keys.iter().flatten().all(|p| (n.dot(p.as_dvec3()) - d).abs() <= tol).then_some(n)
 }
 
+/// `Σ L μ` over the pieces of an object's spans, the measures of equal radiances
+/// summed first (in `f64`): shading that does not change comes out as `L · τ`,
+/// bit for bit what one sample of it gives.
+#[derive(Default)]
+struct Radiances(Vec<(Rgb, f64)>);
+
+impl Radiances {
+    fn add(&mut self, l: Rgb, measure: f64) {
+        match self.0.iter_mut().find(|e| e.0 == l) {
+            Some(e) => e.1 += measure,
+            None => self.0.push((l, measure)),
+        }
+    }
+
+    fn total(&self) -> Rgb {
+        self.0.iter().fold(Rgb::ZERO, |a, &(l, m)| a + l * m as f32)
+    }
+}
+
 /// A checker's lines on one rest axis: `x = k · cell − offset`.
 #[derive(Clone, Copy)]
 struct Lines {
@@ -274,7 +293,7 @@ impl Analytic<'_> {
             ]),
             _ => None,
         };
-        let mut sum = Rgb::ZERO;
+        let mut sum = Radiances::default();
         let mut evaluations = 0u32;
         let mut breaks = Vec::new();
         // Per distinct albedo of a span: (albedo, measure, a time inside).
@@ -307,11 +326,11 @@ impl Analytic<'_> {
             }
             for &(_, m, t) in &groups {
                 let l = self.shade_at(list, span, t, at, wo);
-                sum += l * m as f32;
+                sum.add(l, m);
                 evaluations += 1;
             }
         }
-        Some((sum, evaluations))
+        Some((sum.total(), evaluations))
     }
 
     /// [`Self::closed_form_integral`] of a [`ClosedForm::Shadowed`] object: its
@@ -322,7 +341,7 @@ impl Analytic<'_> {
     /// ends (a superset of the changes) is shaded at its midpoint, with the exact
     /// shadow rays of that time.
     fn shadowed_integral(&self, list: &VisibleList, object: u32, at: ShadeAt, wo: Vec3, sweeps: &[Sweeps]) -> (Rgb, u32) {
-        let mut sum = Rgb::ZERO;
+        let mut sum = Radiances::default();
         let mut evaluations = 0u32;
         let mut breaks = Vec::new();
         for span in list.spans.iter().filter(|s| s.object == object) {
@@ -370,11 +389,11 @@ impl Analytic<'_> {
                     continue;
                 }
                 let l = self.shade_at(list, span, 0.5 * (a + b), at, wo);
-                sum += l * self.temporal.measure(a, b) as f32;
+                sum.add(l, self.temporal.measure(a, b));
                 evaluations += 1;
             }
         }
-        (sum, evaluations)
+        (sum.total(), evaluations)
     }
 
     /// The albedo of `span`'s surface point at time `t` (the point shading takes:
