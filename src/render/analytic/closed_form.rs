@@ -309,13 +309,8 @@ impl Analytic<'_> {
                 self.checker_breaks(&geometry, span, lines, &mut breaks)?;
             }
             breaks.push(span.t1);
-            breaks.sort_by(f64::total_cmp);
             groups.clear();
-            for w in breaks.windows(2) {
-                let (a, b) = (w[0].max(span.t0), w[1].min(span.t1));
-                if !(b > a) {
-                    continue;
-                }
+            for (a, b) in pieces(&mut breaks, span) {
                 let mid = 0.5 * (a + b);
                 let key = self.albedo_at(list, span, mid, at, wo);
                 let m = self.temporal.measure(a, b);
@@ -381,13 +376,7 @@ impl Analytic<'_> {
                     }
                 }
             }
-            breaks.sort_by(f64::total_cmp);
-            breaks.dedup();
-            for w in breaks.windows(2) {
-                let (a, b) = (w[0].max(span.t0), w[1].min(span.t1));
-                if !(b > a) {
-                    continue;
-                }
+            for (a, b) in pieces(&mut breaks, span) {
                 let l = self.shade_at(list, span, 0.5 * (a + b), at, wo);
                 sum.add(l, self.temporal.measure(a, b));
                 evaluations += 1;
@@ -478,6 +467,15 @@ impl Analytic<'_> {
         }
         Some(())
     }
+}
+
+/// The pieces of `span` between successive `breaks` (sorted here), clipped to
+/// the span, empty ones left out.
+fn pieces<'b>(breaks: &'b mut Vec<f64>, span: &Span) -> impl Iterator<Item = (f64, f64)> + 'b {
+    breaks.sort_by(f64::total_cmp);
+    breaks.dedup();
+    let (t0, t1) = (span.t0, span.t1);
+    breaks.windows(2).map(move |w| (w[0].max(t0), w[1].min(t1))).filter(|(a, b)| b > a)
 }
 
 /// Calls `push(u)` at every `u` of `(u0, u1)` where the ray `s d`, `s > 0`, may
