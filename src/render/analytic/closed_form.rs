@@ -149,29 +149,34 @@ pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPla
 /// casters that can reach its shadow rays (none: one evaluation per span), unless
 /// they have more than [`MAX_SWEEPS`] (triangle, segment) sweeps.
 fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32, boxes: &mut BoxCache) -> ClosedForm {
-    let mut total = 0usize;
+    let casters: Vec<Vec<u32>> = (0..scene.lights.len())
+        .map(|li| if scene.lights[li].casts_shadows { plan.moving_casters(scene, li, object) } else { Vec::new() })
+        .collect();
+    // Counted before any box is built.
+    let total: usize = casters
+        .iter()
+        .flatten()
+        .map(|&c| scene.objects[c as usize].mesh.triangle_count() * scene.objects[c as usize].mesh.segments() as usize)
+        .sum();
+    if total > MAX_SWEEPS {
+        return ClosedForm::Sampled;
+    }
     let mut per_light = Vec::with_capacity(scene.lights.len());
-    for (li, light) in scene.lights.iter().enumerate() {
+    for list in &casters {
         let mut sweeps = Sweeps::default();
-        if light.casts_shadows {
-            for c in plan.moving_casters(scene, li, object) {
-                let mesh = &scene.objects[c as usize].mesh;
-                total += mesh.triangle_count() * mesh.segments() as usize;
-                if total > MAX_SWEEPS {
-                    return ClosedForm::Sampled;
-                }
-                for segment in 0..mesh.segments() {
-                    let triangles = boxes
-                        .entry((c, segment))
-                        .or_insert_with(|| {
-                            (0..mesh.triangle_count() as u32)
-                                .map(|t| padded_box(mesh.segment_vertices(t, segment).iter().flat_map(|p| [p[0].as_dvec3(), p[1].as_dvec3()])))
-                                .collect()
-                        })
-                        .clone();
-                    let (lo, hi) = triangles.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), t| (a.min(t.0), b.max(t.1)));
-                    sweeps.groups.push(Group { object: c, segment, lo, hi, triangles });
-                }
+        for &c in list {
+            let mesh = &scene.objects[c as usize].mesh;
+            for segment in 0..mesh.segments() {
+                let triangles = boxes
+                    .entry((c, segment))
+                    .or_insert_with(|| {
+                        (0..mesh.triangle_count() as u32)
+                            .map(|t| padded_box(mesh.segment_vertices(t, segment).iter().flat_map(|p| [p[0].as_dvec3(), p[1].as_dvec3()])))
+                            .collect()
+                    })
+                    .clone();
+                let (lo, hi) = triangles.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), t| (a.min(t.0), b.max(t.1)));
+                sweeps.groups.push(Group { object: c, segment, lo, hi, triangles });
             }
         }
         per_light.push(sweeps);
