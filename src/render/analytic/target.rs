@@ -19,8 +19,9 @@
 //!   beside it (1.5–2.5× the true variance, 2–3.4× with first differences;
 //!   simulated in the tests). Every stratum is looked at (pairs of strata alone
 //!   would miss a texture edge that falls between two pairs, as a checker does).
-//!   Objects whose shading is constant over the shutter take one sample and
-//!   contribute nothing;
+//!   Objects whose shading is constant over the shutter take one sample, and
+//!   objects integrated in time in closed form (`super::closed_form`) one exact
+//!   value: both contribute nothing;
 //! * **in space**, over the positions' values `v_j` (each including its own
 //!   temporal noise), `V_space` ([`spatial_variance`]): from 8 positions on, the
 //!   least-squares plane through the values is taken out and `V_space = Σ r² /
