@@ -61,7 +61,7 @@
 //! **Shading in closed form** (`render.closed_form`, on by default; DESIGN.md §5):
 //! an object moving in its own fixed plane under fixed lighting, with a constant
 //! or checker albedo, and a static object whose shadows move, are integrated in
-//! time exactly ([`closed_form`]) instead of sampled: not the same image as the
+//! time exactly (the `closed_form` module) instead of sampled: not the same image as the
 //! sampler's, but its limit.
 
 mod closed_form;
