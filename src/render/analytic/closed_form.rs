@@ -37,11 +37,13 @@
 //!
 //! What is approximate, and how much: the plane test allows each vertex
 //! [`PLANE_TOL`] (relative) off the plane (render-space vertices are `f32`
-//! transforms of the scene's), so `p` may move by that much; a piece's shading is
-//! evaluated at its first piece's midpoint (as any sample in it would be, bit for
-//! bit up to the `f32` rounding of `p`). Objects whose shading could vary
-//! otherwise (textures, a deforming or tilting object, moving lights, moving
-//! casters) are sampled in time as before.
+//! transforms of the scene's), so `p` may move by that much; the shading of all
+//! the pieces of a span with one albedo is evaluated at the first one's midpoint
+//! (as any sample in them would be, bit for bit up to the `f32` rounding of `p`).
+//! Objects whose shading could vary otherwise (textures on moving objects, a
+//! deforming or tilting object, moving lights, moving casters over a moving
+//! object, more than [`MAX_SWEEPS`] moving sweeps over a static one) are sampled in
+//! time as before.
 
 use super::{Analytic, ShadeAt};
 use crate::coverage::{MovingTriangle, PreparedTriangle};
