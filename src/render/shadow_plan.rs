@@ -184,9 +184,6 @@ impl Planar {
 struct Pair {
     /// Some caster other than the object may block its rays.
     others: bool,
-    /// Some *moving* caster other than the object may block its rays (whatever
-    /// `enabled`: the closed-form shading asks, [`ShadowPlan::fixed_shadows`]).
-    moving_others: bool,
     /// The box every ray of the pair lies in (`None`: unknown, anywhere).
     area: Option<Box3>,
     /// The region every ray of the pair lies in (checked per ray).
@@ -227,6 +224,25 @@ pub struct ShadowPlan {
     /// `[light][object]`.
     pairs: Vec<Vec<Pair>>,
     objects: Vec<(Option<Box3>, SelfShadow)>,
+}
+
+/// The shadow casters other than `object` whose (padded, swept) box meets
+/// `area` (any box, where it or the caster's box is unknown) — only the moving
+/// ones with `moving_only` — in object order.
+fn casters<'a>(
+    scene: &'a Scene,
+    box_of: impl Fn(usize) -> Option<Box3> + 'a,
+    object: usize,
+    area: Option<Box3>,
+    moving_only: bool,
+) -> impl Iterator<Item = usize> + 'a {
+    scene.objects.iter().enumerate().filter_map(move |(ci, c)| {
+        let meets = match (area, box_of(ci)) {
+            (Some(a), Some(cb)) => cb.meets(&a),
+            _ => true,
+        };
+        (ci != object && c.casts_shadows && c.mesh.triangle_count() > 0 && !(moving_only && c.mesh.is_static()) && meets).then_some(ci)
+    })
 }
 
 impl ShadowPlan {
@@ -298,18 +314,8 @@ impl ShadowPlan {
                             }
                             (_, None) => (Region::Sun([None; 3]), None),
                         };
-                        let may_block = |moving_only: bool| match area {
-                            None => true,
-                            Some(area) => scene.objects.iter().enumerate().any(|(ci, c)| {
-                                ci != oi
-                                    && c.casts_shadows
-                                    && c.mesh.triangle_count() > 0
-                                    && !(moving_only && c.mesh.is_static())
-                                    && boxes[ci].is_none_or(|cb| cb.meets(&area))
-                            }),
-                        };
-                        let others = !enabled || may_block(false);
-                        Pair { others, moving_others: may_block(true), area, region }
+                        let others = !enabled || area.is_none() || casters(scene, |ci| boxes[ci], oi, area, false).next().is_some();
+                        Pair { others, area, region }
                     })
                     .collect()
             })
@@ -322,7 +328,7 @@ impl ShadowPlan {
     /// which hold for every ray of the object): its shadows from others do not
     /// change over the shutter. Lights must be static for this to mean anything.
     pub fn fixed_shadows(&self, scene: &Scene, object: u32) -> bool {
-        scene.lights.iter().zip(&self.pairs).all(|(l, pairs)| !l.casts_shadows || !pairs[object as usize].moving_others)
+        (0..scene.lights.len()).all(|li| !scene.lights[li].casts_shadows || self.moving_casters(scene, li, object).is_empty())
     }
 
     /// The moving casters other than `object` whose swept box meets the region
@@ -330,22 +336,7 @@ impl ShadowPlan {
     /// that region is unknown), in object order.
     pub fn moving_casters(&self, scene: &Scene, light: usize, object: u32) -> Vec<u32> {
         let area = self.pairs.get(light).and_then(|p| p.get(object as usize)).and_then(|p| p.area);
-        scene
-            .objects
-            .iter()
-            .enumerate()
-            .filter(|&(ci, c)| {
-                ci != object as usize
-                    && c.casts_shadows
-                    && !c.mesh.is_static()
-                    && c.mesh.triangle_count() > 0
-                    && match (area, self.objects.get(ci).and_then(|o| o.0)) {
-                        (Some(a), Some(cb)) => cb.meets(&a),
-                        _ => true,
-                    }
-            })
-            .map(|(ci, _)| ci as u32)
-            .collect()
+        casters(scene, |ci| self.objects[ci].0, object as usize, area, true).map(|c| c as u32).collect()
     }
 
     /// Whether the shadow ray from `origin` along `dir` (the segment to `origin +
