@@ -9,7 +9,7 @@ use super::camera::Projection;
 use super::shadow_plan::ShadowPlan;
 use crate::accel::{Accel, Ray};
 use crate::geometry::triangle_at_f64;
-use crate::scene::{Albedo, LightKind, Material, Object, Rgb, Scene, TextureFilter};
+use crate::scene::{Albedo, LightKey, LightKind, Material, Object, Rgb, Scene, TextureFilter};
 use glam::{DVec3, Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -308,6 +308,25 @@ pub fn blinn_phong_lobe(exponent: f32, nh: f32) -> f32 {
 ///
 /// `plan` (the analytic method's, with [`Shadows::Exact`] only) skips the shadow rays
 /// nothing can block ([`ShadowPlan`]), which never changes the result.
+/// From `p` towards a light in `state`: the unit direction `wi`, the shadow ray's
+/// direction (`wi` for a sun; the unnormalised vector to a point or spot light),
+/// the ray's end in units of that direction (∞; just short of the light), and
+/// the squared distance (∞ for a sun). `None` at the light itself.
+#[inline]
+pub fn towards_light(kind: LightKind, state: &LightKey, p: Vec3) -> Option<(Vec3, Vec3, f32, f32)> {
+    match kind {
+        LightKind::Sun => Some((state.direction, state.direction, f32::INFINITY, f32::INFINITY)),
+        LightKind::Point | LightKind::Spot { .. } => {
+            let d = state.position - p;
+            let r2 = d.length_squared();
+            if r2 <= 0.0 {
+                return None;
+            }
+            Some((d / r2.sqrt(), d, 1.0 - 1e-4, r2))
+        }
+    }
+}
+
 pub fn shade(
     scene: &Scene,
     accel: &dyn Accel,
@@ -328,15 +347,12 @@ pub fn shade(
         }
         // Direction towards the light, irradiance at normal incidence, and the
         // shadow ray's end (in units of the unnormalised direction).
-        let (wi, e, to_light, tmax) = match light.kind {
-            LightKind::Sun => (state.direction, state.intensity, state.direction, f32::INFINITY),
+        let Some((wi, to_light, tmax, r2)) = towards_light(light.kind, &state, sp.position) else {
+            continue;
+        };
+        let e = match light.kind {
+            LightKind::Sun => state.intensity,
             LightKind::Point | LightKind::Spot { .. } => {
-                let d = state.position - sp.position;
-                let r2 = d.length_squared();
-                if r2 <= 0.0 {
-                    continue;
-                }
-                let wi = d / r2.sqrt();
                 let mut e = saturate(state.intensity / r2);
                 if let LightKind::Spot { cos_half_angle, cos_inner } = light.kind {
                     let c = (-wi).dot(state.direction);
@@ -348,7 +364,7 @@ pub fn shade(
                         e *= a * a;
                     }
                 }
-                (wi, e, d, 1.0 - 1e-4)
+                e
             }
         };
         // Light from behind the geometric surface does not reach it.

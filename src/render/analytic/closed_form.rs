@@ -51,7 +51,7 @@ use crate::math::poly::Poly;
 use crate::render::shade;
 use crate::render::shadow_plan::{Planar, ShadowPlan};
 use crate::render::visibility::{Span, SpanGeometry, VisibleList};
-use crate::scene::{Albedo, LightKind, Rgb, Scene};
+use crate::scene::{Albedo, Rgb, Scene};
 use glam::{DVec3, Vec3};
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -353,17 +353,12 @@ impl Analytic<'_> {
             let sp = self.surface_at(list, span, 0.5 * (span.t0 + span.t1), at, wo);
             for (li, light) in self.scene.lights.iter().enumerate() {
                 let Some(groups) = sweeps.get(li).filter(|s| !s.is_empty()) else { continue };
-                let state = light.at(0.0);
-                let (wi, dir, smax) = match light.kind {
-                    LightKind::Sun => (state.direction, state.direction, f64::INFINITY),
-                    LightKind::Point | LightKind::Spot { .. } => {
-                        let d = state.position - sp.position;
-                        (d.normalize_or_zero(), d, 1.0)
-                    }
-                };
-                if wi == Vec3::ZERO || !wi.is_finite() {
+                // The shadow ray shading casts (its direction, its end).
+                let Some((wi, dir, tmax, _)) = shade::towards_light(light.kind, &light.at(0.0), sp.position) else { continue };
+                if !wi.is_finite() {
                     continue;
                 }
+                let smax = tmax as f64;
                 let origin = shade::shadow_origin(self.scene, &sp, span.t0 as f32, wi, shade::Shadows::Exact).as_dvec3();
                 let d = dir.as_dvec3();
                 for g in &groups.groups {
