@@ -299,7 +299,7 @@ fn sign(x: f64) -> i8 {
 /// `D(u) = a(u) · (b(u) × c(u))` as a cubic. The constant term is computed exactly as
 /// [`static_covers`] computes `a · (b × c)`; coefficients within rounding of zero are
 /// recomputed exactly (so `D ≡ 0` is detected exactly).
-fn orientation_cubic(tri: &MovingTriangle) -> (Poly<4>, [f64; 4]) {
+pub(crate) fn orientation_cubic(tri: &MovingTriangle) -> (Poly<4>, [f64; 4]) {
     let [a0, b0, c0] = tri.start;
     let da = tri.end[0] - a0;
     let db = tri.end[1] - b0;
@@ -830,13 +830,20 @@ pub struct QuickReject {
     d_err: f64,
 }
 
+/// The coefficients of `a(u) × b(u) = k0 + u k1 + u² k2` for `a(u) = p0 + u dp`,
+/// `b(u) = q0 + u dq`: an edge function along `d` is `d · k_i` per coefficient.
+#[inline]
+pub(crate) fn moving_cross(p0: DVec3, q0: DVec3, dp: DVec3, dq: DVec3) -> [DVec3; 3] {
+    [p0.cross(q0), p0.cross(dq) + dp.cross(q0), dp.cross(dq)]
+}
+
 impl QuickReject {
     pub fn new(tri: &MovingTriangle) -> Self {
         let n = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
         let edge = |i: usize, j: usize| {
             let (p0, q0) = (tri.start[i], tri.start[j]);
             let (dp, dq) = (tri.end[i] - p0, tri.end[j] - q0);
-            let k = [p0.cross(q0), p0.cross(dq) + dp.cross(q0), dp.cross(dq)];
+            let k = moving_cross(p0, q0, dp, dq);
             // As the solver's `err_mag`, summed over the three coefficients, plus
             // the rounding of `end - start` (one ulp of each).
             let m = n(p0) * n(q0) + n(p0) * n(dq) + n(dp) * n(q0) + n(dp) * n(dq);

@@ -46,7 +46,7 @@
 //! time as before.
 
 use super::{Analytic, ShadeAt};
-use crate::coverage::{MovingTriangle, PreparedTriangle};
+use crate::coverage::{moving_cross, orientation_cubic, MovingTriangle, PreparedTriangle};
 use crate::math::poly::Poly;
 use crate::render::shade;
 use crate::render::shadow_plan::{Planar, ShadowPlan};
@@ -492,10 +492,8 @@ fn coverage_changes(v: [[DVec3; 2]; 3], d: DVec3, u0: f64, u1: f64, mut push: im
     let p = v.map(|x| x[0]);
     let dp = v.map(|x| x[1] - x[0]);
     let edge = |i: usize, j: usize| {
-        let k0 = p[i].cross(p[j]);
-        let k1 = p[i].cross(dp[j]) + dp[i].cross(p[j]);
-        let k2 = dp[i].cross(dp[j]);
-        Poly::new([d.dot(k0), d.dot(k1), d.dot(k2)])
+        let k = moving_cross(p[i], p[j], dp[i], dp[j]);
+        Poly::new([d.dot(k[0]), d.dot(k[1]), d.dot(k[2])])
     };
     let e = [edge(1, 2), edge(2, 0), edge(0, 1)];
     // Cheap rejection: an edge function of one sign throughout, against another
@@ -504,8 +502,7 @@ fn coverage_changes(v: [[DVec3; 2]; 3], d: DVec3, u0: f64, u1: f64, mut push: im
     if signs.contains(&1) && signs.contains(&-1) {
         return;
     }
-    let bc = [p[1].cross(p[2]), p[1].cross(dp[2]) + dp[1].cross(p[2]), dp[1].cross(dp[2])];
-    let dd = Poly::new([p[0].dot(bc[0]), p[0].dot(bc[1]) + dp[0].dot(bc[0]), p[0].dot(bc[2]) + dp[0].dot(bc[1]), dp[0].dot(bc[2])]);
+    let (dd, _) = orientation_cubic(&MovingTriangle { start: p, end: v.map(|x| x[1]), ids: [0, 1, 2] });
     for i in 0..3 {
         for &u in e[i].sign_change_roots(u0, u1).as_slice() {
             let (a, b) = (e[(i + 1) % 3].eval(u), e[(i + 2) % 3].eval(u));
