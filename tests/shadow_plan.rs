@@ -84,8 +84,9 @@ fn a_ball_above_the_plane_still_shadows_it() {
         let (off, _) = render(&s, false);
         assert!(bits(&on) == bits(&off), "{acc:?}: the skipped rays changed the image");
         // The plane's rays may meet the ball: cast. The ball's rays never go down to
-        // the plane, but the ball may shadow itself (it is not axis-planar): cast.
-        assert!(c.shadow_rays_cast > 0 && c.shadow_rays_skipped == 0, "{c:?}");
+        // the plane, and the ball (a UV sphere, convex at every time) cannot shadow
+        // its own lit side: skipped, and the image is bit for bit the same.
+        assert!(c.shadow_rays_cast > 0 && c.shadow_rays_skipped > 0, "{c:?}");
         // The shadow is in the image: some plane pixels are far darker than lit.
         let r = on.channel("R").unwrap();
         let lit = 0.8 * 3.0 / std::f32::consts::PI * (1.0 / (0.3f32 * 0.3 + 0.2 * 0.2 + 1.0).sqrt());

@@ -380,7 +380,7 @@ pub fn shade(
             let ray = Ray { origin, dir: to_light, tmin: 0.0, tmax, time: t };
             let blocked = match (shadows, plan) {
                 (Shadows::Backend, _) => accel.occluded(&ray),
-                (Shadows::Exact, Some(plan)) if plan.skips(li, sp.object, origin, to_light) => false,
+                (Shadows::Exact, Some(plan)) if plan.skips(li, sp.object, (&obj.mesh, sp.triangle, t), origin, to_light) => false,
                 (Shadows::Exact, _) => accel.occluded_exact(&ray),
             };
             if blocked {

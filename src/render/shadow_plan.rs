@@ -21,11 +21,21 @@
 //!   has the same coordinate `c` on one render-space axis `k` (a floor or a wall
 //!   facing the camera axes, static or moving in its plane), and then only when the
 //!   exact predicate provably misses every one of its triangles ([`Planar::misses`]).
-//!   Anything else (a convex closed mesh included: its convexity would have to hold
-//!   at every shutter time in `f64`, which staa does not prove) casts the ray.
+//!   One that is **convex at every shutter time** ([`Convex::of`]: at every key every
+//!   vertex lies on the inner side of every triangle's plane, within [`CONVEX_TOL`]
+//!   of its magnitude, and each segment is an orientation-preserving affine map of
+//!   its start key, so every time in between is an affine image of a convex key — a
+//!   box or a sphere turning, sliding, stretching) is skipped when the ray leaves the
+//!   shaded triangle on its outward side at the ray's time: the whole body lies
+//!   behind that triangle's plane. Faces flat only up to `f32` (a box's two
+//!   triangles per face) bend by up to the tolerance, and a ray grazing one within
+//!   that angle could meet its neighbour within `CONVEX_TOL · magnitude / cos` of
+//!   its origin: rounding-level self-shadowing of a flat face, which the skip does
+//!   not reproduce (at a light contribution `∝ cos` that small).
+//!   Anything else casts the ray.
 //!
 //! When neither can occlude, the ray is not cast (visibility 1), exactly what it
-//! would have returned. Only the exact path ([`super::shade::Shadows::Exact`]) uses
+//! would have returned (up to that self-shadowing of a convex object's flat faces). Only the exact path ([`super::shade::Shadows::Exact`]) uses
 //! the plan; the stochastic method's backend (`f32`) rays are all cast.
 
 use crate::geometry::MotionMesh;
@@ -179,6 +189,149 @@ impl Planar {
     }
 }
 
+/// The relative tolerance (of the object's largest coordinate magnitude) of
+/// [`Convex::of`]: how far a vertex may lie outside a face's plane, or off the
+/// affine image of the key before it.
+pub const CONVEX_TOL: f64 = 1.0 / 1_048_576.0;
+
+/// The most `triangles × vertices × keys` [`Convex::of`] tests (about 0.1 s).
+const CONVEX_WORK: usize = 1 << 26;
+
+/// An object convex at every shutter time: at every key each vertex lies on the
+/// inner side of every (non-degenerate) triangle's plane, and each segment's end
+/// key is an affine image `A v + b` of its start key with `det((1 − u) I + u A) > 0`
+/// over the segment — so every time's vertices are an orientation-preserving
+/// affine image of a convex key (a rigid or affine motion of a convex body:
+/// a box, a sphere, a die turning and sliding), with the same outward side.
+#[derive(Debug, Clone)]
+pub struct Convex {
+    /// Per triangle: `1` where `(b − a) × (c − a)` points outwards, `-1` where
+    /// inwards, `0` for a degenerate triangle (its rays are cast).
+    outward: Vec<i8>,
+}
+
+impl Convex {
+    /// `mesh` as a convex object, if [`CONVEX_TOL`] proves it one (and the proof
+    /// costs at most [`CONVEX_WORK`]).
+    pub fn of(mesh: &MotionMesh) -> Option<Convex> {
+        let keys = mesh.keys();
+        let tris = mesh.triangles();
+        let nv = mesh.vertex_count();
+        if tris.len() < 4 || tris.len().saturating_mul(nv).saturating_mul(keys.len()) > CONVEX_WORK {
+            return None;
+        }
+        let magnitude = keys.iter().flatten().fold(0.0f64, |m, p| m.max(p.abs().max_element() as f64));
+        if !(magnitude.is_finite() && magnitude > 0.0) {
+            return None;
+        }
+        let tol = CONVEX_TOL * magnitude;
+        let mut outward: Option<Vec<i8>> = None;
+        for key in keys {
+            let v: Vec<DVec3> = key.iter().map(|p| p.as_dvec3()).collect();
+            let mut signs = Vec::with_capacity(tris.len());
+            for t in tris {
+                let [a, b, c] = t.map(|i| v[i as usize]);
+                let n = (b - a).cross(c - a);
+                let len = n.length();
+                if !(len > 0.0 && len.is_finite()) {
+                    signs.push(0);
+                    continue;
+                }
+                let n = n / len;
+                let (lo, hi) = v.iter().fold((0.0f64, 0.0f64), |(lo, hi), p| {
+                    let h = n.dot(*p - a);
+                    (lo.min(h), hi.max(h))
+                });
+                // Every vertex below the plane (within the tolerance) on one side
+                // only; a plane every vertex lies in is no body's face.
+                signs.push(match (hi <= tol, lo >= -tol) {
+                    (true, false) => 1,
+                    (false, true) => -1,
+                    _ => return None,
+                });
+            }
+            match &outward {
+                Some(o) if *o != signs => return None,
+                Some(_) => {}
+                None => outward = Some(signs),
+            }
+        }
+        for seg in keys.windows(2) {
+            if !affine_preserving(&seg[0], &seg[1], tol) {
+                return None;
+            }
+        }
+        let outward = outward?;
+        outward.iter().any(|&s| s != 0).then_some(Convex { outward })
+    }
+
+    /// Whether a ray along `dir` leaves triangle `tri` (vertices `v` at the ray's
+    /// time) on its outward side: it cannot meet the convex object again.
+    fn leaves(&self, tri: u32, v: [DVec3; 3], dir: DVec3) -> bool {
+        let sign = self.outward.get(tri as usize).copied().unwrap_or(0) as f64;
+        let n = (v[1] - v[0]).cross(v[2] - v[0]);
+        sign != 0.0 && sign * n.dot(dir) > 0.0
+    }
+}
+
+/// Whether `to` is an affine image `A v + b` of `from` (every vertex within `tol`)
+/// with `det((1 − u) I + u A) > 0` for `u ∈ [0, 1]`: every blend of the two keys is
+/// an orientation-preserving affine image of `from`.
+fn affine_preserving(from: &[Vec3], to: &[Vec3], tol: f64) -> bool {
+    let f: Vec<DVec3> = from.iter().map(|p| p.as_dvec3()).collect();
+    let g: Vec<DVec3> = to.iter().map(|p| p.as_dvec3()).collect();
+    let Some(&o) = f.first() else { return false };
+    // Three far-apart directions from the first vertex: the fit's basis.
+    let far = |score: &dyn Fn(DVec3) -> f64| (0..f.len()).max_by(|&i, &j| score(f[i]).total_cmp(&score(f[j])));
+    let Some(i1) = far(&|p| (p - o).length_squared()) else { return false };
+    let e1 = f[i1] - o;
+    let Some(i2) = far(&|p| e1.cross(p - o).length_squared()) else { return false };
+    let e2 = f[i2] - o;
+    let normal = e1.cross(e2);
+    let Some(i3) = far(&|p| normal.dot(p - o).abs()) else { return false };
+    let e3 = f[i3] - o;
+    // A flat key (no fourth direction beyond the tolerance) has no fit.
+    if !(normal.length() > 0.0 && normal.dot(e3).abs() > tol * normal.length()) {
+        return false;
+    }
+    let basis = glam::DMat3::from_cols(e1, e2, e3);
+    let image = glam::DMat3::from_cols(g[i1] - g[0], g[i2] - g[0], g[i3] - g[0]);
+    let a = image * basis.inverse();
+    let b = g[0] - a * o;
+    if !(a.is_finite() && b.is_finite()) || f.iter().zip(&g).any(|(p, q)| (a * *p + b - *q).abs().max_element() > tol) {
+        return false;
+    }
+    // det(I + u B), B = A − I: 1 + c1 u + c2 u² + c3 u³ (c2 the sum of B's
+    // principal 2 × 2 minors); in Bernstein form on [0, 1].
+    let m = a - glam::DMat3::IDENTITY;
+    let m2 = m * m;
+    let tr = m.x_axis.x + m.y_axis.y + m.z_axis.z;
+    let tr2 = m2.x_axis.x + m2.y_axis.y + m2.z_axis.z;
+    let (c1, c2, c3) = (tr, 0.5 * (tr * tr - tr2), m.determinant());
+    let bernstein = [1.0, 1.0 + c1 / 3.0, 1.0 + 2.0 * c1 / 3.0 + c2 / 3.0, 1.0 + c1 + c2 + c3];
+    positive_cubic(bernstein, 12)
+}
+
+/// Whether the cubic with Bernstein coefficients `b` (on `[0, 1]`) is positive
+/// there (beyond `1e-9`), proven by its coefficients after at most `depth`
+/// de Casteljau halvings.
+fn positive_cubic(b: [f64; 4], depth: u32) -> bool {
+    const MIN: f64 = 1e-9;
+    if b.iter().all(|&x| x > MIN) {
+        return true;
+    }
+    if !(b[0] > MIN && b[3] > MIN) || depth == 0 {
+        return false;
+    }
+    let m01 = 0.5 * (b[0] + b[1]);
+    let m12 = 0.5 * (b[1] + b[2]);
+    let m23 = 0.5 * (b[2] + b[3]);
+    let l2 = 0.5 * (m01 + m12);
+    let r1 = 0.5 * (m12 + m23);
+    let mid = 0.5 * (l2 + r1);
+    positive_cubic([b[0], m01, l2, mid], depth - 1) && positive_cubic([mid, r1, m23, b[3]], depth - 1)
+}
+
 /// What one `(light, object)` pair needs.
 #[derive(Debug, Clone, Copy)]
 struct Pair {
@@ -200,12 +353,14 @@ enum Region {
 }
 
 /// How an object's own triangles stand towards its shadow rays.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 enum SelfShadow {
     /// It casts no shadows.
     Never,
     /// Axis-planar: [`Planar::misses`] decides per ray.
     Planar(Planar),
+    /// Convex at every time: a ray leaving a triangle outwards is skipped.
+    Convex(Convex),
     /// Anything else: its rays are cast.
     Unknown,
 }
@@ -260,7 +415,10 @@ impl ShadowPlan {
                 } else if !o.casts_shadows {
                     SelfShadow::Never
                 } else {
-                    Planar::of(&o.mesh).map_or(SelfShadow::Unknown, SelfShadow::Planar)
+                    Planar::of(&o.mesh)
+                        .map(SelfShadow::Planar)
+                        .or_else(|| Convex::of(&o.mesh).map(SelfShadow::Convex))
+                        .unwrap_or(SelfShadow::Unknown)
                 };
                 (*b, self_shadow)
             })
@@ -323,6 +481,25 @@ impl ShadowPlan {
         ShadowPlan { pairs, objects }
     }
 
+    /// Whether no shadow ray of a visible point of `object` can be blocked at any
+    /// time, by the plan: for every light that casts shadows, no other caster can
+    /// reach its rays, and the object casts none, or is [`Convex`] with the eye
+    /// outside its swept box (every visible point is then on its outside, and its
+    /// lit rays leave it outwards). Its shading then has no shadow edges in time.
+    pub fn unshadowed(&self, scene: &Scene, object: u32) -> bool {
+        let Some((Some(ob), self_shadow)) = self.objects.get(object as usize) else {
+            return false;
+        };
+        let clear = match self_shadow {
+            SelfShadow::Never => true,
+            SelfShadow::Convex(_) => !ob.contains(DVec3::ZERO),
+            _ => false,
+        };
+        (0..scene.lights.len()).all(|li| {
+            !scene.lights[li].casts_shadows || (clear && self.pairs.get(li).and_then(|p| p.get(object as usize)).is_some_and(|p| !p.others))
+        })
+    }
+
     /// Whether no caster other than `object` that moves can block a shadow ray
     /// of `object` towards any light that casts shadows (by the regions above,
     /// which hold for every ray of the object): its shadows from others do not
@@ -341,10 +518,11 @@ impl ShadowPlan {
 
     /// Whether the shadow ray from `origin` along `dir` (the segment to `origin +
     /// dir` for a point or spot light, the half-line for a sun) of `light` at a
-    /// point of `object` can be skipped: nothing can block it. Counts the ray
-    /// as skipped or cast.
-    pub fn skips(&self, light: usize, object: u32, origin: Vec3, dir: Vec3) -> bool {
-        let skip = self.decide(light, object as usize, origin, dir);
+    /// point of `object` can be skipped: nothing can block it. The point lies on
+    /// the object's triangle `on.1` at time `on.2` (of `on.0`, the object's mesh).
+    /// Counts the ray as skipped or cast.
+    pub fn skips(&self, light: usize, object: u32, on: (&MotionMesh, u32, f32), origin: Vec3, dir: Vec3) -> bool {
+        let skip = self.decide(light, object as usize, on, origin, dir);
         COUNTS.with(|c| {
             let mut n = c.get();
             n[skip as usize] += 1;
@@ -353,7 +531,7 @@ impl ShadowPlan {
         skip
     }
 
-    fn decide(&self, light: usize, object: usize, origin: Vec3, dir: Vec3) -> bool {
+    fn decide(&self, light: usize, object: usize, on: (&MotionMesh, u32, f32), origin: Vec3, dir: Vec3) -> bool {
         let (Some(pair), Some((Some(ob), self_shadow))) =
             (self.pairs.get(light).and_then(|p| p.get(object)), self.objects.get(object))
         else {
@@ -380,6 +558,10 @@ impl ShadowPlan {
             && match self_shadow {
                 SelfShadow::Never => true,
                 SelfShadow::Planar(p) => p.misses(origin, dir),
+                SelfShadow::Convex(c) => {
+                    let (mesh, tri, t) = on;
+                    c.leaves(tri, crate::geometry::triangle_at_f64(mesh, tri, t as f64), d)
+                }
                 SelfShadow::Unknown => false,
             }
     }
@@ -492,6 +674,156 @@ mod tests {
                         ray_triangle_f64(o.as_dvec3(), d.as_dvec3(), tri).is_none(),
                         "case {case}: skipped a ray the predicate says hits triangle {t}: o {o}, d {d}"
                     );
+                }
+            }
+        }
+        assert!(skipped > total / 2, "only {skipped} of {total} rays skipped");
+    }
+
+    /// A box `[-1, 1]³`, outward-facing counter-clockwise triangles.
+    fn unit_box() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let v: Vec<Vec3> = (0..8).map(|i| Vec3::new([-1.0, 1.0][i & 1], [-1.0, 1.0][(i >> 1) & 1], [-1.0, 1.0][i >> 2])).collect();
+        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        (v, t)
+    }
+
+    /// A UV sphere of radius 1 with `n` rings and `2n` sectors (pole fans).
+    fn uv_sphere(n: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let mut v = vec![Vec3::new(0.0, 0.0, -1.0)];
+        for r in 1..n {
+            let th = std::f32::consts::PI * r as f32 / n as f32;
+            for k in 0..2 * n {
+                let ph = std::f32::consts::PI * k as f32 / n as f32;
+                v.push(Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), -th.cos()));
+            }
+        }
+        v.push(Vec3::new(0.0, 0.0, 1.0));
+        let at = |r: u32, k: u32| 1 + (r - 1) * 2 * n + k % (2 * n);
+        let top = v.len() as u32 - 1;
+        let mut t = Vec::new();
+        for k in 0..2 * n {
+            t.push([0, at(1, k + 1), at(1, k)]);
+            for r in 1..n - 1 {
+                t.push([at(r, k), at(r, k + 1), at(r + 1, k + 1)]);
+                t.push([at(r, k), at(r + 1, k + 1), at(r + 1, k)]);
+            }
+            t.push([at(n - 1, k), at(n - 1, k + 1), top]);
+        }
+        (v, t)
+    }
+
+    /// Keys of `rest` under (rotation, scale, translation) per key.
+    fn keys_of(rest: &[Vec3], motion: &[(glam::Quat, Vec3, Vec3)]) -> Vec<Vec<Vec3>> {
+        motion.iter().map(|(q, scale, at)| rest.iter().map(|p| *q * (*p * *scale) + *at).collect()).collect()
+    }
+
+    #[test]
+    fn convex_objects_are_recognised_and_others_not() {
+        let (bv, bt) = unit_box();
+        let (sv, st) = uv_sphere(12);
+        let turn = |deg: f32| glam::Quat::from_axis_angle(Vec3::new(1.0, 2.0, 3.0).normalize(), deg.to_radians());
+        let still = (glam::Quat::IDENTITY, Vec3::ONE, Vec3::ZERO);
+        let convex = |v: &[Vec3], t: &[[u32; 3]], m: &[(glam::Quat, Vec3, Vec3)]| Convex::of(&MotionMesh::new(keys_of(v, m), t.to_vec()).unwrap());
+        // Static, turning, sliding, stretching: convex; outward is counter-clockwise.
+        let c = convex(&bv, &bt, &[still]).expect("a box");
+        assert!(c.outward.iter().all(|&s| s == 1));
+        assert!(convex(&sv, &st, &[still]).is_some(), "a sphere");
+        assert!(convex(&sv, &st, &[still, (turn(120.0), Vec3::new(1.0, 2.0, 0.5), Vec3::new(3.0, -1.0, -7.0))]).is_some());
+        let spin: Vec<_> = (0..=8).map(|k| (turn(45.0 * k as f32), Vec3::ONE, Vec3::new(k as f32, 0.0, -5.0))).collect();
+        assert!(convex(&bv, &bt, &spin).is_some());
+        // Inside out (clockwise triangles): convex, outward the other way.
+        let flipped: Vec<[u32; 3]> = bt.iter().map(|t| [t[0], t[2], t[1]]).collect();
+        assert!(convex(&bv, &flipped, &[still]).unwrap().outward.iter().all(|&s| s == -1));
+        // Half a turn in one segment passes through a flat state: not proven.
+        assert!(convex(&bv, &bt, &[still, (turn(180.0), Vec3::ONE, Vec3::ZERO)]).is_none());
+        // A dent: one corner pushed in.
+        let mut dented = bv.clone();
+        dented[7] = Vec3::splat(0.5);
+        assert!(convex(&dented, &bt, &[still]).is_none());
+        // Convex at both keys, but not an affine motion (one corner moves alone).
+        let mut grown = keys_of(&bv, &[still, still]);
+        grown[1][7] = Vec3::splat(1.5);
+        assert!(Convex::of(&MotionMesh::new(grown, bt.clone()).unwrap()).is_none());
+        // Flat: no body.
+        assert!(Convex::of(&grid(2, 1.0, -4.0)).is_none());
+    }
+
+    /// Whenever a convex object's ray is skipped, the exact predicate misses every
+    /// one of its triangles for the ray shading casts (from `shadow_origin`), except
+    /// within the convexity tolerance of the origin (rounding-level self-shadowing
+    /// of faces flat only up to `f32`); rays into the body are never skipped.
+    /// Boxes and UV spheres turning, sliding and stretched, at scales 1e-3 to 1e3,
+    /// down to grazing rays (`STAA_FULL_PROPTEST`: 2000 cases instead of 200).
+    #[test]
+    fn convex_skips_agree_with_the_exact_predicate() {
+        use crate::render::shade;
+        use crate::scene::{Camera, Material, Object, Outputs, RenderSettings};
+        let mut state = 0x0ddc_0ffe_e000_0001u64;
+        let (mut skipped, mut total) = (0, 0);
+        let cases = if std::env::var_os("STAA_FULL_PROPTEST").is_some() { 2000 } else { 200 };
+        for case in 0..cases {
+            let (rest, tris) = if case % 2 == 0 { unit_box() } else { uv_sphere(3 + case as u32 % 10) };
+            let scale = 10f32.powi(case % 7 - 3);
+            let mut rnd = || xorshift(&mut state);
+            let axis = Vec3::new(rnd() as f32 - 0.5, rnd() as f32 - 0.5, rnd() as f32 - 0.5).normalize_or(Vec3::Y);
+            let nkeys = 1 + case as usize % 4;
+            let motion: Vec<_> = (0..nkeys)
+                .map(|k| {
+                    let q = glam::Quat::from_axis_angle(axis, (k as f64 * 100.0 * rnd()).to_radians() as f32);
+                    let s = Vec3::new(1.0 + rnd() as f32, 1.0 + rnd() as f32, 1.0 + rnd() as f32) * scale;
+                    (q, s, Vec3::new(rnd() as f32 - 0.5, rnd() as f32 - 0.5, -5.0) * scale * 4.0)
+                })
+                .collect();
+            let mesh = MotionMesh::new(keys_of(&rest, &motion), tris).unwrap();
+            let Some(convex) = Convex::of(&mesh) else {
+                // A large turn in a segment may fail the determinant test: cast.
+                continue;
+            };
+            let magnitude = mesh.keys().iter().flatten().fold(0.0f64, |m, p| m.max(p.abs().max_element() as f64));
+            let scene = Scene {
+                source: "test".into(),
+                camera: Camera { fov_y: 1.0 },
+                shutter: crate::geometry::Shutter { open: 0.0, close: 1.0 },
+                objects: vec![Object { name: "body".into(), mesh: mesh.clone().into(), material: Material::default(), casts_shadows: true }],
+                lights: Vec::new(),
+                background: crate::scene::Rgb::ZERO,
+                settings: RenderSettings::default(),
+                outputs: Outputs::default(),
+                inputs: Vec::new(),
+            };
+            for _ in 0..30 {
+                let tri = (rnd() * mesh.triangle_count() as f64) as u32;
+                let t = rnd() as f32;
+                let (a, b) = (rnd() as f32, rnd() as f32);
+                let bary = if a + b < 1.0 { [1.0 - a - b, a, b] } else { [a + b - 1.0, 1.0 - b, 1.0 - a] };
+                let v = crate::geometry::triangle_at_f64(&mesh, tri, t as f64);
+                let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize() * convex.outward[tri as usize] as f64;
+                // Out of the face at any elevation down to grazing, sometimes inwards.
+                let tangent = n.any_orthonormal_vector();
+                let spin = glam::DQuat::from_axis_angle(n, rnd() * std::f64::consts::TAU);
+                let elevation = 10f64.powf(-7.0 * rnd()) * if rnd() < 0.85 { 1.0 } else { -1.0 };
+                let dir = (spin * tangent + n * elevation).normalize().as_vec3();
+                let wo = (n + tangent).as_vec3();
+                let sp = shade::surface_point(&scene, 0, tri, t, bary, None, wo);
+                let origin = shade::shadow_origin(&scene, &sp, t, dir, shade::Shadows::Exact);
+                total += 1;
+                let leaves = convex.leaves(tri, v, dir.as_dvec3());
+                if elevation < 0.0 {
+                    assert!(!leaves, "case {case}: a ray into the body was skipped");
+                }
+                if !leaves {
+                    continue;
+                }
+                skipped += 1;
+                let cos = n.dot(dir.as_dvec3().normalize());
+                let reach = 4.0 * CONVEX_TOL * magnitude / cos;
+                for k in 0..mesh.triangle_count() as u32 {
+                    let w = crate::geometry::triangle_at_f64(&mesh, k, t as f64);
+                    if let Some((s, ..)) = ray_triangle_f64(origin.as_dvec3(), dir.as_dvec3(), w) {
+                        let dist = s * dir.as_dvec3().length();
+                        assert!(dist <= reach, "case {case}: skipped a ray that meets triangle {k} of the body {dist} from its origin (cos {cos})");
+                    }
                 }
             }
         }
