@@ -649,3 +649,67 @@ fn shadowed_closed_form_is_the_limit_of_temporal_sampling() {
     let c = se.counters.analytic().unwrap();
     assert!(c.nonbg_shading_samples < 40 * c.nonbg_visibility_samples, "{} evaluations for {} positions", c.nonbg_shading_samples, c.nonbg_visibility_samples);
 }
+
+/// A box tumbling (150° about a tilted axis in 5 segments, so 30° per segment)
+/// while it slides, under a sun and a near point light, with nothing to shadow
+/// it: flat-shaded, one albedo, convex and seen from outside, so its shading in
+/// time is smooth between the times a light passes a face's plane, and it is
+/// integrated by adaptive quadrature (`ClosedForm::Smooth`).
+const TUMBLING_BOX: &str = r#"
+[render]
+width = 24
+height = 24
+method = "analytic"
+visibility_samples = 4
+visibility_adaptive = 0
+shading_samples = 1
+[camera]
+fov = 53.13010235415598
+position = [0, 0, 4]
+[[objects]]
+name = "box"
+shape = { box = { min = [-0.6, -0.6, -0.6], max = [0.6, 0.6, 0.6] } }
+material = { albedo = 0.8 }
+motion_segments = 5
+[[objects.keys]]
+time = 0
+translate = [-0.4, 0, 0]
+rotate = { axis = [0.3, 1, 0.2], angle = 0 }
+[[objects.keys]]
+time = 1
+translate = [0.4, 0.1, 0]
+rotate = { axis = [0.3, 1, 0.2], angle = 150 }
+[[lights]]
+type = "sun"
+direction = [1, 0.3, 0.5]
+irradiance = 2.0
+[[lights]]
+type = "point"
+position = [-1.5, 1, 2]
+intensity = 6.0
+"#;
+
+/// The quadrature is the limit of temporal sampling: against 2048 stratified
+/// temporal samples per position (`render.closed_form = false`), pixel for pixel
+/// (measured: max 3.8e-4, mean 1.1e-5, at 22 evaluations per position; with the
+/// tolerance a tenth, 1.2e-4 and 5.8e-6 at twice the evaluations, so this is the
+/// quadrature's own error, at 30° of turn per segment).
+#[test]
+fn smooth_closed_form_is_the_limit_of_temporal_sampling() {
+    let exact = from_text(TUMBLING_BOX, &[]);
+    let dense = from_text(TUMBLING_BOX, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
+    let a = accel::build(&exact, exact.settings.accel).unwrap();
+    let (fe, se) = render_with(&exact, a.as_ref(), true);
+    let (fd, _) = render_with(&dense, a.as_ref(), true);
+    let (e, d) = (rgb(&fe), rgb(&fd));
+    let worst = e.iter().zip(&d).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+    let mean = e.iter().zip(&d).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / e.len() as f64;
+    let lit = e.iter().filter(|&&v| v > 0.05).count();
+    assert!(lit > 300, "only {lit} lit values");
+    assert!(worst < 2e-3 && mean < 2e-4, "smooth closed form against 2048 samples: max {worst}, mean {mean}");
+    let c = se.counters.analytic().unwrap();
+    let per_position = c.nonbg_shading_samples as f64 / c.nonbg_visibility_samples.max(1) as f64;
+    assert!(per_position < 40.0, "{per_position} shading evaluations per position");
+    // Nothing can shadow the box: every shadow ray it would cast is skipped.
+    assert_eq!(c.shadow_rays_cast, 0, "{c:?}");
+}

@@ -117,8 +117,15 @@ fn a_caster_behind_the_receiver_is_skipped_and_one_in_front_is_not() {
 #[test]
 fn the_paper_scenes_are_unchanged_by_the_skipped_rays() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    for (name, skips) in [("checker_fall", true), ("spot_sweep", true), ("door_swing", false)] {
-        let sets = [("render.width", "40"), ("render.height", "40")].map(|(k, v)| (k.to_string(), v.to_string()));
+    // door_swing at fixed sample counts: its door's quadrature (`ClosedForm::Smooth`)
+    // runs over the spans as the solver cuts them, which the other shortcuts (back-face
+    // culling, the static path) cut differently at rounding level, and the error
+    // target's refinement can turn on such a difference in the last bits.
+    for (name, skips, fixed) in [("checker_fall", true, false), ("spot_sweep", true, false), ("door_swing", false, true)] {
+        let mut sets: Vec<(String, String)> = [("render.width", "40"), ("render.height", "40")].map(|(k, v)| (k.to_string(), v.to_string())).to_vec();
+        if fixed {
+            sets.push(("render.target_error".into(), "0".into()));
+        }
         let mut s = staa::scene::load_scene(&root.join(format!("{name}.toml")), &sets).unwrap();
         s.settings.accel = AccelKind::Bvh;
         let (on, c) = render(&s, true);

@@ -65,6 +65,7 @@
 //! sampler's, but its limit.
 
 mod closed_form;
+mod smooth;
 mod target;
 
 use super::adaptive::{completion_measures, shading_refine, temporal_split, visibility_refine, Contribution, ShadingRefine};
@@ -211,7 +212,10 @@ impl<'a> Analytic<'a> {
         let shadow_plan = ShadowPlan::new(scene, shortcuts);
         let constant_shading: Vec<bool> = scene.objects.iter().map(|o| shortcuts && lights_static && o.mesh.is_static()).collect();
         // Constant shading takes one sample: nothing to integrate.
-        let closed_form = closed_form::closed_form_objects(scene, s.closed_form, &shadow_plan)
+        // Which objects take a closed form does not depend on the shortcuts (a
+        // plan without them casts every ray, which returns what the skip assumes).
+        let full_plan = if shortcuts { None } else { Some(ShadowPlan::new(scene, true)) };
+        let closed_form = closed_form::closed_form_objects(scene, s.closed_form, full_plan.as_ref().unwrap_or(&shadow_plan))
             .into_iter()
             .zip(&constant_shading)
             .map(|(c, &constant)| if constant { closed_form::ClosedForm::Sampled } else { c })

@@ -43,7 +43,9 @@
 //! Objects whose shading could vary otherwise (textures on moving objects, a
 //! deforming or tilting object, moving lights, moving casters over a moving
 //! object, more than [`MAX_SWEEPS`] moving sweeps over a static one) are sampled in
-//! time as before.
+//! time as before — except a moving flat-shaded object of one albedo that nothing can
+//! shadow, under sun and point lights, whose smooth shading is integrated by
+//! adaptive quadrature ([`ClosedForm::Smooth`], [`super::smooth`]).
 
 use super::{Analytic, ShadeAt};
 use crate::coverage::{moving_cross, orientation_cubic, MovingTriangle, PreparedTriangle};
@@ -76,6 +78,10 @@ pub(super) enum ClosedForm {
     /// of the times its shadow rays are blocked, per light the (caster,
     /// triangle, segment) sweeps that can block them.
     Shadowed(Vec<Sweeps>),
+    /// Moving, flat-shaded, of one albedo, unshadowed, under sun and point
+    /// lights: smooth between known kinks, integrated by adaptive quadrature
+    /// ([`super::smooth`]).
+    Smooth,
 }
 
 impl ClosedForm {
@@ -87,10 +93,22 @@ impl ClosedForm {
 /// The (caster, triangle, segment) sweeps that can block one light's shadow rays
 /// of an object, grouped per (caster, segment) with the box of the group's sweep
 /// over the segment (padded by [`SWEEP_PAD`] of its magnitude): a shadow ray is
-/// tested against a group's box before any of its triangles.
+/// tested against its caster's box over the whole shutter, then a group's box,
+/// before any of its triangles.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub(super) struct Sweeps {
     groups: Vec<Group>,
+    casters: Vec<CasterSweep>,
+}
+
+/// One caster's groups: `groups[first..first + segments]`, in segment order, and
+/// the union of their boxes.
+#[derive(Debug, Clone, PartialEq)]
+struct CasterSweep {
+    lo: DVec3,
+    hi: DVec3,
+    first: usize,
+    segments: u32,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -140,6 +158,8 @@ pub(super) fn closed_form_objects(scene: &Scene, enabled: bool, plan: &ShadowPla
                 shadowed(scene, plan, i as u32, &mut boxes)
             } else if moving_in_plane(scene, plan, i) {
                 ClosedForm::Plane
+            } else if super::smooth::is_smooth(scene, plan, i) {
+                ClosedForm::Smooth
             } else {
                 ClosedForm::Sampled
             }
@@ -168,6 +188,7 @@ fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32, boxes: &mut BoxCache)
         let mut sweeps = Sweeps::default();
         for &c in list {
             let mesh = &scene.objects[c as usize].mesh;
+            let first = sweeps.groups.len();
             for segment in 0..mesh.segments() {
                 let triangles = boxes
                     .entry((c, segment))
@@ -180,6 +201,9 @@ fn shadowed(scene: &Scene, plan: &ShadowPlan, object: u32, boxes: &mut BoxCache)
                 let (lo, hi) = triangles.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), t| (a.min(t.0), b.max(t.1)));
                 sweeps.groups.push(Group { object: c, segment, lo, hi, triangles });
             }
+            let (lo, hi) =
+                sweeps.groups[first..].iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), g| (a.min(g.lo), b.max(g.hi)));
+            sweeps.casters.push(CasterSweep { lo, hi, first, segments: mesh.segments() });
         }
         per_light.push(sweeps);
     }
@@ -292,6 +316,9 @@ impl Analytic<'_> {
         if let ClosedForm::Shadowed(sweeps) = &self.closed_form[object as usize] {
             return Some(self.shadowed_integral(list, object, at, wo, sweeps));
         }
+        if self.closed_form[object as usize] == ClosedForm::Smooth {
+            return Some(self.smooth_integral(list, object, at, wo));
+        }
         let obj = &self.scene.objects[object as usize];
         let lines = match &obj.material.albedo {
             Albedo::Checker { cell, offset, .. } => Some([
@@ -361,19 +388,27 @@ impl Analytic<'_> {
                 let smax = tmax as f64;
                 let origin = shade::shadow_origin(self.scene, &sp, span.t0 as f32, wi, shade::Shadows::Exact).as_dvec3();
                 let d = dir.as_dvec3();
-                for g in &groups.groups {
-                    let mesh = &self.scene.objects[g.object as usize].mesh;
-                    let segs = mesh.segments().max(1) as f64;
-                    let k = g.segment as f64;
-                    let (u0, u1) = ((span.t0 * segs - k).max(0.0), (span.t1 * segs - k).min(1.0));
-                    if !(u1 > u0) || !ray_meets_box(origin, d, smax, g.lo, g.hi) {
+                for c in &groups.casters {
+                    if !ray_meets_box(origin, d, smax, c.lo, c.hi) {
                         continue;
                     }
-                    for (tri, &(lo, hi)) in g.triangles.iter().enumerate() {
-                        // The triangle's own sweep box first.
-                        if ray_meets_box(origin, d, smax, lo, hi) {
-                            let v = mesh.segment_vertices(tri as u32, g.segment).map(|p| [p[0].as_dvec3() - origin, p[1].as_dvec3() - origin]);
-                            coverage_changes(v, d, u0, u1, |u| breaks.push((k + u) / segs));
+                    // Only the segments the span's times reach.
+                    let segs = c.segments.max(1) as f64;
+                    let k0 = ((span.t0 * segs).floor().max(0.0) as usize).min(c.segments as usize);
+                    let k1 = ((span.t1 * segs).ceil().max(0.0) as usize).min(c.segments as usize);
+                    for g in &groups.groups[c.first + k0..c.first + k1] {
+                        let mesh = &self.scene.objects[g.object as usize].mesh;
+                        let k = g.segment as f64;
+                        let (u0, u1) = ((span.t0 * segs - k).max(0.0), (span.t1 * segs - k).min(1.0));
+                        if !(u1 > u0) || !ray_meets_box(origin, d, smax, g.lo, g.hi) {
+                            continue;
+                        }
+                        for (tri, &(lo, hi)) in g.triangles.iter().enumerate() {
+                            // The triangle's own sweep box first.
+                            if ray_meets_box(origin, d, smax, lo, hi) {
+                                let v = mesh.segment_vertices(tri as u32, g.segment).map(|p| [p[0].as_dvec3() - origin, p[1].as_dvec3() - origin]);
+                                coverage_changes(v, d, u0, u1, |u| breaks.push((k + u) / segs));
+                            }
                         }
                     }
                 }
