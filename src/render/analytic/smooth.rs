@@ -217,3 +217,94 @@ fn continuous(mesh: &crate::geometry::MotionMesh, a: &Span, b: &Span) -> bool {
     let (na, nb) = (normal(a), normal(b));
     na.dot(nb) > 0.0 && na.cross(nb).length() <= SAME_PLANE
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::load_scene_str;
+    use std::path::Path;
+
+    /// A box turning in front of the camera, with `lights` and `extra` TOML.
+    fn scene(shape: &str, albedo: &str, lights: &str, extra: &str) -> Scene {
+        let text = format!(
+            r#"
+[render]
+width = 8
+height = 8
+[camera]
+position = [0, 0, 4]
+[[objects]]
+name = "body"
+shape = {shape}
+material = {{ albedo = {albedo} }}
+motion_segments = 4
+[[objects.keys]]
+time = 0
+rotate = {{ axis = [0, 1, 0], angle = 0 }}
+[[objects.keys]]
+time = 1
+rotate = {{ axis = [0, 1, 0], angle = 90 }}
+{lights}
+{extra}
+"#
+        );
+        load_scene_str(Path::new("t.toml"), &text, &[]).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    const BOX: &str = "{ box = { min = [-0.5, -0.5, -0.5], max = [0.5, 0.5, 0.5] } }";
+    const SUN: &str = "[[lights]]\ntype = \"sun\"\ndirection = [1, 0.2, 1]";
+    const POINT: &str = "[[lights]]\ntype = \"point\"\nposition = [1, 1, 2]\nintensity = 4";
+    const SPOT: &str = "[[lights]]\ntype = \"spot\"\nposition = [0, 0, 3]\naxis = [0, 0, -1]\nhalf_angle = 40\nintensity = 20";
+
+    fn smooth(s: &Scene) -> bool {
+        is_smooth(s, &ShadowPlan::new(s, true), 0)
+    }
+
+    #[test]
+    fn what_takes_the_quadrature_and_what_does_not() {
+        // A turning box under suns and point lights, nothing else: smooth.
+        assert!(smooth(&scene(BOX, "0.8", SUN, "")));
+        assert!(smooth(&scene(BOX, "0.8", &format!("{SUN}\n{POINT}"), "")));
+        // A spot's cone edge is a step in time.
+        assert!(!smooth(&scene(BOX, "0.8", &format!("{SUN}\n{SPOT}"), "")));
+        // A checker steps where its lines pass the point.
+        assert!(!smooth(&scene(BOX, "{ checker = { cell = 0.25, even = 0.8, odd = 0.2 } }", SUN, "")));
+        // Vertex normals (a sphere's) are not the flat normal the kinks are solved for.
+        assert!(!smooth(&scene("{ sphere = { radius = 0.5, rings = 8, sectors = 16 } }", "0.8", SUN, "")));
+        // Another caster between the box and the sun can shadow it.
+        let blocker = "[[objects]]\nname = \"blocker\"\nshape = { quad = { size = [3, 3] } }\ntranslate = [1.5, 0, 1.5]\nrotate = { axis = [0, 1, 0], angle = 45 }";
+        assert!(!smooth(&scene(BOX, "0.8", SUN, blocker)));
+        // One behind it cannot (the sun's rays from the box go towards +z).
+        let behind = "[[objects]]\nname = \"behind\"\nshape = { quad = { size = [8, 8] } }\ntranslate = [0, 0, -3]";
+        assert!(smooth(&scene(BOX, "0.8", SUN, behind)));
+        // Not convex (two boxes as one mesh would be; here a box with a notch is
+        // modelled as an L of two boxes): its own shadows fall on it.
+        let dir = tempfile::tempdir().unwrap();
+        let obj = dir.path().join("l.obj");
+        let mut text = String::new();
+        for (x0, x1, y1) in [(0.0, 1.0, 0.4), (0.0, 0.4, 1.0)] {
+            let base = text.lines().filter(|l| l.starts_with("v ")).count();
+            for v in 0..8 {
+                let (x, y, z) = ([x0, x1][v & 1], [0.0, y1][(v >> 1) & 1], [0.0, 0.5][v >> 2]);
+                text += &format!("v {x} {y} {z}\n");
+            }
+            for [a, b, c, d] in [[1, 3, 4, 2], [5, 6, 8, 7], [1, 2, 6, 5], [3, 7, 8, 4], [1, 5, 7, 3], [2, 4, 8, 6]] {
+                text += &format!("f {} {} {}\nf {} {} {}\n", a + base, b + base, c + base, a + base, c + base, d + base);
+            }
+        }
+        std::fs::write(&obj, text).unwrap();
+        assert!(!smooth(&scene(&format!("{{ mesh = {:?} }}", obj.to_string_lossy()), "0.8", SUN, "")));
+        // The eye inside its swept box: its visible faces may be its inside.
+        let big = "{ box = { min = [-5, -5, -5], max = [5, 5, 5] } }";
+        assert!(!smooth(&scene(big, "0.8", SUN, "")));
+        // Casting no shadows at all, it needs no convexity.
+        let mut s = scene(big, "0.8", SUN, "");
+        s.objects[0].casts_shadows = false;
+        assert!(smooth(&s));
+        // Static: constant (or shadowed) shading, not this form.
+        let mut s = scene(BOX, "0.8", SUN, "");
+        let still = vec![s.objects[0].mesh.keys()[0].clone()];
+        s.objects[0].mesh = crate::geometry::MotionMesh::new(still, s.objects[0].mesh.triangles().to_vec()).unwrap().into();
+        assert!(!smooth(&s));
+    }
+}
