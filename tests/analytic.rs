@@ -6,6 +6,7 @@ use staa::accel::{self, Accel};
 use staa::math::filter::Temporal;
 use staa::render::analytic::visibility_position;
 use staa::render::visibility::{VisStats, Visibility, VisibleList};
+use staa::render::counters::AnalyticCounters;
 use staa::render::{self, Frame, RenderOptions};
 use staa::scene::{load_scene, load_scene_str, AccelKind, Scene};
 use std::path::{Path, PathBuf};
@@ -539,28 +540,36 @@ half_angle = 15
 intensity = 6.0
 "#;
 
-/// The closed form is the limit of the temporal sampler: the same positions with
-/// 2048 stratified temporal samples each (`render.closed_form = false`)
-/// agree pixel for pixel to the sampler's own error, which a missed or misplaced
-/// checker step (contrast 0.75 times the lighting) would exceed many times over.
-#[test]
-fn closed_form_shading_is_the_limit_of_temporal_sampling() {
-    let exact = from_text(TURNING_CHECKER, &[]);
-    let dense = from_text(TURNING_CHECKER, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
+/// The scene `text` rendered as it is (closed forms on) and with 2048 stratified
+/// temporal samples per position instead (`render.closed_form = false`): the
+/// first image, its counters, the largest and the mean absolute difference.
+fn against_dense_sampling(text: &str) -> (Vec<f32>, AnalyticCounters, f32, f64) {
+    let exact = from_text(text, &[]);
+    let dense = from_text(text, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
     let a = accel::build(&exact, exact.settings.accel).unwrap();
     let (fe, se) = render_with(&exact, a.as_ref(), true);
     let (fd, _) = render_with(&dense, a.as_ref(), true);
     let (e, d) = (rgb(&fe), rgb(&fd));
     let worst = e.iter().zip(&d).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
     let mean = e.iter().zip(&d).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / e.len() as f64;
+    // A closed form takes a few evaluations per position, not one per sample.
+    let c = se.counters.analytic().unwrap().clone();
+    let per_position = c.nonbg_shading_samples as f64 / c.nonbg_visibility_samples.max(1) as f64;
+    assert!(per_position < 40.0, "{per_position} shading evaluations per position");
+    (e, c, worst, mean)
+}
+
+/// The closed form is the limit of the temporal sampler: the same positions with
+/// 2048 stratified temporal samples each (`render.closed_form = false`)
+/// agree pixel for pixel to the sampler's own error, which a missed or misplaced
+/// checker step (contrast 0.75 times the lighting) would exceed many times over.
+#[test]
+fn closed_form_shading_is_the_limit_of_temporal_sampling() {
+    let (e, _, worst, mean) = against_dense_sampling(TURNING_CHECKER);
     assert!(worst < 2e-3 && mean < 2.5e-4, "closed form against 2048 samples: max {worst}, mean {mean}");
     // The scene is not trivial: the checker's steps show in the image.
     let spread = e.iter().fold(0.0f32, |m, &x| m.max(x)) - e.iter().fold(f32::INFINITY, |m, &x| m.min(x));
     assert!(spread > 0.3, "image range {spread}");
-    // The closed form took a few evaluations per position, not one per sample.
-    let c = se.counters.analytic().unwrap();
-    let per_position = c.nonbg_shading_samples as f64 / c.nonbg_visibility_samples.max(1) as f64;
-    assert!(per_position < 40.0, "{per_position} shading evaluations per position");
 }
 
 /// A static backdrop under a sun and a point light, shadowed by a box that turns
@@ -696,20 +705,10 @@ intensity = 6.0
 /// quadrature's own error, at 30° of turn per segment).
 #[test]
 fn smooth_closed_form_is_the_limit_of_temporal_sampling() {
-    let exact = from_text(TUMBLING_BOX, &[]);
-    let dense = from_text(TUMBLING_BOX, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
-    let a = accel::build(&exact, exact.settings.accel).unwrap();
-    let (fe, se) = render_with(&exact, a.as_ref(), true);
-    let (fd, _) = render_with(&dense, a.as_ref(), true);
-    let (e, d) = (rgb(&fe), rgb(&fd));
-    let worst = e.iter().zip(&d).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
-    let mean = e.iter().zip(&d).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / e.len() as f64;
+    let (e, c, worst, mean) = against_dense_sampling(TUMBLING_BOX);
     let lit = e.iter().filter(|&&v| v > 0.05).count();
     assert!(lit > 300, "only {lit} lit values");
     assert!(worst < 2e-3 && mean < 2e-4, "smooth closed form against 2048 samples: max {worst}, mean {mean}");
-    let c = se.counters.analytic().unwrap();
-    let per_position = c.nonbg_shading_samples as f64 / c.nonbg_visibility_samples.max(1) as f64;
-    assert!(per_position < 40.0, "{per_position} shading evaluations per position");
     // Nothing can shadow the box: every shadow ray it would cast is skipped.
     assert_eq!(c.shadow_rays_cast, 0, "{c:?}");
 }
