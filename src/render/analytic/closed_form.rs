@@ -142,8 +142,12 @@ impl Sweeps {
 const SWEEP_PAD: f64 = 1e-6;
 
 /// The most sweeps a shadowed object may test per position, over all lights:
-/// beyond that it is sampled in time (each position would scan them all).
-const MAX_SWEEPS: usize = 1 << 16;
+/// beyond that it is sampled in time. A span scans the triangles of every group
+/// its shadow ray meets, a few nanoseconds each, where sampling costs a few
+/// shadow rays per stratum: a faceted ball of 2256 triangles in 8 segments over a
+/// backdrop (18 048 sweeps) took 10.2 s in closed form against 2.2 s sampled
+/// (128², `--target-error 0.008`); `door_swing`'s door has 768.
+const MAX_SWEEPS: usize = 2048;
 
 /// Per object: how its shading at a fixed eye ray is integrated in time (module
 /// docs). `enabled` false (`render.closed_form = false`): all sampled.
@@ -651,7 +655,7 @@ casts_shadows = {shadows}
         let moving_light = "[[lights]]\ntype = \"point\"\nintensity = 1\n[[lights.keys]]\ntime = 0\nposition = [0, 0, 2]\n[[lights.keys]]\ntime = 1\nposition = [1, 0, 2]";
         assert_eq!(eligible(&scene(SLIDE, CHECKER, false, moving_light)), vec![false]);
         // A moving shadow caster between the plane and the sun (which casts shadows).
-        let ball = |z: f32| format!("[[objects]]\nname = \"ball\"\nshape = {{ sphere = {{ radius = 0.2 }} }}\n[[objects.keys]]\ntime = 0\ntranslate = [0, 0, {z}]\n[[objects.keys]]\ntime = 1\ntranslate = [0.5, 0, {z}]");
+        let ball = |z: f32| format!("[[objects]]\nname = \"ball\"\nshape = {{ sphere = {{ radius = 0.2, rings = 8, sectors = 16 }} }}\n[[objects.keys]]\ntime = 0\ntranslate = [0, 0, {z}]\n[[objects.keys]]\ntime = 1\ntranslate = [0.5, 0, {z}]");
         assert!(!eligible(&scene(SLIDE, CHECKER, true, &ball(1.0)))[0]);
         // ... which does not matter when no light casts shadows, nor when it moves
         // behind the plane, where no shadow ray of the plane can reach it.

@@ -2,8 +2,8 @@
 //! ([`super::closed_form::ClosedForm::Smooth`]; DESIGN.md §5, "Shading in closed
 //! form in time").
 //!
-//! A moving object that is flat-shaded (no vertex normals), of one constant
-//! albedo, under static sun and point lights, whose shadow rays nothing can block
+//! A moving object that is flat-shaded (no vertex normals), of at most
+//! [`MAX_TRIANGLES`] triangles and one constant albedo, under static sun and point lights, whose shadow rays nothing can block
 //! ([`ShadowPlan::unshadowed`]: no other caster reaches them and the object casts
 //! none or is convex and seen from outside — a box or a die turning, a cube
 //! tumbling through the frame) shades every visible point by the triangle's
@@ -44,6 +44,13 @@ const QUAD_TOL: f64 = 1e-3;
 /// The most halvings of a run.
 const MAX_DEPTH: u32 = 12;
 
+/// The most triangles of a smooth object. Every run takes at least five
+/// evaluations and a faceted object's runs end at every edge its point crosses:
+/// a dense one (a faceted ball of 2256 triangles turning, 128²) would take
+/// several times the evaluations of its temporal strata. A decision per object,
+/// not per position, so that it does not depend on how a position's spans are cut.
+const MAX_TRIANGLES: usize = 256;
+
 /// Whether the triangle normals of two spans meeting at a time may differ by at
 /// most this much (`|n̂_a × n̂_b|`) for their shading to be one continuous run.
 const SAME_PLANE: f64 = 1e-7;
@@ -53,6 +60,7 @@ const SAME_PLANE: f64 = 1e-7;
 pub(super) fn is_smooth(scene: &Scene, plan: &ShadowPlan, object: usize) -> bool {
     let o = &scene.objects[object];
     !o.mesh.is_static()
+        && o.mesh.triangle_count() <= MAX_TRIANGLES
         && o.mesh.normals().is_none()
         && matches!(o.material.albedo, Albedo::Constant(_))
         && scene.lights.iter().all(|l| matches!(l.kind, LightKind::Sun | LightKind::Point))
@@ -221,6 +229,7 @@ fn continuous(mesh: &crate::geometry::MotionMesh, a: &Span, b: &Span) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::shadow_plan::Convex;
     use crate::scene::load_scene_str;
     use std::path::Path;
 
@@ -301,6 +310,33 @@ rotate = {{ axis = [0, 1, 0], angle = 90 }}
         let mut s = scene(big, "0.8", SUN, "");
         s.objects[0].casts_shadows = false;
         assert!(smooth(&s));
+        // Finely faceted (flat, 2 × 12 × 24 triangles): sampled.
+        let dir2 = tempfile::tempdir().unwrap();
+        let fine = dir2.path().join("fine.obj");
+        let (rings, sectors) = (12u32, 24u32);
+        let mut text = String::from("v 0 -0.5 0\n");
+        for r in 1..rings {
+            let th = std::f64::consts::PI * r as f64 / rings as f64;
+            for k in 0..sectors {
+                let ph = std::f64::consts::TAU * k as f64 / sectors as f64;
+                text += &format!("v {} {} {}\n", 0.5 * th.sin() * ph.cos(), -0.5 * th.cos(), 0.5 * th.sin() * ph.sin());
+            }
+        }
+        text += "v 0 0.5 0\n";
+        let at = |r: u32, k: u32| 2 + (r - 1) * sectors + k % sectors;
+        let top = 2 + (rings - 1) * sectors;
+        for k in 0..sectors {
+            text += &format!("f 1 {} {}\n", at(1, k), at(1, k + 1));
+            for r in 1..rings - 1 {
+                text += &format!("f {} {} {}\nf {} {} {}\n", at(r, k), at(r + 1, k + 1), at(r, k + 1), at(r, k), at(r + 1, k), at(r + 1, k + 1));
+            }
+            text += &format!("f {} {} {}\n", at(rings - 1, k), top, at(rings - 1, k + 1));
+        }
+        std::fs::write(&fine, text).unwrap();
+        let s = scene(&format!("{{ mesh = {:?} }}", fine.to_string_lossy()), "0.8", SUN, "");
+        assert!(s.objects[0].mesh.triangle_count() > MAX_TRIANGLES && s.objects[0].mesh.normals().is_none());
+        assert!(Convex::of(&s.objects[0].mesh).is_some(), "the faceted ball is convex");
+        assert!(!smooth(&s));
         // Static: constant (or shadowed) shading, not this form.
         let mut s = scene(BOX, "0.8", SUN, "");
         let still = vec![s.objects[0].mesh.keys()[0].clone()];
