@@ -21,10 +21,10 @@
 //!   has the same coordinate `c` on one render-space axis `k` (a floor or a wall
 //!   facing the camera axes, static or moving in its plane), and then only when the
 //!   exact predicate provably misses every one of its triangles ([`Planar::misses`]).
-//!   One that is **convex at every shutter time** ([`Convex::of`]: at every key every
-//!   vertex lies on the inner side of every triangle's plane, within [`CONVEX_TOL`]
-//!   of its magnitude, and each segment is an orientation-preserving affine map of
-//!   its start key, so every time in between is an affine image of a convex key — a
+//!   One that is **convex at every shutter time** ([`Convex::of`]: at the first key
+//!   every vertex lies on the inner side of every triangle's plane, within
+//!   [`CONVEX_TOL`] of its magnitude, and each segment is an orientation-preserving
+//!   affine map of its start key, so every time is an affine image of that key — a
 //!   box or a sphere turning, sliding, stretching) is skipped when the ray leaves the
 //!   shaded triangle on its outward side at the ray's time: the whole body lies
 //!   behind that triangle's plane. Faces flat only up to `f32` (a box's two
@@ -194,15 +194,16 @@ impl Planar {
 /// affine image of the key before it.
 pub const CONVEX_TOL: f64 = 1.0 / 1_048_576.0;
 
-/// The most `triangles × vertices × keys` [`Convex::of`] tests (about 0.1 s).
+/// The most `triangles × vertices` [`Convex::of`] tests (about 0.05 s).
 const CONVEX_WORK: usize = 1 << 26;
 
-/// An object convex at every shutter time: at every key each vertex lies on the
-/// inner side of every (non-degenerate) triangle's plane, and each segment's end
-/// key is an affine image `A v + b` of its start key with `det((1 − u) I + u A) > 0`
-/// over the segment — so every time's vertices are an orientation-preserving
-/// affine image of a convex key (a rigid or affine motion of a convex body:
-/// a box, a sphere, a die turning and sliding), with the same outward side.
+/// An object convex at every shutter time: at the first key each vertex lies on
+/// the inner side of every (non-degenerate) triangle's plane, and each segment's
+/// end key is an affine image `A v + b` of its start key with a positive
+/// `det((1 − u) I + u A)` over the segment — so every time's vertices are an
+/// orientation-preserving affine image of the first key (a rigid or affine motion
+/// of a convex body: a box, a sphere, a die turning and sliding), with the same
+/// outward sides.
 #[derive(Debug, Clone)]
 pub struct Convex {
     /// Per triangle: `1` where `(b − a) × (c − a)` points outwards, `-1` where
@@ -217,7 +218,7 @@ impl Convex {
         let keys = mesh.keys();
         let tris = mesh.triangles();
         let nv = mesh.vertex_count();
-        if tris.len() < 4 || tris.len().saturating_mul(nv).saturating_mul(keys.len()) > CONVEX_WORK {
+        if tris.len() < 4 || tris.len().saturating_mul(nv) > CONVEX_WORK {
             return None;
         }
         let magnitude = keys.iter().flatten().fold(0.0f64, |m, p| m.max(p.abs().max_element() as f64));
@@ -225,43 +226,36 @@ impl Convex {
             return None;
         }
         let tol = CONVEX_TOL * magnitude;
-        let mut outward: Option<Vec<i8>> = None;
-        for key in keys {
-            let v: Vec<DVec3> = key.iter().map(|p| p.as_dvec3()).collect();
-            let mut signs = Vec::with_capacity(tris.len());
-            for t in tris {
-                let [a, b, c] = t.map(|i| v[i as usize]);
-                let n = (b - a).cross(c - a);
-                let len = n.length();
-                if !(len > 0.0 && len.is_finite()) {
-                    signs.push(0);
-                    continue;
-                }
-                let n = n / len;
-                let (lo, hi) = v.iter().fold((0.0f64, 0.0f64), |(lo, hi), p| {
-                    let h = n.dot(*p - a);
-                    (lo.min(h), hi.max(h))
-                });
-                // Every vertex below the plane (within the tolerance) on one side
-                // only; a plane every vertex lies in is no body's face.
-                signs.push(match (hi <= tol, lo >= -tol) {
-                    (true, false) => 1,
-                    (false, true) => -1,
-                    _ => return None,
-                });
+        // The first key convex; every later one (and every time between) is then
+        // an orientation-preserving affine image of it.
+        let v: Vec<DVec3> = keys.first()?.iter().map(|p| p.as_dvec3()).collect();
+        let mut outward = Vec::with_capacity(tris.len());
+        for t in tris {
+            let [a, b, c] = t.map(|i| v[i as usize]);
+            let n = (b - a).cross(c - a);
+            let len = n.length();
+            if !(len > 0.0 && len.is_finite()) {
+                outward.push(0);
+                continue;
             }
-            match &outward {
-                Some(o) if *o != signs => return None,
-                Some(_) => {}
-                None => outward = Some(signs),
-            }
+            let n = n / len;
+            let (lo, hi) = v.iter().fold((0.0f64, 0.0f64), |(lo, hi), p| {
+                let h = n.dot(*p - a);
+                (lo.min(h), hi.max(h))
+            });
+            // Every vertex below the plane (within the tolerance) on one side
+            // only; a plane every vertex lies in is no body's face.
+            outward.push(match (hi <= tol, lo >= -tol) {
+                (true, false) => 1,
+                (false, true) => -1,
+                _ => return None,
+            });
         }
         for seg in keys.windows(2) {
             if !affine_preserving(&seg[0], &seg[1], tol) {
                 return None;
             }
         }
-        let outward = outward?;
         outward.iter().any(|&s| s != 0).then_some(Convex { outward })
     }
 
