@@ -376,15 +376,19 @@ pub fn shade(
             continue;
         }
         if light.casts_shadows {
-            let origin = shadow_origin(scene, sp, t, wi, shadows);
-            let ray = Ray { origin, dir: to_light, tmin: 0.0, tmax, time: t };
-            let blocked = match (shadows, plan) {
-                (Shadows::Backend, _) => accel.occluded(&ray),
-                (Shadows::Exact, Some(plan)) if plan.skips(li, sp.object, (&obj.mesh, sp.triangle, t), origin, to_light) => false,
-                (Shadows::Exact, _) => accel.occluded_exact(&ray),
-            };
-            if blocked {
-                continue;
+            // The plan decides first, from the point itself (the ray's origin, which
+            // only an axis-planar object's test needs, lies within its offset of it).
+            let origin = || shadow_origin(scene, sp, t, wi, shadows);
+            let skipped = shadows == Shadows::Exact && plan.is_some_and(|plan| plan.skips(li, sp.object, (&obj.mesh, sp.triangle, t), sp.position, origin, to_light));
+            if !skipped {
+                let ray = Ray { origin: origin(), dir: to_light, tmin: 0.0, tmax, time: t };
+                let blocked = match shadows {
+                    Shadows::Backend => accel.occluded(&ray),
+                    Shadows::Exact => accel.occluded_exact(&ray),
+                };
+                if blocked {
+                    continue;
+                }
             }
         }
         let mut brdf = kd;

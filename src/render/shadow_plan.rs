@@ -14,8 +14,11 @@
 //!   occluded" for it by their own box culling: skipping it is what they do, done
 //!   once instead of per ray. All boxes are padded by [`PAD`] of their magnitude,
 //!   far beyond the accelerators' own padding. Per ray, the assumptions are checked
-//!   (the origin inside `O`'s padded box, a point light's segment end inside the
-//!   region, a sun direction's signs those of its keys); any failure casts the ray.
+//!   (the shaded point inside `O`'s padded box — the ray's origin is that point
+//!   moved off its surface by the shadow offset, a few `2⁻³²` of its magnitude, far
+//!   inside the padding —, a point light's segment end inside the region, a sun
+//!   direction's signs those of its keys); any failure casts the ray. The origin
+//!   itself is computed only for the axis-planar test below, or for a cast ray.
 //! * **the object itself**: one that casts no shadow never blocks its own rays. One
 //!   that does is skipped only when it is **axis-planar** — every vertex of every key
 //!   has the same coordinate `c` on one render-space axis `k` (a floor or a wall
@@ -213,7 +216,7 @@ pub struct Convex {
 
 impl Convex {
     /// `mesh` as a convex object, if [`CONVEX_TOL`] proves it one (and the proof
-    /// costs at most [`CONVEX_WORK`]).
+    /// costs at most `CONVEX_WORK` vertex–plane tests).
     pub fn of(mesh: &MotionMesh) -> Option<Convex> {
         let keys = mesh.keys();
         let tris = mesh.triangles();
@@ -510,13 +513,17 @@ impl ShadowPlan {
         casters(scene, |ci| self.objects[ci].0, object as usize, area, true).map(|c| c as u32).collect()
     }
 
-    /// Whether the shadow ray from `origin` along `dir` (the segment to `origin +
-    /// dir` for a point or spot light, the half-line for a sun) of `light` at a
-    /// point of `object` can be skipped: nothing can block it. The point lies on
-    /// the object's triangle `on.1` at time `on.2` (of `on.0`, the object's mesh).
-    /// Counts the ray as skipped or cast.
-    pub fn skips(&self, light: usize, object: u32, on: (&MotionMesh, u32, f32), origin: Vec3, dir: Vec3) -> bool {
-        let skip = self.decide(light, object as usize, on, origin, dir);
+    /// Whether the shadow ray from `origin()` along `dir` (the segment to `origin +
+    /// dir` for a point or spot light, the half-line for a sun) of `light` at the
+    /// point `position` of `object` can be skipped: nothing can block it. The
+    /// point lies on the object's triangle `on.1` at time `on.2` (of `on.0`, the
+    /// object's mesh); the origin is the point moved off its surface by the shadow
+    /// offset (a few `2⁻³²` of its magnitude), far less than the boxes' padding
+    /// (`2⁻¹⁶`), so the regions are checked at the point itself, and the origin is
+    /// computed only for an axis-planar object's test. Counts the ray as skipped
+    /// or cast.
+    pub fn skips(&self, light: usize, object: u32, on: (&MotionMesh, u32, f32), position: Vec3, origin: impl FnOnce() -> Vec3, dir: Vec3) -> bool {
+        let skip = self.decide(light, object as usize, on, position, origin, dir);
         COUNTS.with(|c| {
             let mut n = c.get();
             n[skip as usize] += 1;
@@ -525,7 +532,7 @@ impl ShadowPlan {
         skip
     }
 
-    fn decide(&self, light: usize, object: usize, on: (&MotionMesh, u32, f32), origin: Vec3, dir: Vec3) -> bool {
+    fn decide(&self, light: usize, object: usize, on: (&MotionMesh, u32, f32), position: Vec3, origin: impl FnOnce() -> Vec3, dir: Vec3) -> bool {
         let (Some(pair), Some((Some(ob), self_shadow))) =
             (self.pairs.get(light).and_then(|p| p.get(object)), self.objects.get(object))
         else {
@@ -534,7 +541,7 @@ impl ShadowPlan {
         if pair.others {
             return false;
         }
-        let o = origin.as_dvec3();
+        let o = position.as_dvec3();
         let d = dir.as_dvec3();
         if !ob.contains(o) {
             return false;
@@ -551,7 +558,7 @@ impl ShadowPlan {
         in_region
             && match self_shadow {
                 SelfShadow::Never => true,
-                SelfShadow::Planar(p) => p.misses(origin, dir),
+                SelfShadow::Planar(p) => p.misses(origin(), dir),
                 SelfShadow::Convex(c) => {
                     let (mesh, tri, t) = on;
                     c.leaves(tri, crate::geometry::triangle_at_f64(mesh, tri, t as f64), d)
