@@ -229,8 +229,13 @@ impl Convex {
             return None;
         }
         let tol = CONVEX_TOL * magnitude;
-        // The first key convex; every later one (and every time between) is then
-        // an orientation-preserving affine image of it.
+        // Every later key (and every time between) an orientation-preserving affine
+        // image of the first (the cheaper test, first), and the first key convex.
+        for seg in keys.windows(2) {
+            if !affine_preserving(&seg[0], &seg[1], tol) {
+                return None;
+            }
+        }
         let v: Vec<DVec3> = keys.first()?.iter().map(|p| p.as_dvec3()).collect();
         let mut outward = Vec::with_capacity(tris.len());
         for t in tris {
@@ -253,11 +258,6 @@ impl Convex {
                 (false, true) => -1,
                 _ => return None,
             });
-        }
-        for seg in keys.windows(2) {
-            if !affine_preserving(&seg[0], &seg[1], tol) {
-                return None;
-            }
         }
         outward.iter().any(|&s| s != 0).then_some(Convex { outward })
     }
@@ -402,25 +402,7 @@ impl ShadowPlan {
     /// `--no-shortcuts` render compares against).
     pub fn new(scene: &Scene, enabled: bool) -> ShadowPlan {
         let boxes: Vec<Option<Box3>> = scene.objects.iter().map(|o| Box3::of_mesh(&o.mesh).map(Box3::padded)).collect();
-        let objects = scene
-            .objects
-            .iter()
-            .zip(&boxes)
-            .map(|(o, b)| {
-                let self_shadow = if !enabled || b.is_none() {
-                    SelfShadow::Unknown
-                } else if !o.casts_shadows {
-                    SelfShadow::Never
-                } else {
-                    Planar::of(&o.mesh)
-                        .map(SelfShadow::Planar)
-                        .or_else(|| Convex::of(&o.mesh).map(SelfShadow::Convex))
-                        .unwrap_or(SelfShadow::Unknown)
-                };
-                (*b, self_shadow)
-            })
-            .collect();
-        let pairs = scene
+        let pairs: Vec<Vec<Pair>> = scene
             .lights
             .iter()
             .map(|light| {
@@ -473,6 +455,28 @@ impl ShadowPlan {
                         Pair { others, area, region }
                     })
                     .collect()
+            })
+            .collect();
+        // A convex object's own rays matter only where no other caster can block
+        // them anyway (towards some light that casts shadows): proven only then.
+        let needs_self = |oi: usize| (0..scene.lights.len()).any(|li| scene.lights[li].casts_shadows && !pairs[li][oi].others);
+        let objects = scene
+            .objects
+            .iter()
+            .zip(&boxes)
+            .enumerate()
+            .map(|(oi, (o, b))| {
+                let self_shadow = if !enabled || b.is_none() {
+                    SelfShadow::Unknown
+                } else if !o.casts_shadows {
+                    SelfShadow::Never
+                } else {
+                    Planar::of(&o.mesh)
+                        .map(SelfShadow::Planar)
+                        .or_else(|| needs_self(oi).then(|| Convex::of(&o.mesh)).flatten().map(SelfShadow::Convex))
+                        .unwrap_or(SelfShadow::Unknown)
+                };
+                (*b, self_shadow)
             })
             .collect();
         ShadowPlan { pairs, objects }
