@@ -540,23 +540,36 @@ half_angle = 15
 intensity = 6.0
 "#;
 
-/// The scene `text` rendered as it is (closed forms on) and with 2048 stratified
-/// temporal samples per position instead (`render.closed_form = false`): the
-/// first image, its counters, the largest and the mean absolute difference.
-fn against_dense_sampling(text: &str) -> (Vec<f32>, AnalyticCounters, f32, f64) {
+/// The scene `text` rendered as it is (closed forms on, with the `id` AOV) and with
+/// 2048 stratified temporal samples per position instead (`render.closed_form =
+/// false`): the first image, its counters, and over the pixels `keep` takes (given
+/// the first frame and the pixel index) the largest and the mean absolute
+/// difference and the number of values compared.
+fn against_dense_sampling(text: &str, keep: impl Fn(&Frame, usize) -> bool) -> (Vec<f32>, AnalyticCounters, f32, f64, usize) {
     let exact = from_text(text, &[]);
     let dense = from_text(text, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
     let a = accel::build(&exact, exact.settings.accel).unwrap();
-    let (fe, se) = render_with(&exact, a.as_ref(), true);
+    let opts = RenderOptions { aovs: staa::scene::Aovs { id: true, ..Default::default() }, ..RenderOptions::default() };
+    let out = render::render(&exact, a.as_ref(), &opts).unwrap();
+    assert!(out.frame.all_finite(), "NaN or Inf in the image");
+    let (fe, se) = (out.frame, out.stats);
     let (fd, _) = render_with(&dense, a.as_ref(), true);
     let (e, d) = (rgb(&fe), rgb(&fd));
-    let worst = e.iter().zip(&d).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
-    let mean = e.iter().zip(&d).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / e.len() as f64;
+    let (mut worst, mut sum, mut n) = (0.0f32, 0.0f64, 0usize);
+    for i in (0..e.len() / 3).filter(|&i| keep(&fe, i)) {
+        for c in 0..3 {
+            let diff = (e[3 * i + c] - d[3 * i + c]).abs();
+            worst = worst.max(diff);
+            sum += diff as f64;
+            n += 1;
+        }
+    }
+    let mean = sum / n.max(1) as f64;
     // A closed form takes a few evaluations per position, not one per sample.
     let c = se.counters.analytic().unwrap().clone();
     let per_position = c.nonbg_shading_samples as f64 / c.nonbg_visibility_samples.max(1) as f64;
     assert!(per_position < 40.0, "{per_position} shading evaluations per position");
-    (e, c, worst, mean)
+    (e, c, worst, mean, n)
 }
 
 /// The closed form is the limit of the temporal sampler: the same positions with
@@ -565,7 +578,7 @@ fn against_dense_sampling(text: &str) -> (Vec<f32>, AnalyticCounters, f32, f64) 
 /// checker step (contrast 0.75 times the lighting) would exceed many times over.
 #[test]
 fn closed_form_shading_is_the_limit_of_temporal_sampling() {
-    let (e, _, worst, mean) = against_dense_sampling(TURNING_CHECKER);
+    let (e, _, worst, mean, _) = against_dense_sampling(TURNING_CHECKER, |_, _| true);
     assert!(worst < 2e-3 && mean < 2.5e-4, "closed form against 2048 samples: max {worst}, mean {mean}");
     // The scene is not trivial: the checker's steps show in the image.
     let spread = e.iter().fold(0.0f32, |m, &x| m.max(x)) - e.iter().fold(f32::INFINITY, |m, &x| m.min(x));
@@ -626,37 +639,16 @@ intensity = 3.0
 /// average); leaving out the point light's blocked times puts it 0.0126 off.
 #[test]
 fn shadowed_closed_form_is_the_limit_of_temporal_sampling() {
-    let exact = from_text(SHADOWED_BACKDROP, &[]);
-    let dense = from_text(SHADOWED_BACKDROP, &[("render.shading_samples", "2048"), ("render.closed_form", "false")]);
-    let a = accel::build(&exact, exact.settings.accel).unwrap();
-    let opts = RenderOptions { aovs: staa::scene::Aovs { id: true, ..Default::default() }, ..RenderOptions::default() };
-    let out = render::render(&exact, a.as_ref(), &opts).unwrap();
-    let (fe, se) = (out.frame, out.stats);
-    let (fd, _) = render_with(&dense, a.as_ref(), true);
     // Only the pixels that see nothing but the backdrop (the door and the post
     // are sampled either way, differently).
-    let id = fe.channel("id");
-    assert!(id.is_some(), "no id channel");
-    let (e, d) = (rgb(&fe), rgb(&fd));
-    let mut worst = 0.0f32;
-    let mut sum = 0.0f64;
-    let mut n = 0usize;
-    for i in 0..e.len() / 3 {
-        if id.is_some_and(|c| c[i] != 0.0) {
-            continue;
-        }
-        for c in 0..3 {
-            let diff = (e[3 * i + c] - d[3 * i + c]).abs();
-            worst = worst.max(diff);
-            sum += diff as f64;
-            n += 1;
-        }
-    }
-    let mean = sum / n.max(1) as f64;
+    let backdrop = |f: &Frame, i: usize| {
+        let id = f.channel("id");
+        assert!(id.is_some(), "no id channel");
+        id.is_some_and(|c| c[i] == 0.0)
+    };
+    let (_, _, worst, mean, n) = against_dense_sampling(SHADOWED_BACKDROP, backdrop);
     assert!(n > 600, "only {n} backdrop values");
     assert!(worst < 1e-3 && mean < 1e-4, "shadowed closed form against 2048 samples: max {worst}, mean {mean}");
-    let c = se.counters.analytic().unwrap();
-    assert!(c.nonbg_shading_samples < 40 * c.nonbg_visibility_samples, "{} evaluations for {} positions", c.nonbg_shading_samples, c.nonbg_visibility_samples);
 }
 
 /// A box tumbling (150° about a tilted axis in 5 segments, so 30° per segment)
@@ -705,7 +697,7 @@ intensity = 6.0
 /// quadrature's own error, at 30° of turn per segment).
 #[test]
 fn smooth_closed_form_is_the_limit_of_temporal_sampling() {
-    let (e, c, worst, mean) = against_dense_sampling(TUMBLING_BOX);
+    let (e, c, worst, mean, _) = against_dense_sampling(TUMBLING_BOX, |_, _| true);
     let lit = e.iter().filter(|&&v| v > 0.05).count();
     assert!(lit > 300, "only {lit} lit values");
     assert!(worst < 2e-3 && mean < 2e-4, "smooth closed form against 2048 samples: max {worst}, mean {mean}");
