@@ -611,6 +611,15 @@ pub(crate) mod tests {
         assert_eq!(target("[render]\nmethod = \"stochastic\"\n", &none), 0.0);
         assert_eq!(target("[render]\nvisibility_samples = 8\ntarget_error = 0.01\n", &none), 0.01);
         assert_eq!(target("[render]\ntarget_error = 0\n", &none), 0.0);
+        // The contrast-driven extra positions: off in target-error mode unless asked for.
+        let adaptive = |text: &str, o: &Overrides| SceneDescription::from_str(p, text, o).and_then(|d| d.bake(None)).unwrap().settings.visibility_adaptive;
+        let default = RenderSettings::default().visibility_adaptive;
+        assert_eq!(adaptive("", &none), 0);
+        assert_eq!(adaptive("", &Overrides { target_error: Some(0.01), ..Overrides::default() }), 0);
+        assert_eq!(adaptive("[render]\ntarget_error = 0.01\nvisibility_adaptive = 3\n", &none), 3);
+        assert_eq!(adaptive("[render]\nvisibility_samples = 2\n", &none), default);
+        assert_eq!(adaptive("[render]\ntarget_error = 0\n", &none), default);
+        assert_eq!(adaptive("[render]\nmethod = \"stochastic\"\ntarget_error = 0.01\n", &none), default);
     }
 
     #[test]
@@ -618,7 +627,9 @@ pub(crate) mod tests {
         let s = load("").unwrap();
         assert!(s.objects.is_empty() && s.lights.is_empty());
         // The clean default: target-error mode (no sample count set).
-        assert_eq!(s.settings, RenderSettings { target_error: crate::scene::settings::DEFAULT_TARGET_ERROR, ..RenderSettings::default() });
+        // (whose refinement is its estimate's: no contrast-driven extra positions).
+        let target = RenderSettings { target_error: crate::scene::settings::DEFAULT_TARGET_ERROR, visibility_adaptive: 0, ..RenderSettings::default() };
+        assert_eq!(s.settings, target);
         assert_eq!(s.shutter, Shutter { open: 0.0, close: 1.0 });
         assert_eq!(s.background, Vec3::ZERO);
         assert!((s.camera.fov_y as f64 - 2.0 * 0.5f64.atan()).abs() < 1e-6);

@@ -557,8 +557,6 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
     let spp = count(r.spp, d.spp, 1, MAX_SAMPLES, "spp")?;
     let visibility_samples = count(r.visibility_samples, d.visibility_samples, 1, MAX_SAMPLES, "visibility_samples")?;
     let shading_samples = count(r.shading_samples, d.shading_samples, 1, MAX_SAMPLES, "shading_samples")?;
-    let visibility_adaptive =
-        count(r.visibility_adaptive, d.visibility_adaptive, 0, MAX_SAMPLES, "visibility_adaptive")?;
     let shading_adaptive = count(r.shading_adaptive, d.shading_adaptive, 0, MAX_SAMPLES, "shading_adaptive")?;
     let shading_samples_adaptive =
         count(r.shading_samples_adaptive, d.shading_samples_adaptive, 0, MAX_SAMPLES, "shading_samples_adaptive")?;
@@ -574,6 +572,11 @@ pub(super) fn load_settings(ld: &Loader, r: &RenderSpec, path: &KeyPath) -> Resu
         None if r.method.unwrap_or(d.method) == Method::Analytic && !fixes_counts(r) => DEFAULT_TARGET_ERROR,
         None => d.target_error,
     };
+    // Target-error mode refines where its estimate asks, at object edges too (the
+    // missed-edge floor reads the neighbours): the contrast-driven extra positions
+    // are only taken there when the scene asks for them.
+    let adaptive_default = if target_error > 0.0 && r.method.unwrap_or(d.method) == Method::Analytic { 0 } else { d.visibility_adaptive };
+    let visibility_adaptive = count(r.visibility_adaptive, adaptive_default, 0, MAX_SAMPLES, "visibility_adaptive")?;
     let contrast = |v: Option<Num>, def: f32, k: &str| -> Result<f32> {
         match v {
             Some(n) => Ok(ld.non_negative(n.0, &path.key(k))? as f32),
@@ -654,7 +657,7 @@ fn tile_memory(ld: &Loader, s: &RenderSettings, r: &RenderSpec, path: &KeyPath) 
         Method::Stochastic | Method::Instantaneous => (s.spp as u64, &["spp"]),
         // Target-error mode: at most `max_samples` positions beyond the initial ones.
         Method::Analytic if s.target_error > 0.0 => (
-            s.visibility_samples.max(4) as u64 + s.visibility_adaptive as u64 + s.max_samples as u64,
+            s.visibility_samples.max(2) as u64 + s.visibility_adaptive as u64 + s.max_samples as u64,
             &["visibility_samples", "visibility_adaptive", "max_samples"],
         ),
         Method::Analytic => (

@@ -71,10 +71,15 @@ use crate::scene::Rgb;
 /// edge crossing the position in time.
 const MIN_STRATA: u32 = 8;
 
-/// The fewest positions of a pixel: two pairs of the pixel's Sobol stream (with
-/// one pair alone a sub-pixel feature, a highlight, was missed by both points
-/// too often on `spot_sweep`).
-pub(super) const MIN_POSITIONS: u32 = 4;
+/// The fewest positions of a pixel: one aligned pair of the pixel's Sobol stream,
+/// a point in each half of the pixel, whose difference is the first estimate of
+/// the spread across it. (It was two pairs before the missed-edge floor
+/// ([`edge_floor`]) read the neighbours: one pair alone then missed a sub-pixel
+/// highlight on `spot_sweep` too often. With the floor, and with the
+/// contrast-driven extra positions left out of target-error mode, one pair took
+/// `door_swing` to RMSE 0.002 in 0.98 s against 2.50 s, 6.3× sooner than
+/// stochastic sampling: docs/BENCHMARKS.md.)
+pub(super) const MIN_POSITIONS: u32 = 2;
 
 /// One object's temporal samples at one position: one per stratum of its visible
 /// measure `[0, τ)`, in stratum order, as `(measure, radiance)`.
