@@ -688,10 +688,10 @@ impl RegionSampler for Analytic<'_> {
                 starts.iter().map(|st| st.as_ref().map(|st| self.target_summary(st))).collect();
             for (px, py) in region.pixels() {
                 let Some(start) = r1.index(px, py).and_then(|k| starts[k].take()) else { continue };
-                let neighbours: Vec<target::Summary> = block3(px, py)
-                    .filter(|&q| q != (px, py))
-                    .filter_map(|(qx, qy)| r1.index(qx, qy).and_then(|k| summaries[k]))
+                let block: Vec<(i32, i32, target::Summary)> = block3(px, py)
+                    .filter_map(|(qx, qy)| r1.index(qx, qy).and_then(|k| summaries[k]).map(|q| (qx as i32 - px as i32, qy as i32 - py as i32, q)))
                     .collect();
+                let neighbours = target::Neighbourhood::new(&block);
                 let covered = start.covered();
                 let tp = self.target_pixel(&mut vis, &mut vstats, px, py, start, &neighbours);
                 let n_vis = tp.samples.len() as u32;

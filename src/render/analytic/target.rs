@@ -30,11 +30,15 @@
 //!   stratified mean's error on the plane itself (a gradient across the pixel is
 //!   not noise to stratified positions). With fewer, stream positions `2i` and
 //!   `2i + 1` are a stratified pair of the pixel (the two points of an aligned
-//!   pair of Sobol indices), and `V_pair = (1/m²) Σ_i (v_2i − v_2i+1)²`. Both
-//!   estimate the variance of the mean of the `m` values from above; the pairs
-//!   count a gradient as noise (simulated in the tests: 5–18× the variance at an
-//!   edge or a disc's rim, 160–5400× on a ramp, against 1.0–3.1× for the plane's
-//!   residuals).
+//!   pair of Sobol indices), and `V_pair = (1/m²) Σ_i (v_2i − v_2i+1)²` over the
+//!   values less the plane of the neighbourhood (the least-squares plane through
+//!   the initial means of the pixel's 3 × 3 block, [`Neighbourhood`]), plus that
+//!   plane's stratified error. Both estimate the variance of the mean of the `m`
+//!   values from above; the bare pairs count a gradient as noise (simulated in the
+//!   tests: 5–18× the variance at an edge or a disc's rim, 160–5400× on a ramp at
+//!   8–32 positions, 8–47× at 2–4, against 1.0–3.1× for the plane's residuals and,
+//!   with the neighbourhood's plane taken out of the pairs, 1.0–2.3× on a ramp, a
+//!   bend, noise and an edge, 6.4–7.2× at the rim).
 //!
 //! * **an edge between the positions**: a sharp edge (a spot's rim, a shadow, a
 //!   texture) that cuts off part of the pixel can miss all of its few positions,
@@ -212,6 +216,32 @@ pub(super) struct Summary {
     variance: Rgb,
 }
 
+/// What a pixel reads of the pixels around it: their summaries (for the
+/// missed-edge floor) and the image's gradient across it, the slopes per channel
+/// of the least-squares plane through the initial means of its 3 × 3 block (for
+/// the spatial estimate of few positions, [`spatial_variance`]).
+pub(super) struct Neighbourhood {
+    around: Vec<Summary>,
+    gradient: Option<([f64; 3], [f64; 3])>,
+}
+
+impl Neighbourhood {
+    /// From the summaries of the block's pixels in the frame, each at its offset
+    /// `(dx, dy)` from the pixel (`(0, 0)`: the pixel itself).
+    pub(super) fn new(block: &[(i32, i32, Summary)]) -> Self {
+        let around = block.iter().filter(|b| (b.0, b.1) != (0, 0)).map(|b| b.2).collect();
+        let points: Vec<(f64, f64)> = block.iter().map(|b| (b.0 as f64, b.1 as f64)).collect();
+        let means: Vec<Rgb> = block.iter().map(|b| b.2.mean).collect();
+        let gradient = fit_plane(&points, &means).map(|f| (f.b, f.c));
+        Neighbourhood { around, gradient }
+    }
+
+    /// None around (the summaries a pixel's neighbours read of it).
+    fn none() -> Self {
+        Neighbourhood { around: Vec::new(), gradient: None }
+    }
+}
+
 /// The missed-edge floor's constant: a straight edge of contrast `Δ` that
 /// crosses a pixel while every one of its `m` stratified positions lies on one
 /// side cuts off a sliver of area fraction `f` of order `1/m` (a strip between
@@ -243,7 +273,7 @@ impl Analytic<'_> {
     pub(super) fn target_summary(&self, start: &TargetStart) -> Summary {
         let m = start.positions.len().max(1) as f32;
         let mean = start.positions.iter().fold(Rgb::ZERO, |a, p| a + self.position_value(p)) / m;
-        Summary { mean, variance: self.target_estimate(&start.positions, &[]).0 }
+        Summary { mean, variance: self.target_estimate(&start.positions, &Neighbourhood::none()).0 }
     }
 
     /// Samples pixel `(px, py)` to the error target from its start; `neighbours`
@@ -255,7 +285,7 @@ impl Analytic<'_> {
         px: u32,
         py: u32,
         start: TargetStart,
-        neighbours: &[Summary],
+        neighbours: &Neighbourhood,
     ) -> TargetPixel {
         let s = &self.scene.settings;
         let target = (s.target_error as f64).powi(2);
@@ -387,13 +417,13 @@ impl Analytic<'_> {
     /// `(V, V_t)` of the pixel, per channel (module docs): `V` the largest of the
     /// temporal estimate `V_t`, the spatial `V_space` and the missed-edge floor
     /// from `neighbours` ([`edge_floor`]).
-    fn target_estimate(&self, positions: &[Position], neighbours: &[Summary]) -> (Rgb, Rgb) {
+    fn target_estimate(&self, positions: &[Position], neighbours: &Neighbourhood) -> (Rgb, Rgb) {
         let m = positions.len().max(1) as f32;
         let vt = positions.iter().flat_map(|p| &p.strata).fold(Rgb::ZERO, |a, st| a + st.variance()) / (m * m);
         let values: Vec<Rgb> = positions.iter().map(|p| self.position_value(p)).collect();
         let points: Vec<(f64, f64)> = positions.iter().map(|p| (p.x, p.y)).collect();
-        let v = spatial_variance(&points, &values).unwrap_or(vt).max(vt);
-        (v.max(edge_floor(&values, v, neighbours)), vt)
+        let v = spatial_variance(&points, &values, neighbours.gradient).unwrap_or(vt).max(vt);
+        (v.max(edge_floor(&values, v, &neighbours.around)), vt)
     }
 }
 
@@ -415,18 +445,34 @@ const PLANE_POSITIONS: usize = 8;
 /// positions' error on the plane itself, which they integrate almost exactly (the
 /// far pairs count a gradient across the pixel as noise: on `door_swing` at `E =
 /// 0.016`, over 8 seeds, the pixels whose estimate they made had ~25× the
-/// variance measured between the seeds). Below that, `V_pair = Σ_i (v_2i −
-/// v_2i+1)² / m²` over the stream's aligned pairs. Both estimate the variance of the
-/// stratified mean from above (tests: within 1.0–3.1× for edges, a disc's rim,
-/// noise and a gradient; the pairs 5–5000×).
-pub(crate) fn spatial_variance(points: &[(f64, f64)], values: &[Rgb]) -> Option<Rgb> {
+/// variance measured between the seeds). Below that, `V_pair = Σ_i (r_2i −
+/// r_2i+1)² / m²` over the stream's aligned pairs, of the values less the
+/// neighbourhood's plane (slopes `b`, `c` of `gradient`, [`Neighbourhood`]): `r_j =
+/// v_j − b x_j − c y_j`, plus that plane's `(b² Sxx + c² Syy) / m⁴`; without a
+/// gradient, the bare values' pairs. Both estimate the variance of the stratified
+/// mean from above (tests: within 1.0–3.1× for edges, a disc's rim, noise and a
+/// gradient; the pairs with the neighbourhood's plane out 1.0–7.2× at 2–4
+/// positions, bare 2.4–47×, 5–5000× at 8–32). Taking the plane out matters most
+/// where most pixels stop, at the first pair: a motion-blurred edge or shading
+/// is a gradient across the pixel, which the bare pair counts as noise (on
+/// `door_swing`, estimated RMSE 2.6× the measured one at `E = 0.008` with the bare
+/// pairs, 1.3× with the plane out).
+pub(crate) fn spatial_variance(points: &[(f64, f64)], values: &[Rgb], gradient: Option<([f64; 3], [f64; 3])>) -> Option<Rgb> {
     let m = values.len() as f32;
     if values.len() >= PLANE_POSITIONS {
         if let Some((r, plane)) = plane_fit(points, values) {
             return Some(r / (m * (m - 3.0)) + plane);
         }
     }
-    pair_sum(values.iter().copied()).map(|v| v / (m * m))
+    let Some((b, c)) = gradient else { return pair_sum(values.iter().copied()).map(|v| v / (m * m)) };
+    // The neighbourhood's plane taken out of the values: what is left of the pairs'
+    // differences is what varies across the pixel beyond it.
+    let (x0, y0) = points.first().copied().unwrap_or_default();
+    let off = values.iter().zip(points).map(|(v, &(x, y))| {
+        Rgb::from_array(std::array::from_fn(|k| (v[k] as f64 - b[k] * (x - x0) - c[k] * (y - y0)) as f32))
+    });
+    let plane = Rgb::from_array(std::array::from_fn(|k| stratified_plane_variance(points, b[k], c[k]) as f32));
+    pair_sum(off).map(|v| v / (m * m) + plane)
 }
 
 /// Per channel, the least-squares plane `a + b x + c y` through `values` at
@@ -437,8 +483,38 @@ pub(crate) fn spatial_variance(points: &[(f64, f64)], values: &[Rgb]) -> Option<
 /// fewer than four points or points that do not determine a plane (all on one
 /// line).
 pub(crate) fn plane_fit(points: &[(f64, f64)], values: &[Rgb]) -> Option<(Rgb, Rgb)> {
+    if points.len().min(values.len()) < 4 {
+        return None;
+    }
+    let f = fit_plane(points, values)?;
+    let (mut out, mut plane) = ([0f32; 3], [0f32; 3]);
+    for (c, (o, pv)) in out.iter_mut().zip(&mut plane).enumerate() {
+        let (b, g) = (f.b[c], f.c[c]);
+        let sum: f64 = points
+            .iter()
+            .zip(values)
+            .map(|(&(x, y), v)| (v[c] as f64 - f.mean[c] - b * (x - f.cx) - g * (y - f.cy)).powi(2))
+            .sum();
+        *o = sum as f32;
+        *pv = stratified_plane_variance(points, b, g) as f32;
+    }
+    Some((Rgb::from_array(out), Rgb::from_array(plane)))
+}
+
+/// The least-squares plane `mean + b (x − cx) + c (y − cy)` through `values` at
+/// `points`, per channel.
+struct Plane {
+    cx: f64,
+    cy: f64,
+    mean: [f64; 3],
+    b: [f64; 3],
+    c: [f64; 3],
+}
+
+/// [`Plane`] through at least three points that do not lie on one line, else `None`.
+fn fit_plane(points: &[(f64, f64)], values: &[Rgb]) -> Option<Plane> {
     let m = points.len().min(values.len());
-    if m < 4 {
+    if m < 3 {
         return None;
     }
     let (points, values) = (&points[..m], &values[..m]);
@@ -455,26 +531,32 @@ pub(crate) fn plane_fit(points: &[(f64, f64)], values: &[Rgb]) -> Option<(Rgb, R
     if !(det > 1e-9 * sxx * syy) {
         return None;
     }
-    let (mut out, mut plane) = ([0f32; 3], [0f32; 3]);
-    let m4 = (m as f64).powi(4);
-    for (c, (o, pv)) in out.iter_mut().zip(&mut plane).enumerate() {
-        let mean = values.iter().map(|v| v[c] as f64).sum::<f64>() / m as f64;
+    let (mut mean, mut b, mut g) = ([0f64; 3], [0f64; 3], [0f64; 3]);
+    for c in 0..3 {
+        mean[c] = values.iter().map(|v| v[c] as f64).sum::<f64>() / m as f64;
         let (mut sxv, mut syv) = (0.0, 0.0);
         for (&(x, y), v) in points.iter().zip(values) {
-            let dv = v[c] as f64 - mean;
+            let dv = v[c] as f64 - mean[c];
             sxv += (x - cx) * dv;
             syv += (y - cy) * dv;
         }
-        let (b, g) = ((syy * sxv - sxy * syv) / det, (sxx * syv - sxy * sxv) / det);
-        let sum: f64 = points
-            .iter()
-            .zip(values)
-            .map(|(&(x, y), v)| (v[c] as f64 - mean - b * (x - cx) - g * (y - cy)).powi(2))
-            .sum();
-        *o = sum as f32;
-        *pv = ((b * b * sxx + g * g * syy) / m4) as f32;
+        b[c] = (syy * sxv - sxy * syv) / det;
+        g[c] = (sxx * syv - sxy * sxv) / det;
     }
-    Some((Rgb::from_array(out), Rgb::from_array(plane)))
+    Some(Plane { cx, cy, mean, b, c: g })
+}
+
+/// `(b² Sxx + c² Syy) / m⁴` over `points`: the variance of the stratified mean of
+/// the plane of slopes `b`, `c` over them (see [`plane_fit`]); 0 without points.
+fn stratified_plane_variance(points: &[(f64, f64)], b: f64, c: f64) -> f64 {
+    let m = points.len();
+    if m == 0 {
+        return 0.0;
+    }
+    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (cx, cy) = (sx / m as f64, sy / m as f64);
+    let (sxx, syy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + (p.0 - cx).powi(2), a.1 + (p.1 - cy).powi(2)));
+    (b * b * sxx + c * c * syy) / (m as f64).powi(4)
 }
 
 /// The missed-edge floor of a pixel whose positions have `values` and whose
@@ -579,7 +661,7 @@ mod tests {
                     let mean = vals.iter().map(|v| v.x as f64).sum::<f64>() / m as f64;
                     sum += mean;
                     sum2 += mean * mean;
-                    est += spatial_variance(&pts, &vals).expect("an estimate").x as f64;
+                    est += spatial_variance(&pts, &vals, None).expect("an estimate").x as f64;
                     pairs += pair_sum(vals.iter().copied()).expect("pairs").x as f64 / (m * m) as f64;
                 }
                 let var = sum2 / reps as f64 - (sum / reps as f64).powi(2);
@@ -587,6 +669,62 @@ mod tests {
                 assert!(est >= least * var && est <= most * var, "{name}, m {m}: estimate {est:.3e} vs variance {var:.3e}");
                 if name == "ramp" {
                     assert!(est < 0.05 * pairs, "{name}, m {m}: estimate {est:.3e}, variance {var:.3e}, pairs {pairs:.3e}");
+                }
+            }
+        }
+    }
+
+    /// With fewer positions than a plane needs, the gradient of the neighbourhood's
+    /// initial means is taken out of the pairs: over replicas of a 3 × 3 block of
+    /// pixels (each its own stream of 2 or 4 positions), the centre's estimate is
+    /// at least the variance of its mean and within a small factor of it for an
+    /// edge, a disc's rim and noise over a gradient, and a gradient alone no
+    /// longer counts as noise (the bare pairs: 8–47× the variance there).
+    #[test]
+    fn the_neighbourhood_gradient_keeps_a_ramp_out_of_the_pairs() {
+        type Field = Box<dyn Fn(f64, f64, f64) -> f32>;
+        let edge: Field = Box::new(|x, y, _| if 0.8 * x + 0.6 * y > 0.55 { 1.0 } else { 0.1 });
+        let rim: Field = Box::new(|x, y, _| if (x - 1.1).powi(2) + (y - 0.4).powi(2) < 0.5 { 0.9 } else { 0.0 });
+        let noisy: Field = Box::new(|x, y, u| (0.5 + 0.3 * x - 0.2 * y + 0.2 * (u - 0.5)) as f32);
+        let ramp: Field = Box::new(|x, y, _| (0.2 + 0.5 * x + 0.3 * y) as f32);
+        let bend: Field = Box::new(|x, y, _| (0.2 + 0.5 * x * x + 0.3 * y) as f32);
+        let cases: [(&str, Field, f64, f64); 5] =
+            [("edge", edge, 0.9, 12.0), ("rim", rim, 0.9, 12.0), ("noisy ramp", noisy, 0.9, 3.0), ("ramp", ramp, 0.9, 2.0), ("bend", bend, 0.9, 4.0)];
+        for (name, f, least, most) in cases {
+            for m in [2u32, 4] {
+                let reps = 4000u64;
+                let (mut sum, mut sum2, mut est, mut pairs) = (0.0, 0.0, 0.0, 0.0);
+                for r in 0..reps {
+                    // Pixel (dx, dy) of the block covers [dx, dx + 1) × [dy, dy + 1).
+                    let pixel = |dx: i32, dy: i32| {
+                        let stream = PixelStream::new(r, (10 + dx) as u32, (20 + dy) as u32, 1);
+                        let pts: Vec<(f64, f64)> = (0..m).map(|j| (dx as f64 + stream.sobol_f64(j, 0), dy as f64 + stream.sobol_f64(j, 1))).collect();
+                        let vals: Vec<Rgb> = pts.iter().enumerate().map(|(j, &(x, y))| Rgb::splat(f(x, y, stream.uniform(j as u32, 7, 0)))).collect();
+                        (pts, vals)
+                    };
+                    let block: Vec<(i32, i32, Summary)> = (-1..=1)
+                        .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+                        .map(|(dx, dy)| {
+                            let (_, vals) = pixel(dx, dy);
+                            let mean = vals.iter().fold(Rgb::ZERO, |a, &v| a + v) / m as f32;
+                            (dx, dy, Summary { mean, variance: Rgb::ZERO })
+                        })
+                        .collect();
+                    let (pts, vals) = pixel(0, 0);
+                    let mean = vals.iter().map(|v| v.x as f64).sum::<f64>() / m as f64;
+                    sum += mean;
+                    sum2 += mean * mean;
+                    let around = Neighbourhood::new(&block);
+                    assert!(around.gradient.is_some() && around.around.len() == 8);
+                    est += spatial_variance(&pts, &vals, around.gradient).expect("an estimate").x as f64;
+                    pairs += spatial_variance(&pts, &vals, None).expect("pairs").x as f64;
+                }
+                let var = sum2 / reps as f64 - (sum / reps as f64).powi(2);
+                let (est, pairs) = (est / reps as f64, pairs / reps as f64);
+                eprintln!("{name}, m {m}: estimate/variance {:.2}, pairs/variance {:.2}", est / var, pairs / var);
+                assert!(est >= least * var && est <= most * var, "{name}, m {m}: estimate {est:.3e} vs variance {var:.3e}");
+                if name == "ramp" {
+                    assert!(est < 0.3 * pairs, "{name}, m {m}: estimate {est:.3e}, variance {var:.3e}, pairs {pairs:.3e}");
                 }
             }
         }
