@@ -28,7 +28,10 @@
 //!   (m (m − 3)) + (b² Sxx + c² Syy) / m⁴` — the residuals' spread as if the
 //!   positions were independent (an edge, a highlight, temporal noise), plus a
 //!   stratified mean's error on the plane itself (a gradient across the pixel is
-//!   not noise to stratified positions). With fewer, stream positions `2i` and
+//!   not noise to stratified positions); from 16 positions on the residuals'
+//!   spread is that between the means of aligned blocks of them
+//!   ([`block_variance`]: each block is a stratified set, so an edge costs what it
+//!   costs stratified positions, not independent ones). With fewer, stream positions `2i` and
 //!   `2i + 1` are a stratified pair of the pixel (the two points of an aligned
 //!   pair of Sobol indices), and `V_pair = (1/m²) Σ_i (v_2i − v_2i+1)²` over the
 //!   values less the plane of the neighbourhood (the least-squares plane through
@@ -441,7 +444,9 @@ const PLANE_POSITIONS: usize = 8;
 /// values is fitted by least squares ([`plane_fit`]) and `V_space = Σ r² / (m (m −
 /// 3)) + (b² Sxx + c² Syy) / m⁴`: the variance of the mean of `m` independent
 /// values of the residuals' spread (an edge, a highlight, temporal noise stay in
-/// the residuals; stratification only lowers their error), plus the stratified
+/// the residuals; stratification only lowers their error; from
+/// [`BLOCK_POSITIONS`] on, the residuals' [`block_variance`] instead, which sees
+/// what stratification gains at an edge), plus the stratified
 /// positions' error on the plane itself, which they integrate almost exactly (the
 /// far pairs count a gradient across the pixel as noise: on `door_swing` at `E =
 /// 0.016`, over 8 seeds, the pixels whose estimate they made had ~25× the
@@ -461,7 +466,8 @@ pub(crate) fn spatial_variance(points: &[(f64, f64)], values: &[Rgb], gradient: 
     let m = values.len() as f32;
     if values.len() >= PLANE_POSITIONS {
         if let Some((r, plane)) = plane_fit(points, values) {
-            return Some(r / (m * (m - 3.0)) + plane);
+            let blocks = fit_plane(points, values).and_then(|f| block_variance(&f.residuals(points, values)));
+            return Some(blocks.unwrap_or(r / (m * (m - 3.0))) + plane);
         }
     }
     let Some((b, c)) = gradient else { return pair_sum(values.iter().copied()).map(|v| v / (m * m)) };
@@ -473,6 +479,36 @@ pub(crate) fn spatial_variance(points: &[(f64, f64)], values: &[Rgb], gradient: 
     });
     let plane = Rgb::from_array(std::array::from_fn(|k| stratified_plane_variance(points, b[k], c[k]) as f32));
     pair_sum(off).map(|v| v / (m * m) + plane)
+}
+
+/// The fewest positions whose spatial estimate also reads the spread between
+/// aligned blocks of them ([`block_variance`]).
+const BLOCK_POSITIONS: usize = 16;
+
+/// The spread between the means of `k` aligned blocks of the pixel's `m`
+/// positions (stream indices `[i m/k, (i + 1) m/k)`; `k` = 4 below 64 positions,
+/// else 8), `Σ (B_i − B̄)² / (k (k − 1))`: the variance of the mean of `k`
+/// independent blocks. Each aligned block of the stream is itself a stratified
+/// set of the pixel (a (0, 2)-net: the index scramble maps aligned blocks onto
+/// aligned blocks of the Sobol sequence), so what the spread sees is the error of
+/// stratified positions, not of independent ones — an edge across the pixel
+/// costs a stratified mean far less than its share of the values' spread (an
+/// edge square to the pixel's axes, which every stratum of one axis resolves,
+/// the least). The full set is better stratified than its blocks, so the spread
+/// bounds its variance from above up to the blocks' noise (`k − 1` degrees of
+/// freedom). `None` below [`BLOCK_POSITIONS`] or for a count that is not a
+/// power of two (blocks not aligned).
+fn block_variance(values: &[Rgb]) -> Option<Rgb> {
+    let m = values.len();
+    if m < BLOCK_POSITIONS || !m.is_power_of_two() {
+        return None;
+    }
+    let k = if m >= 64 { 8 } else { 4 };
+    let size = m / k;
+    let means: Vec<Rgb> = values.chunks_exact(size).map(|c| c.iter().fold(Rgb::ZERO, |a, &v| a + v) / size as f32).collect();
+    let mean = means.iter().fold(Rgb::ZERO, |a, &b| a + b) / k as f32;
+    let spread = means.iter().fold(Rgb::ZERO, |a, &b| a + (b - mean) * (b - mean));
+    Some(spread / (k * (k - 1)) as f32)
 }
 
 /// Per channel, the least-squares plane `a + b x + c y` through `values` at
@@ -509,6 +545,14 @@ struct Plane {
     mean: [f64; 3],
     b: [f64; 3],
     c: [f64; 3],
+}
+
+impl Plane {
+    /// What is left of `values` at `points` off the plane.
+    fn residuals(&self, points: &[(f64, f64)], values: &[Rgb]) -> Vec<Rgb> {
+        let off = |v: &Rgb, x: f64, y: f64, c: usize| (v[c] as f64 - self.mean[c] - self.b[c] * (x - self.cx) - self.c[c] * (y - self.cy)) as f32;
+        points.iter().zip(values).map(|(&(x, y), v)| Rgb::new(off(v, x, y, 0), off(v, x, y, 1), off(v, x, y, 2))).collect()
+    }
 }
 
 /// [`Plane`] through at least three points that do not lie on one line, else `None`.
@@ -641,7 +685,10 @@ mod tests {
     /// stream under other seeds): at least the variance of their mean, and within
     /// a small factor of it, for an edge, a disc's rim and independent (temporal)
     /// noise over a gradient, and a gradient alone, which is not counted as noise
-    /// (the pairs count it: their estimate is 160–5400× the variance there).
+    /// (the pairs count it: their estimate is 160–5400× the variance there); from
+    /// 16 positions on with the aligned blocks' spread (1.0–3.7×, against 1.0–6.5×
+    /// for the residuals as if independent, and 1.8–2.7× against 18–40× for an
+    /// edge square to the axes from 32 on).
     #[test]
     fn the_spatial_estimate_bounds_a_stratified_mean() {
         type Field = Box<dyn Fn(f64, f64, f64) -> f32>;
@@ -649,11 +696,13 @@ mod tests {
         let rim: Field = Box::new(|x, y, _| if (x - 1.1).powi(2) + (y - 0.4).powi(2) < 0.5 { 0.9 } else { 0.0 });
         let noisy: Field = Box::new(|x, y, u| (0.5 + 0.3 * x - 0.2 * y + 0.2 * (u - 0.5)) as f32);
         let ramp: Field = Box::new(|x, y, _| (0.2 + 0.5 * x + 0.3 * y) as f32);
-        let cases: [(&str, Field, f64, f64); 4] = [("edge", edge, 0.9, 8.0), ("rim", rim, 0.9, 8.0), ("noisy ramp", noisy, 0.9, 2.0), ("ramp", ramp, 0.9, 4.0)];
+        let square: Field = Box::new(|x, _, _| if x > 0.37 { 0.9 } else { 0.2 });
+        let cases: [(&str, Field, f64, f64); 5] =
+            [("edge", edge, 0.9, 8.0), ("rim", rim, 0.9, 8.0), ("noisy ramp", noisy, 0.9, 2.0), ("ramp", ramp, 0.9, 4.0), ("square edge", square, 0.9, 8.0)];
         for (name, f, least, most) in cases {
-            for m in [8u32, 16, 32] {
+            for m in [8u32, 16, 32, 64, 128] {
                 let reps = 4000u64;
-                let (mut sum, mut sum2, mut est, mut pairs) = (0.0, 0.0, 0.0, 0.0);
+                let (mut sum, mut sum2, mut est, mut pairs, mut indep) = (0.0, 0.0, 0.0, 0.0, 0.0);
                 for r in 0..reps {
                     let stream = PixelStream::new(r, 3, 5, 1);
                     let pts: Vec<(f64, f64)> = (0..m).map(|j| (stream.sobol_f64(j, 0), stream.sobol_f64(j, 1))).collect();
@@ -662,11 +711,21 @@ mod tests {
                     sum += mean;
                     sum2 += mean * mean;
                     est += spatial_variance(&pts, &vals, None).expect("an estimate").x as f64;
+                    let (r, plane) = plane_fit(&pts, &vals).expect("a plane");
+                    indep += (r.x / (m * (m - 3)) as f32 + plane.x) as f64;
                     pairs += pair_sum(vals.iter().copied()).expect("pairs").x as f64 / (m * m) as f64;
                 }
                 let var = sum2 / reps as f64 - (sum / reps as f64).powi(2);
                 let (est, pairs) = (est / reps as f64, pairs / reps as f64);
+                let indep = indep / reps as f64;
+                // An edge square to the axes: every stratum of one axis resolves it, which the
+                // residuals of independent positions cannot see (18–40× the variance); the
+                // aligned blocks see it from 32 positions on (4 blocks of 4 do not).
+                let most = if name == "square edge" && m < 32 { 24.0 } else { most };
                 assert!(est >= least * var && est <= most * var, "{name}, m {m}: estimate {est:.3e} vs variance {var:.3e}");
+                if name == "square edge" && m >= 32 {
+                    assert!(est < 0.2 * indep, "{name}, m {m}: blocks {est:.3e}, independent {indep:.3e}, variance {var:.3e}");
+                }
                 if name == "ramp" {
                     assert!(est < 0.05 * pairs, "{name}, m {m}: estimate {est:.3e}, variance {var:.3e}, pairs {pairs:.3e}");
                 }
