@@ -22,8 +22,9 @@ pub const MAX_SAMPLES: u32 = 1 << 16;
 /// from the bench (256², docs/BENCHMARKS.md): targets from 0.004 to 0.012 all
 /// leave every paper scene under RMSE 0.004 against its converged reference, and
 /// 0.005 kept a margin of ~1.5 on the worst one (spot_sweep, 2.68e-3) before its
-/// shading was integrated in time in closed form (now 6.4e-4; door_swing 5.9e-4):
-/// kept for the scenes that are still sampled in time.
+/// shading was integrated in time in closed form and a pixel started from one pair
+/// of positions (now 9.5e-4; door_swing 9.7e-4): kept for the scenes that are still
+/// sampled in time.
 pub const DEFAULT_TARGET_ERROR: f32 = 0.005;
 /// The channels every render has (R, G, B, A, Z).
 pub const DEFAULT_CHANNELS: u64 = 5;

@@ -58,13 +58,16 @@
 //! than the spread of the positions). Refinement, while `V > E²` in some channel and
 //! the budget allows it, doubles what dominates: where the spatial part
 //! `V_space − V_t` exceeds the temporal one, the positions (new visibility
-//! positions continuing the pixel's Sobol stream: exact visibility, no borrowing);
-//! otherwise every temporal stratum of every position is halved (the sample
-//! already in it keeps its half; the other half takes a new jittered sample, so
-//! the set stays one sample per stratum, each uniform in its cell). The temporal
+//! positions continuing the pixel's Sobol stream: exact visibility, no borrowing,
+//! the initial temporal strata); otherwise every temporal stratum of every
+//! position is halved (the sample already in it keeps its half; the other half
+//! takes a new jittered sample, so the set stays one sample per stratum, each
+//! uniform in its cell). Where what dominates no longer fits the budget, the
+//! other is taken if it fits (a pixel at a glint that had spent its budget on
+//! strata stopped at four positions, one of them on the glint). The temporal
 //! jitters come from the pixel stream's third dimension (`TimeJitter::growing`),
-//! so positions and times stay one (1, k, 3)-net in `(x, y, t)` however far the
-//! positions grow. Everything reads only the pixel's own samples and its
+//! so positions and their initial times stay one (1, k, 3)-net in `(x, y, t)`
+//! however far the positions grow. Everything reads only the pixel's own samples and its
 //! neighbours' initial ones: the image is a pure function of the pixel.
 
 use super::{Analytic, ShadeAt, TimeJitter, VisPos, DOMAIN_VIS};
@@ -267,7 +270,7 @@ impl Analytic<'_> {
         let positions = vis
             .into_iter()
             .enumerate()
-            .map(|(j, v)| self.target_position(v, TimeJitter::growing(&stream, j as u32), 0, &mut aov_seconds))
+            .map(|(j, v)| self.target_position(v, TimeJitter::growing(&stream, j as u32), &mut aov_seconds))
             .collect();
         TargetStart { positions, aov_seconds }
     }
@@ -294,36 +297,38 @@ impl Analytic<'_> {
         let target = (s.target_error as f64).powi(2);
         let budget = s.max_samples as u64;
         let stream = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
-        let mut level = 0u32; // temporal doublings so far
+        let mut steps = 0u32; // temporal halvings so far
         let TargetStart { mut positions, mut aov_seconds } = start;
         let mut estimate = self.target_estimate(&positions, neighbours);
         loop {
             let (v, vt) = estimate;
-            if (0..3).all(|c| v[c] as f64 <= target) || level > 24 {
+            if (0..3).all(|c| v[c] as f64 <= target) || steps > 24 {
                 break;
             }
             let evaluations = evaluations(&positions);
-            let temporal_cost: u64 = positions.iter().flat_map(|p| &p.strata).filter(|st| !st.constant).map(|st| st.samples.len() as u64).sum();
             let spatial: f64 = (0..3).map(|c| (v[c] - vt[c]).max(0.0) as f64).sum();
             let temporal: f64 = (0..3).map(|c| vt[c] as f64).sum();
             let m = positions.len() as u32;
-            if temporal_cost > 0 && temporal >= spatial {
-                if evaluations + temporal_cost > budget {
-                    break;
-                }
-                level += 1;
+            let temporal_cost: u64 = positions.iter().flat_map(|p| &p.strata).filter(|st| !st.constant).map(|st| st.samples.len() as u64).sum();
+            // New positions take the initial temporal strata: doubling costs about what
+            // the positions would cost at those.
+            let initial: u64 = positions.iter().map(|p| self.initial_cost(p)).sum();
+            let spatial_fits = evaluations + initial.max(m as u64) <= budget && 2 * m as u64 <= budget;
+            let temporal_fits = temporal_cost > 0 && evaluations + temporal_cost <= budget;
+            // What dominates, or else what the budget still allows.
+            if temporal_fits && (temporal >= spatial || !spatial_fits) {
+                steps += 1;
                 for (j, p) in positions.iter_mut().enumerate() {
                     self.halve_position(p, TimeJitter::growing(&stream, j as u32));
                 }
             } else {
-                // Doubling the positions costs about what they cost so far.
-                if evaluations + evaluations.max(m as u64) > budget || 2 * m as u64 > budget {
+                if !spatial_fits {
                     break;
                 }
                 let mut new = Vec::with_capacity(m as usize);
                 self.visibility(visibility, vstats, px, py, m..2 * m, &mut new);
                 for (j, v) in (m..).zip(new) {
-                    positions.push(self.target_position(v, TimeJitter::growing(&stream, j), level, &mut aov_seconds));
+                    positions.push(self.target_position(v, TimeJitter::growing(&stream, j), &mut aov_seconds));
                 }
             }
             estimate = self.target_estimate(&positions, neighbours);
@@ -352,10 +357,11 @@ impl Analytic<'_> {
         pixel
     }
 
-    /// Shades a new position: each visible object with `N_l · 2^level` temporal
-    /// samples, `N_l = max(2, round(shading_samples · τ_l))` (one when its shading
-    /// is constant), jittered jointly with the pixel's positions.
-    fn target_position(&self, v: VisPos, jitter: TimeJitter, level: u32, aov_seconds: &mut f64) -> Position {
+    /// Shades a new position: each visible object with `max(MIN_STRATA, N_l)`
+    /// temporal samples, `N_l = max(2, round(shading_samples · τ_l))` (one when its
+    /// shading is constant), jittered jointly with the pixel's positions; its strata
+    /// are halved later only if it holds the pixel's temporal variance.
+    fn target_position(&self, v: VisPos, jitter: TimeJitter, aov_seconds: &mut f64) -> Position {
         let wo = -v.list.dir.as_vec3();
         let mut strata = Vec::new();
         for &(object, tau) in &v.list.objects {
@@ -371,7 +377,7 @@ impl Analytic<'_> {
                 }
             }
             let constant = self.constant_shading[object as usize];
-            let n = if constant { 1 } else { self.temporal_count(object, tau).max(MIN_STRATA) << level.min(16) };
+            let n = if constant { 1 } else { self.temporal_count(object, tau).max(MIN_STRATA) };
             let samples = (0..n)
                 .map(|k| {
                     let p = (k as f64 + jitter.at(object, k)) / n as f64 * tau;
@@ -385,6 +391,12 @@ impl Analytic<'_> {
         let (depth, id, motion, secs) = self.front_aovs(&v.list);
         *aov_seconds += secs;
         Position { x: v.x, y: v.y, list: v.list, strata, alpha, depth, id, motion }
+    }
+
+    /// The evaluations position `p` would take with the initial temporal strata.
+    fn initial_cost(&self, p: &Position) -> u64 {
+        let strata = |st: &Strata| if st.constant { 1 } else { self.temporal_count(st.object, st.tau).max(MIN_STRATA) as u64 };
+        p.strata.iter().map(|st| st.evaluations.map_or_else(|| strata(st), u64::from)).sum()
     }
 
     /// Halves every temporal stratum of position `j` (see [`halve_strata`]).
@@ -681,6 +693,19 @@ mod tests {
         assert!(plane_fit(&square[..3], &xy[..3]).is_none());
     }
 
+    /// A value over the pixel `[0, 1)²` at `(x, y)`, with a uniform `u` for noise.
+    type Field = Box<dyn Fn(f64, f64, f64) -> f32>;
+
+    /// The simulations' fields: a slanted edge, a disc's rim, noise over a ramp, a ramp.
+    fn fields() -> [Field; 4] {
+        [
+            Box::new(|x, y, _| if 0.8 * x + 0.6 * y > 0.55 { 1.0 } else { 0.1 }),
+            Box::new(|x, y, _| if (x - 1.1).powi(2) + (y - 0.4).powi(2) < 0.5 { 0.9 } else { 0.0 }),
+            Box::new(|x, y, u| (0.5 + 0.3 * x - 0.2 * y + 0.2 * (u - 0.5)) as f32),
+            Box::new(|x, y, _| (0.2 + 0.5 * x + 0.3 * y) as f32),
+        ]
+    }
+
     /// The spatial estimate over replicas of a pixel's stratified positions (its
     /// stream under other seeds): at least the variance of their mean, and within
     /// a small factor of it, for an edge, a disc's rim and independent (temporal)
@@ -691,11 +716,7 @@ mod tests {
     /// edge square to the axes from 32 on).
     #[test]
     fn the_spatial_estimate_bounds_a_stratified_mean() {
-        type Field = Box<dyn Fn(f64, f64, f64) -> f32>;
-        let edge: Field = Box::new(|x, y, _| if 0.8 * x + 0.6 * y > 0.55 { 1.0 } else { 0.1 });
-        let rim: Field = Box::new(|x, y, _| if (x - 1.1).powi(2) + (y - 0.4).powi(2) < 0.5 { 0.9 } else { 0.0 });
-        let noisy: Field = Box::new(|x, y, u| (0.5 + 0.3 * x - 0.2 * y + 0.2 * (u - 0.5)) as f32);
-        let ramp: Field = Box::new(|x, y, _| (0.2 + 0.5 * x + 0.3 * y) as f32);
+        let [edge, rim, noisy, ramp] = fields();
         let square: Field = Box::new(|x, _, _| if x > 0.37 { 0.9 } else { 0.2 });
         let cases: [(&str, Field, f64, f64); 5] =
             [("edge", edge, 0.9, 8.0), ("rim", rim, 0.9, 8.0), ("noisy ramp", noisy, 0.9, 2.0), ("ramp", ramp, 0.9, 4.0), ("square edge", square, 0.9, 8.0)];
@@ -741,11 +762,7 @@ mod tests {
     /// longer counts as noise (the bare pairs: 8–47× the variance there).
     #[test]
     fn the_neighbourhood_gradient_keeps_a_ramp_out_of_the_pairs() {
-        type Field = Box<dyn Fn(f64, f64, f64) -> f32>;
-        let edge: Field = Box::new(|x, y, _| if 0.8 * x + 0.6 * y > 0.55 { 1.0 } else { 0.1 });
-        let rim: Field = Box::new(|x, y, _| if (x - 1.1).powi(2) + (y - 0.4).powi(2) < 0.5 { 0.9 } else { 0.0 });
-        let noisy: Field = Box::new(|x, y, u| (0.5 + 0.3 * x - 0.2 * y + 0.2 * (u - 0.5)) as f32);
-        let ramp: Field = Box::new(|x, y, _| (0.2 + 0.5 * x + 0.3 * y) as f32);
+        let [edge, rim, noisy, ramp] = fields();
         let bend: Field = Box::new(|x, y, _| (0.2 + 0.5 * x * x + 0.3 * y) as f32);
         let cases: [(&str, Field, f64, f64); 5] =
             [("edge", edge, 0.9, 12.0), ("rim", rim, 0.9, 12.0), ("noisy ramp", noisy, 0.9, 3.0), ("ramp", ramp, 0.9, 2.0), ("bend", bend, 0.9, 4.0)];
