@@ -359,8 +359,8 @@ impl Analytic<'_> {
 
     /// Shades a new position: each visible object with `max(MIN_STRATA, N_l)`
     /// temporal samples, `N_l = max(2, round(shading_samples · τ_l))` (one when its
-    /// shading is constant), jittered jointly with the pixel's positions; its strata
-    /// are halved later only if it holds the pixel's temporal variance.
+    /// shading is constant), jittered jointly with the pixel's positions (however
+    /// many times the older positions' strata have been halved).
     fn target_position(&self, v: VisPos, jitter: TimeJitter, aov_seconds: &mut f64) -> Position {
         let wo = -v.list.dir.as_vec3();
         let mut strata = Vec::new();
