@@ -431,13 +431,18 @@ impl Job<'_> {
                 Some(f) if self.framed => format!("frame {f}: "),
                 _ => String::new(),
             };
+            // Target-error mode has no fixed count: say its target.
+            let samples = if s.method == Method::Analytic && s.target_error > 0.0 {
+                format!("target error {}", s.target_error)
+            } else {
+                format!("{} spp", scene.settings.samples_per_pixel())
+            };
             self.progress.message(&format!(
-                "staa: {frame_text}wrote {} ({}x{}{crop}, {}, {} spp) in {:.2} s",
+                "staa: {frame_text}wrote {} ({}x{}{crop}, {}, {samples}) in {:.2} s",
                 out_path.display(),
                 s.width,
                 s.height,
                 s.method.name(),
-                scene.settings.samples_per_pixel(),
                 wall.elapsed().as_secs_f64()
             ));
         }
