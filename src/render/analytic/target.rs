@@ -260,6 +260,15 @@ impl Neighbourhood {
 /// themselves), which `spot_sweep`'s rim needs.
 const C_MISS: f64 = 0.5;
 
+/// How the missed-edge floor falls beyond the first pair, `(2/m)^EVIDENCE` on top
+/// of `1/m²`: where the pixel's positions all agree and a neighbour's initial ones
+/// differ, the edge lies as often in the neighbour as in the pixel, and the more of
+/// its own positions have missed it the likelier it lies beyond — over random lines
+/// (unit test) `E[f²] m²` falls from 0.14 at 2 positions to 0.025 at 128, about as
+/// `m^-0.4`. (`1/m³`, evidence as strong as `1/m`, measured below the error from 16
+/// positions on.)
+const EVIDENCE: f32 = 0.4;
+
 impl Analytic<'_> {
     /// The initial positions `vis` of pixel `(px, py)` (initial and
     /// contrast-refined), shaded with the initial temporal strata.
@@ -623,10 +632,12 @@ fn stratified_plane_variance(points: &[(f64, f64)], b: f64, c: f64) -> f64 {
 /// what the pixel's own spread (twice its range: a smooth gradient) and three
 /// standard errors of both explain is taken for the contrast `Δ` of an edge
 /// that crosses the pixel but misses its positions, whose error is then that of
-/// the sliver they miss: the floor is [`C_MISS`]` · Δ² / m²`. Where the
-/// positions find the edge their range takes it up and the floor goes; where it
-/// lies in the neighbour only, the floor falls with `m` like the error of a
-/// missed sliver would. Reads only the pixel's and its neighbours' own samples.
+/// the sliver they miss: the floor is [`C_MISS`]` · Δ² / m² · (2/m)^`[`EVIDENCE`]
+/// (the second factor: the more positions have missed it, the likelier the edge
+/// lies in the neighbour). Where the positions find the edge their range takes it
+/// up and the floor goes; where it lies in the neighbour only, the floor falls with
+/// `m` like the error of a missed sliver would. Reads only the pixel's and its
+/// neighbours' own samples.
 pub(crate) fn edge_floor(values: &[Rgb], v: Rgb, neighbours: &[Summary]) -> Rgb {
     let Some(&first) = values.first() else { return Rgb::ZERO };
     let m = values.len() as f32;
@@ -636,7 +647,7 @@ pub(crate) fn edge_floor(values: &[Rgb], v: Rgb, neighbours: &[Summary]) -> Rgb 
         let explained = (hi - lo) * 2.0 + ((v + q.variance).max(Rgb::ZERO)).powf(0.5) * 3.0;
         d.max(((mean - q.mean).abs() - explained).max(Rgb::ZERO))
     });
-    delta * delta * (C_MISS as f32 / (m * m))
+    delta * delta * (C_MISS as f32 / (m * m) * (MIN_POSITIONS as f32 / m).min(1.0).powf(EVIDENCE))
 }
 
 fn evaluations(positions: &[Position]) -> u64 {
@@ -806,6 +817,27 @@ mod tests {
         }
     }
 
+    /// The area of the unit square where `n · p > c` (the square clipped by the
+    /// half-plane, shoelace formula).
+    fn square_area_above(n: (f64, f64), c: f64) -> f64 {
+        let sq = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
+        let side = |p: (f64, f64)| n.0 * p.0 + n.1 * p.1 - c;
+        let mut poly = Vec::new();
+        for i in 0..4 {
+            let (a, b) = (sq[i], sq[(i + 1) % 4]);
+            let (sa, sb) = (side(a), side(b));
+            if sa > 0.0 {
+                poly.push(a);
+            }
+            if (sa > 0.0) != (sb > 0.0) {
+                let t = sa / (sa - sb);
+                poly.push((a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)));
+            }
+        }
+        let k = poly.len();
+        (0..k).map(|i| poly[i].0 * poly[(i + 1) % k].1 - poly[(i + 1) % k].0 * poly[i].1).sum::<f64>().abs() / 2.0
+    }
+
     /// The missed-edge floor bounds the error of a sliver that a straight edge
     /// cuts off a pixel while all its stratified positions lie on the other side:
     /// over random lines through the pixel and the stream's positions under many
@@ -813,26 +845,7 @@ mod tests {
     /// `C_MISS / m²` (and not far below: within 10×).
     #[test]
     fn the_missed_edge_floor_bounds_a_missed_sliver() {
-        // The area of the unit square where `n · p > c` (the square clipped by
-        // the half-plane, shoelace formula).
-        let area = |n: (f64, f64), c: f64| {
-            let sq = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
-            let side = |p: (f64, f64)| n.0 * p.0 + n.1 * p.1 - c;
-            let mut poly = Vec::new();
-            for i in 0..4 {
-                let (a, b) = (sq[i], sq[(i + 1) % 4]);
-                let (sa, sb) = (side(a), side(b));
-                if sa > 0.0 {
-                    poly.push(a);
-                }
-                if (sa > 0.0) != (sb > 0.0) {
-                    let t = sa / (sa - sb);
-                    poly.push((a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)));
-                }
-            }
-            let k = poly.len();
-            (0..k).map(|i| poly[i].0 * poly[(i + 1) % k].1 - poly[(i + 1) % k].0 * poly[i].1).sum::<f64>().abs() / 2.0
-        };
+        let area = square_area_above;
         for m in [4u32, 8, 16, 32, 64, 128] {
             let (mut missed, mut f2) = (0u32, 0.0);
             for r in 0..20_000u64 {
@@ -855,6 +868,42 @@ mod tests {
         }
     }
 
+    /// The missed-edge floor against what it sees: over random lines across a pixel
+    /// and its right neighbour where all `m` positions of the pixel lie on one side
+    /// and both initial positions of the neighbour on the other, the pixel's share of
+    /// the other side `f` has `E[f²] m² / (2/m)^EVIDENCE` below `C_MISS` at every `m`
+    /// and within 10× of it (0.13–0.18 from 2 to 128 positions: the floor's margin,
+    /// about 3).
+    #[test]
+    fn the_missed_edge_floor_bounds_what_the_neighbour_shows() {
+        for m in [2u32, 4, 8, 16, 32, 64, 128] {
+            let (mut seen, mut f2) = (0u32, 0.0);
+            for r in 0..40_000u64 {
+                let stream = PixelStream::new(r, 7, 1, 2);
+                let theta = stream.uniform(0, 0, 1) * std::f64::consts::TAU;
+                let n = (theta.cos(), theta.sin());
+                // An offset between the extremes of [0, 2) × [0, 1) along n.
+                let corners = [0.0, 2.0 * n.0, n.1, 2.0 * n.0 + n.1];
+                let (lo, hi) = corners.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+                let c = lo + (hi - lo) * stream.uniform(0, 1, 1);
+                let side = |x: f64, y: f64| n.0 * x + n.1 * y > c;
+                let neighbour = PixelStream::new(r, 8, 1, 2);
+                let own: Vec<bool> = (0..m).map(|j| side(stream.sobol_f64(j, 0), stream.sobol_f64(j, 1))).collect();
+                let theirs: Vec<bool> = (0..MIN_POSITIONS).map(|j| side(1.0 + neighbour.sobol_f64(j, 0), neighbour.sobol_f64(j, 1))).collect();
+                let agree = |v: &[bool]| v.iter().all(|&b| b == v[0]);
+                if agree(&own) && agree(&theirs) && own[0] != theirs[0] {
+                    // The pixel's area on the neighbour's side.
+                    let above = square_area_above(n, c);
+                    let f = if own[0] { 1.0 - above } else { above };
+                    seen += 1;
+                    f2 += f * f;
+                }
+            }
+            let scaled = f2 / seen.max(1) as f64 * (m * m) as f64 / (MIN_POSITIONS as f64 / m as f64).powf(EVIDENCE as f64);
+            assert!(seen > 1000 && (0.1 * C_MISS..=C_MISS).contains(&scaled), "m {m}: E[f²] m² / (2/m)^{EVIDENCE} = {scaled:.3} over {seen}");
+        }
+    }
+
     /// The missed-edge floor: nothing where the neighbours agree within noise or a
     /// smooth gradient the pixel's own spread shows; `C_MISS · Δ² / m²` for the
     /// contrast `Δ` beyond them where the positions all agree; gone once they
@@ -873,11 +922,16 @@ mod tests {
         assert_eq!(edge_floor(&ramp, r(0.0), &[nb(0.185, 0.0), nb(0.025, 0.0)]), Rgb::ZERO);
         // All four positions outside a bright region the neighbour sees.
         let f = edge_floor(&quiet, r(0.0), &[nb(0.1, 0.0), nb(1.7, 0.0)]);
-        let want = (C_MISS * 1.6f64.powi(2) / 16.0) as f32;
+        let evidence = |m: f64| (MIN_POSITIONS as f64 / m).powf(EVIDENCE as f64);
+        let want = (C_MISS * 1.6f64.powi(2) / 16.0 * evidence(4.0)) as f32;
         assert!((f.x - want).abs() < 1e-5 * want && f.x == f.y && f.y == f.z, "{f} against {want}");
-        // Per channel, and falling as m² while the positions still agree.
+        // Per channel, and falling as m^2.4 while the positions still agree.
         let f8 = edge_floor(&[r(0.1); 8], r(0.0), &[Summary { mean: Rgb::new(1.7, 0.1, 0.1), variance: Rgb::ZERO }]);
-        assert!((f8.x - want / 4.0).abs() < 1e-5 && f8.y < 1e-12 && f8.z < 1e-12, "{f8}");
+        let want8 = (C_MISS * 1.6f64.powi(2) / 64.0 * evidence(8.0)) as f32;
+        assert!((f8.x - want8).abs() < 1e-5 * want8 && f8.y < 1e-12 && f8.z < 1e-12, "{f8} against {want8}");
+        // At the first pair, no evidence yet: the sliver's floor alone.
+        let f2 = edge_floor(&[r(0.1); 2], r(0.0), &[nb(1.7, 0.0)]);
+        assert!((f2.x as f64 - C_MISS * 1.6f64.powi(2) / 4.0).abs() < 1e-5, "{f2}");
         // The positions straddle the edge: their range explains the neighbour.
         let straddle = [r(0.1), r(1.7), r(0.1), r(1.6)];
         assert_eq!(edge_floor(&straddle, r(0.0), &[nb(1.7, 0.0), nb(0.1, 0.0)]), Rgb::ZERO);
