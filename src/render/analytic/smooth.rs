@@ -310,27 +310,14 @@ rotate = {{ axis = [0, 1, 0], angle = 90 }}
         let mut s = scene(big, "0.8", SUN, "");
         s.objects[0].casts_shadows = false;
         assert!(smooth(&s));
-        // Finely faceted (flat, 2 × 12 × 24 triangles): sampled.
+        // Finely faceted (flat, 2 × 11 × 24 triangles): sampled.
         let dir2 = tempfile::tempdir().unwrap();
         let fine = dir2.path().join("fine.obj");
-        let (rings, sectors) = (12u32, 24u32);
-        let mut text = String::from("v 0 -0.5 0\n");
-        for r in 1..rings {
-            let th = std::f64::consts::PI * r as f64 / rings as f64;
-            for k in 0..sectors {
-                let ph = std::f64::consts::TAU * k as f64 / sectors as f64;
-                text += &format!("v {} {} {}\n", 0.5 * th.sin() * ph.cos(), -0.5 * th.cos(), 0.5 * th.sin() * ph.sin());
-            }
-        }
-        text += "v 0 0.5 0\n";
-        let at = |r: u32, k: u32| 2 + (r - 1) * sectors + k % sectors;
-        let top = 2 + (rings - 1) * sectors;
-        for k in 0..sectors {
-            text += &format!("f 1 {} {}\n", at(1, k), at(1, k + 1));
-            for r in 1..rings - 1 {
-                text += &format!("f {} {} {}\nf {} {} {}\n", at(r, k), at(r + 1, k + 1), at(r, k + 1), at(r, k), at(r + 1, k), at(r + 1, k + 1));
-            }
-            text += &format!("f {} {} {}\n", at(rings - 1, k), top, at(rings - 1, k + 1));
+        // The scene's own UV sphere, written without its normals.
+        let ball = crate::scene::shapes::sphere(0.5, 12, 24);
+        let mut text: String = ball.positions.iter().map(|p| format!("v {} {} {}\n", p.x, p.y, p.z)).collect();
+        for t in &ball.triangles {
+            text += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
         }
         std::fs::write(&fine, text).unwrap();
         let s = scene(&format!("{{ mesh = {:?} }}", fine.to_string_lossy()), "0.8", SUN, "");

@@ -462,7 +462,7 @@ const PLANE_POSITIONS: usize = 8;
 /// `points`, temporal noise included), per channel; `None` for fewer than two.
 ///
 /// From [`PLANE_POSITIONS`] positions on, the plane `a + b x + c y` through the
-/// values is fitted by least squares ([`plane_fit`]) and `V_space = Σ r² / (m (m −
+/// values is fitted by least squares ([`Plane`]) and `V_space = Σ r² / (m (m −
 /// 3)) + (b² Sxx + c² Syy) / m⁴`: the variance of the mean of `m` independent
 /// values of the residuals' spread (an edge, a highlight, temporal noise stay in
 /// the residuals; stratification only lowers their error; from
@@ -486,8 +486,9 @@ const PLANE_POSITIONS: usize = 8;
 pub(crate) fn spatial_variance(points: &[(f64, f64)], values: &[Rgb], gradient: Option<([f64; 3], [f64; 3])>) -> Option<Rgb> {
     let m = values.len() as f32;
     if values.len() >= PLANE_POSITIONS {
-        if let Some((r, plane)) = plane_fit(points, values) {
-            let blocks = fit_plane(points, values).and_then(|f| block_variance(&f.residuals(points, values)));
+        if let Some(f) = fit_plane(points, values) {
+            let (r, plane) = f.terms(points, values);
+            let blocks = block_variance(&f.residuals(points, values));
             return Some(blocks.unwrap_or(r / (m * (m - 3.0))) + plane);
         }
     }
@@ -539,23 +540,13 @@ fn block_variance(values: &[Rgb]) -> Option<Rgb> {
 /// extent squared; `Sxx/m` is the points' extent squared over 12). `None` for
 /// fewer than four points or points that do not determine a plane (all on one
 /// line).
+/// ([`spatial_variance`] takes the same pair from its one [`Plane`].)
+#[cfg(test)]
 pub(crate) fn plane_fit(points: &[(f64, f64)], values: &[Rgb]) -> Option<(Rgb, Rgb)> {
     if points.len().min(values.len()) < 4 {
         return None;
     }
-    let f = fit_plane(points, values)?;
-    let (mut out, mut plane) = ([0f32; 3], [0f32; 3]);
-    for (c, (o, pv)) in out.iter_mut().zip(&mut plane).enumerate() {
-        let (b, g) = (f.b[c], f.c[c]);
-        let sum: f64 = points
-            .iter()
-            .zip(values)
-            .map(|(&(x, y), v)| (v[c] as f64 - f.mean[c] - b * (x - f.cx) - g * (y - f.cy)).powi(2))
-            .sum();
-        *o = sum as f32;
-        *pv = stratified_plane_variance(points, b, g) as f32;
-    }
-    Some((Rgb::from_array(out), Rgb::from_array(plane)))
+    fit_plane(points, values).map(|f| f.terms(points, values))
 }
 
 /// The least-squares plane `mean + b (x − cx) + c (y − cy)` through `values` at
@@ -563,12 +554,34 @@ pub(crate) fn plane_fit(points: &[(f64, f64)], values: &[Rgb]) -> Option<(Rgb, R
 struct Plane {
     cx: f64,
     cy: f64,
+    /// The points' `Σ (x − cx)²`, `Σ (y − cy)²`, and their count.
+    sxx: f64,
+    syy: f64,
+    m: usize,
     mean: [f64; 3],
     b: [f64; 3],
     c: [f64; 3],
 }
 
 impl Plane {
+    /// For the points and values it was fitted to: the sum of
+    /// squared residuals and the stratified mean's variance on the plane.
+    fn terms(&self, points: &[(f64, f64)], values: &[Rgb]) -> (Rgb, Rgb) {
+        let (mut out, mut plane) = ([0f32; 3], [0f32; 3]);
+        let m4 = (self.m as f64).powi(4);
+        for (c, (o, pv)) in out.iter_mut().zip(&mut plane).enumerate() {
+            let (b, g) = (self.b[c], self.c[c]);
+            let sum: f64 = points
+                .iter()
+                .zip(values)
+                .map(|(&(x, y), v)| (v[c] as f64 - self.mean[c] - b * (x - self.cx) - g * (y - self.cy)).powi(2))
+                .sum();
+            *o = sum as f32;
+            *pv = ((b * b * self.sxx + g * g * self.syy) / m4) as f32;
+        }
+        (Rgb::from_array(out), Rgb::from_array(plane))
+    }
+
     /// What is left of `values` at `points` off the plane.
     fn residuals(&self, points: &[(f64, f64)], values: &[Rgb]) -> Vec<Rgb> {
         let off = |v: &Rgb, x: f64, y: f64, c: usize| (v[c] as f64 - self.mean[c] - self.b[c] * (x - self.cx) - self.c[c] * (y - self.cy)) as f32;
@@ -608,11 +621,11 @@ fn fit_plane(points: &[(f64, f64)], values: &[Rgb]) -> Option<Plane> {
         b[c] = (syy * sxv - sxy * syv) / det;
         g[c] = (sxx * syv - sxy * sxv) / det;
     }
-    Some(Plane { cx, cy, mean, b, c: g })
+    Some(Plane { cx, cy, sxx, syy, m, mean, b, c: g })
 }
 
 /// `(b² Sxx + c² Syy) / m⁴` over `points`: the variance of the stratified mean of
-/// the plane of slopes `b`, `c` over them (see [`plane_fit`]); 0 without points.
+/// the plane of slopes `b`, `c` over them (see [`Plane::terms`]); 0 without points.
 fn stratified_plane_variance(points: &[(f64, f64)], b: f64, c: f64) -> f64 {
     let m = points.len();
     if m == 0 {
