@@ -113,8 +113,9 @@ pub struct VisStats {
     pub ideal: u64,
     pub spans: u64,
     pub depth_solves: u64,
-    /// Seconds gathering cells' candidates (the broad phase; finding a cached
-    /// cell counts towards coverage, which saves a clock read per sample).
+    /// Seconds gathering cells' candidates (the broad phase), every gather
+    /// timed. This and the two below are CPU seconds summed over threads; the
+    /// two below are estimates (see [`TIMING_STRIDE`]).
     pub seconds_candidates: f64,
     pub seconds_coverage: f64,
     pub seconds_depth: f64,
@@ -153,6 +154,11 @@ struct DepthScratch {
 /// Edge of a candidate cell in film pixels: the samples of a cell share one
 /// broad-phase query and the candidates' prepared solver state.
 pub const CELL_PIXELS: f64 = 8.0;
+
+/// The visibility stages are timed on one solve in this many (their seconds in
+/// [`VisStats`] are that sample's times this many times over: an estimate, exact
+/// in expectation over a frame's millions of solves).
+const TIMING_STRIDE: u64 = 16;
 
 /// How many cells a [`Visibility`] keeps (least recently used goes first).
 const CELL_CACHE: usize = 8;
@@ -266,8 +272,13 @@ pub struct Visibility<'a> {
     /// Per object: only front faces can be visible (see [`front_faces_only`]).
     front_only: &'a [bool],
     grid: CellGrid,
-    cells: Vec<Cell>,
+    /// Boxed, so that taking one out for a sample moves a pointer, not the cell.
+    cells: Vec<Box<Cell>>,
+    /// What stands in for the cell taken out during a sample (allocated once).
+    spare: Option<Box<Cell>>,
     clock: u64,
+    /// Counts the solves: the stages are timed on every [`TIMING_STRIDE`]-th.
+    solves: u64,
     slab_ids: Vec<u32>,
     /// Per entry of the current cell: its span geometry for this sample.
     geo: Vec<Option<SpanGeometry>>,
@@ -314,7 +325,9 @@ impl<'a> Visibility<'a> {
             front_only,
             grid: CellGrid::new(scene, accel.slabs().window()),
             cells: Vec::new(),
+            spare: None,
             clock: 0,
+            solves: 0,
             slab_ids: Vec::new(),
             geo: Vec::new(),
             touched: Vec::new(),
@@ -347,13 +360,22 @@ impl<'a> Visibility<'a> {
         out.dir = d;
         stats.samples += 1;
 
-        let t_start = Instant::now();
+        // Each stage's seconds: read the clock on every TIMING_STRIDE-th solve only
+        // (three clock reads were ~5 % of a static scene's render) and count them
+        // that many times over.
+        let timed = self.solves % TIMING_STRIDE == 0;
+        self.solves += 1;
+        let clock = || timed.then(Instant::now);
+        let lap = |from: Option<Instant>, to: Option<Instant>| match (from, to) {
+            (Some(a), Some(b)) => (b - a).as_secs_f64() * TIMING_STRIDE as f64,
+            _ => 0.0,
+        };
         // The ray's point on the image plane z = -1 (exactly (x, y) for the
         // camera's rays, whose d.z = -1).
         let key = if d.z < 0.0 && d.is_finite() { self.grid.cell_of(d.x / -d.z, d.y / -d.z) } else { None };
-        let (ci, gathered) = self.cell(key);
-        let t_cov = if gathered { Instant::now() } else { t_start };
-        stats.seconds_candidates += (t_cov - t_start).as_secs_f64();
+        let (ci, gather_seconds) = self.cell(key);
+        stats.seconds_candidates += gather_seconds;
+        let t_cov = clock();
 
         self.candidates = 0;
         self.static_tests = 0;
@@ -362,7 +384,8 @@ impl<'a> Visibility<'a> {
         self.quick_rejects = 0;
         self.back_faces = 0;
         self.occluded = 0;
-        let mut cell = std::mem::replace(&mut self.cells[ci], Cell::empty());
+        let stand_in = self.spare.take().unwrap_or_else(|| Box::new(Cell::empty()));
+        let mut cell = std::mem::replace(&mut self.cells[ci], stand_in);
         self.coverage(d, &mut cell);
         if self.count_ideal {
             stats.ideal += self.covering(d, &cell);
@@ -374,37 +397,38 @@ impl<'a> Visibility<'a> {
         stats.quick_rejects += self.quick_rejects;
         stats.back_faces_skipped += self.back_faces;
         stats.occluded_skipped += self.occluded;
-        let t_depth = Instant::now();
-        stats.seconds_coverage += (t_depth - t_cov).as_secs_f64();
+        let t_depth = clock();
+        stats.seconds_coverage += lap(t_cov, t_depth);
 
         self.resolve_depth(out, stats);
-        self.cells[ci] = cell;
+        self.spare = Some(std::mem::replace(&mut self.cells[ci], cell));
         for &e in &self.touched {
             self.geo[e as usize] = None;
             self.poly_slot[e as usize] = u32::MAX;
         }
         self.touched.clear();
         stats.spans += out.spans.len() as u64;
-        stats.seconds_depth += t_depth.elapsed().as_secs_f64();
+        stats.seconds_depth += lap(t_depth, clock());
     }
 
     /// The cache slot of cell `key` (`None`: everything), gathered if not cached,
-    /// and whether it was.
+    /// and the seconds gathering it took (every gather is timed: they are rare).
     ///
     /// This and the three other stages of a sample ([`Self::gather`],
     /// [`Self::coverage`], [`Self::resolve_depth`]) stay out of line on purpose:
     /// a profile then attributes a sample's time to its stages, and each is
     /// called at most once per sample, so the call itself costs nothing measurable.
     #[inline(never)]
-    fn cell(&mut self, key: Option<(i64, i64)>) -> (usize, bool) {
+    fn cell(&mut self, key: Option<(i64, i64)>) -> (usize, f64) {
         self.clock += 1;
         let want = key.unwrap_or((i64::MIN, i64::MIN));
-        let mut gathered = false;
+        let mut seconds = 0.0;
         let ci = match self.cells.iter().position(|c| c.key == want) {
             Some(i) => i,
             None => {
-                gathered = true;
-                let cell = self.gather(key);
+                let t = Instant::now();
+                let cell = Box::new(self.gather(key));
+                seconds = t.elapsed().as_secs_f64();
                 if self.cells.len() < CELL_CACHE {
                     self.cells.push(cell);
                     self.cells.len() - 1
@@ -422,7 +446,7 @@ impl<'a> Visibility<'a> {
             self.poly_slot.resize(n, u32::MAX);
             self.meta.resize(n, Candidate { object: 0, triangle: 0, segment: 0 });
         }
-        (ci, gathered)
+        (ci, seconds)
     }
 
     /// The candidates of cell `key` from the accelerator's broad phase; `None`:
