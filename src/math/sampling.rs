@@ -147,6 +147,23 @@ impl PixelStream {
         to_unit_f64(self.sobol_u32(index, dim))
     }
 
+    /// Dimensions 0 and 1 of point `index` together (the pixel position),
+    /// `(self.sobol_f64(index, 0), self.sobol_f64(index, 1))` bit for bit: one index
+    /// shuffle, one pass over its set bits.
+    pub fn sobol2_f64(&self, index: u32) -> (f64, f64) {
+        let (v0, v1) = (&DIRECTIONS[0], &DIRECTIONS[1]);
+        let (mut x0, mut x1) = (0u32, 0u32);
+        let mut i = self.shuffled(index);
+        while i != 0 {
+            let k = i.trailing_zeros() as usize;
+            x0 ^= v0[k];
+            x1 ^= v1[k];
+            i &= i - 1;
+        }
+        let seed = |dim: u64| mix64(self.key ^ dim.wrapping_mul(0xa076_1d64_78bd_642f)) as u32;
+        (to_unit_f64(nested_uniform_scramble(x0, seed(0))), to_unit_f64(nested_uniform_scramble(x1, seed(1))))
+    }
+
     fn sobol_u32(&self, index: u32, dim: usize) -> u32 {
         let shuffled = self.shuffled(index);
         let dim_seed = mix64(self.key ^ (dim as u64).wrapping_mul(0xa076_1d64_78bd_642f)) as u32;
@@ -254,6 +271,17 @@ mod tests {
         }
         assert_eq!(sobol_u32(0, 3), 0);
         assert_eq!(sobol_u32(u32::MAX, 1), (0..32).fold(0, |x, b| x ^ DIRECTIONS[1][b]));
+    }
+
+    #[test]
+    fn the_position_pair_is_dimensions_0_and_1() {
+        for (k, seed) in [0u64, 7, u64::MAX].into_iter().enumerate() {
+            let s = PixelStream::new(seed, 3 + k as u32, 11, 5);
+            for index in (0..300).chain([u32::MAX - 1, u32::MAX]) {
+                let (u, v) = s.sobol2_f64(index);
+                assert_eq!((u.to_bits(), v.to_bits()), (s.sobol_f64(index, 0).to_bits(), s.sobol_f64(index, 1).to_bits()), "index {index}");
+            }
+        }
     }
 
     #[test]

@@ -616,7 +616,8 @@ fn block3(px: u32, py: u32) -> impl Iterator<Item = (u32, u32)> {
 /// narrower).
 pub fn visibility_position(seed: u64, filter: &Spatial, px: u32, py: u32, j: u32) -> (f64, f64) {
     let stream = PixelStream::new(seed, px, py, DOMAIN_VIS);
-    (filter.place(px, stream.sobol_f64(j, 0)), filter.place(py, stream.sobol_f64(j, 1)))
+    let (u, v) = stream.sobol2_f64(j);
+    (filter.place(px, u), filter.place(py, v))
 }
 
 impl RegionSampler for Analytic<'_> {

@@ -57,8 +57,8 @@ impl<'a> Stochastic<'a> {
     }
 
     fn sample(&self, stream: &PixelStream, px: u32, py: u32, i: u32) -> Sample {
-        let fx = self.filter.place(px, stream.sobol_f64(i, 0));
-        let fy = self.filter.place(py, stream.sobol_f64(i, 1));
+        let (u, v) = stream.sobol2_f64(i);
+        let (fx, fy) = (self.filter.place(px, u), self.filter.place(py, v));
         let t = match self.instant {
             Some(t) => t,
             None => self.temporal.inverse(stream.sobol_f64(i, 2)) as f32,
