@@ -662,8 +662,11 @@ impl<'a> Visibility<'a> {
                 MovingTriangle { start: verts.map(|v| v[0].as_dvec3()), end: verts.map(|v| v[1].as_dvec3()), ids: idx }
             };
             // Cheap conservative rejection on each slab's own time range, before
-            // any preparation or root solve.
-            if self.shortcuts && !cell.everything {
+            // any preparation or root solve. Not where the one slab met is the
+            // whole segment: there the solver's first step (each edge's sign bound
+            // over the segment, D's runs) is the same test, and stops as early.
+            let whole_segment = self.hit_slabs.len() == 1 && self.hit_slabs[0].3 == [0.0, 1.0];
+            if self.shortcuts && !cell.everything && !whole_segment {
                 if cell.quick_at[slot] == u32::MAX {
                     cell.quick_at[slot] = cell.quick.len() as u32;
                     cell.quick.push(QuickReject::new(&tri()));
