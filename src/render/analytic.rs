@@ -726,7 +726,10 @@ impl RegionSampler for Analytic<'_> {
             });
             return;
         }
-        // Shading of every visibility position (on r1).
+        // Shading of every visibility position (on r1). The per-object
+        // contributions are kept only for the adaptive decisions that read them
+        // (otherwise one scratch list: no allocation per position).
+        let mut scratch = Vec::new();
         for (px, py) in r1.pixels() {
             let Some(i) = at(px, py) else { continue };
             let stream = PixelStream::new(s.seed, px, py, DOMAIN_VIS);
@@ -737,9 +740,14 @@ impl RegionSampler for Analytic<'_> {
                 .iter()
                 .enumerate()
                 .map(|(j, v)| {
-                    let mut contrib = Vec::new();
-                    let sh = self.shade_list(&v.list, ShadeAt::Own, TimeJitter::new(&stream, j as u32, m), &mut contrib);
-                    (sh, contrib)
+                    let jitter = TimeJitter::new(&stream, j as u32, m);
+                    if shading_adaptive {
+                        let mut contrib = Vec::new();
+                        let sh = self.shade_list(&v.list, ShadeAt::Own, jitter, &mut contrib);
+                        (sh, contrib)
+                    } else {
+                        (self.shade_list(&v.list, ShadeAt::Own, jitter, &mut scratch), Vec::new())
+                    }
                 })
                 .collect();
         }
