@@ -279,6 +279,8 @@ pub struct Visibility<'a> {
     clock: u64,
     /// Counts the solves: the stages are timed on every [`TIMING_STRIDE`]-th.
     solves: u64,
+    /// Scratch of [`Self::gather`]: (near depth, entry, slab) in scan order.
+    order: Vec<(f32, u32, u32)>,
     slab_ids: Vec<u32>,
     /// Per entry of the current cell: its span geometry for this sample.
     geo: Vec<Option<SpanGeometry>>,
@@ -328,6 +330,7 @@ impl<'a> Visibility<'a> {
             spare: None,
             clock: 0,
             solves: 0,
+            order: Vec::new(),
             slab_ids: Vec::new(),
             geo: Vec::new(),
             touched: Vec::new(),
@@ -427,16 +430,19 @@ impl<'a> Visibility<'a> {
             Some(i) => i,
             None => {
                 let t = Instant::now();
-                let cell = Box::new(self.gather(key));
-                seconds = t.elapsed().as_secs_f64();
-                if self.cells.len() < CELL_CACHE {
-                    self.cells.push(cell);
+                // The least recently used cell's vectors are refilled (their
+                // allocations kept: no fresh pages per gather).
+                let i = if self.cells.len() < CELL_CACHE {
+                    self.cells.push(Box::new(Cell::empty()));
                     self.cells.len() - 1
                 } else {
-                    let (i, _) = self.cells.iter().enumerate().min_by_key(|c| c.1.stamp).unwrap_or((0, &self.cells[0]));
-                    self.cells[i] = cell;
-                    i
-                }
+                    self.cells.iter().enumerate().min_by_key(|c| c.1.stamp).map_or(0, |c| c.0)
+                };
+                let mut cell = std::mem::replace(&mut self.cells[i], Box::new(Cell::empty()));
+                self.gather(key, &mut cell);
+                self.cells[i] = cell;
+                seconds = t.elapsed().as_secs_f64();
+                i
             }
         };
         self.cells[ci].stamp = self.clock;
@@ -452,8 +458,8 @@ impl<'a> Visibility<'a> {
     /// The candidates of cell `key` from the accelerator's broad phase; `None`:
     /// every (object, triangle, segment) of the scene.
     #[inline(never)]
-    fn gather(&mut self, key: Option<(i64, i64)>) -> Cell {
-        let mut cell = Cell::empty();
+    fn gather(&mut self, key: Option<(i64, i64)>, cell: &mut Cell) {
+        cell.clear();
         match key {
             Some(k) => {
                 cell.key = k;
@@ -484,7 +490,8 @@ impl<'a> Visibility<'a> {
                     });
                 }
                 // The scan order: slabs by near depth, ties by candidate order.
-                let mut order: Vec<(f32, u32, u32)> = Vec::with_capacity(cell.boxes.len());
+                let order = &mut self.order;
+                order.clear();
                 for (ei, e) in cell.entries.iter().enumerate() {
                     for s in e.first..e.first + e.count {
                         order.push((cell.depth[s as usize][0], ei as u32, s));
@@ -493,7 +500,7 @@ impl<'a> Visibility<'a> {
                 if self.shortcuts {
                     order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
                 }
-                for &(near, ei, s) in &order {
+                for &(near, ei, s) in order.iter() {
                     let b = cell.boxes[s as usize];
                     cell.x0.push(b[0]);
                     cell.y0.push(b[1]);
@@ -516,11 +523,11 @@ impl<'a> Visibility<'a> {
                 }
             }
         }
-        cell.seen = vec![u32::MAX; cell.entries.len()];
-        cell.prepared_at = vec![u32::MAX; cell.entries.len()];
-        cell.quick_at = vec![u32::MAX; cell.entries.len()];
-        cell.met = vec![false; cell.entries.len()];
-        cell
+        let n = cell.entries.len();
+        cell.seen.resize(n, u32::MAX);
+        cell.prepared_at.resize(n, u32::MAX);
+        cell.quick_at.resize(n, u32::MAX);
+        cell.met.resize(n, false);
     }
 
     /// Exact coverage of every candidate of `cell` the ray's point lies in; fills
@@ -1012,6 +1019,28 @@ impl Cell {
             self.prepared.push(PreparedTriangle::new(&tri()));
         }
         self.prepared_at[slot] as usize
+    }
+
+    /// Empty again, every vector's allocation kept.
+    fn clear(&mut self) {
+        self.key = (i64::MAX, i64::MAX);
+        self.stamp = 0;
+        self.boxes.clear();
+        self.entries.clear();
+        self.depth.clear();
+        self.times.clear();
+        self.urange.clear();
+        for v in [&mut self.x0, &mut self.y0, &mut self.x1, &mut self.y1, &mut self.near] {
+            v.clear();
+        }
+        self.entry.clear();
+        self.seen.clear();
+        self.prepared_at.clear();
+        self.prepared.clear();
+        self.quick_at.clear();
+        self.quick.clear();
+        self.met.clear();
+        self.everything = false;
     }
 
     fn empty() -> Cell {
