@@ -63,6 +63,35 @@ const fn direction_numbers() -> [[u32; 32]; SOBOL_DIMS] {
 
 static DIRECTIONS: [[u32; 32]; SOBOL_DIMS] = direction_numbers();
 
+/// Dimension 1 of the Sobol sequence byte by byte: entry `[b][v]` is the XOR of
+/// the direction numbers of the set bits of `v << 8b` (the pixel positions'
+/// second coordinate in four lookups; the first, van der Corput, is the index's
+/// bit reversal).
+static DIM1_BYTES: [[u32; 256]; 4] = dim1_bytes();
+
+const fn dim1_bytes() -> [[u32; 256]; 4] {
+    let v = direction_numbers()[1];
+    let mut t = [[0u32; 256]; 4];
+    let mut b = 0;
+    while b < 4 {
+        let mut x = 0;
+        while x < 256 {
+            let mut acc = 0u32;
+            let mut k = 0;
+            while k < 8 {
+                if (x >> k) & 1 == 1 {
+                    acc ^= v[8 * b + k];
+                }
+                k += 1;
+            }
+            t[b][x] = acc;
+            x += 1;
+        }
+        b += 1;
+    }
+    t
+}
+
 /// The unscrambled Sobol point `index` in dimension `dim` as a 32-bit fraction.
 pub fn sobol_u32(index: u32, dim: usize) -> u32 {
     let v = &DIRECTIONS[dim % SOBOL_DIMS];
@@ -151,15 +180,10 @@ impl PixelStream {
     /// `(self.sobol_f64(index, 0), self.sobol_f64(index, 1))` bit for bit: one index
     /// shuffle, one pass over its set bits.
     pub fn sobol2_f64(&self, index: u32) -> (f64, f64) {
-        let (v0, v1) = (&DIRECTIONS[0], &DIRECTIONS[1]);
-        let (mut x0, mut x1) = (0u32, 0u32);
-        let mut i = self.shuffled(index);
-        while i != 0 {
-            let k = i.trailing_zeros() as usize;
-            x0 ^= v0[k];
-            x1 ^= v1[k];
-            i &= i - 1;
-        }
+        let i = self.shuffled(index);
+        let x0 = i.reverse_bits();
+        let t = &DIM1_BYTES;
+        let x1 = t[0][(i & 0xff) as usize] ^ t[1][(i >> 8 & 0xff) as usize] ^ t[2][(i >> 16 & 0xff) as usize] ^ t[3][(i >> 24) as usize];
         let seed = |dim: u64| mix64(self.key ^ dim.wrapping_mul(0xa076_1d64_78bd_642f)) as u32;
         (to_unit_f64(nested_uniform_scramble(x0, seed(0))), to_unit_f64(nested_uniform_scramble(x1, seed(1))))
     }
@@ -275,6 +299,10 @@ mod tests {
 
     #[test]
     fn the_position_pair_is_dimensions_0_and_1() {
+        for k in 0..1000u64 {
+            let index = (mix64(k) >> 3) as u32;
+            assert_eq!(sobol_u32(index, 0), index.reverse_bits(), "dimension 0 is van der Corput");
+        }
         for (k, seed) in [0u64, 7, u64::MAX].into_iter().enumerate() {
             let s = PixelStream::new(seed, 3 + k as u32, 11, 5);
             for index in (0..300).chain([u32::MAX - 1, u32::MAX]) {
