@@ -990,9 +990,12 @@ fn scan64(x0: &[f32], y0: &[f32], x1: &[f32], y1: &[f32], qx0: f32, qx1: f32, qy
     for j in 0..n {
         flags[j] = ((x0[j] <= qx1) & (qx0 <= x1[j]) & (y0[j] <= qy1) & (qy0 <= y1[j])) as u8;
     }
+    // Eight 0/1 bytes at a time into eight bits (bit j of a byte group's result is
+    // its byte j: the multiply moves byte j's bit to bit 56 + j without carries).
     let mut mask = 0u64;
-    for (j, &f) in flags.iter().enumerate().take(n) {
-        mask |= (f as u64) << j;
+    for (k, group) in flags.chunks_exact(8).enumerate() {
+        let w = u64::from_le_bytes([group[0], group[1], group[2], group[3], group[4], group[5], group[6], group[7]]);
+        mask |= (w.wrapping_mul(0x0102_0408_1020_4080) >> 56) << (8 * k);
     }
     mask
 }
@@ -1277,7 +1280,7 @@ fn push_span(
 
 #[cfg(test)]
 mod tests {
-    use super::{add_interval, Occluders};
+    use super::{add_interval, scan64, Occluders};
     use proptest::prelude::*;
 
     /// The bound as a step function, rebuilt in full on every update: the
@@ -1336,6 +1339,25 @@ mod tests {
                         prop_assert_eq!(occ.below(c, d, near), want < near);
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn scan64_sets_bit_j_for_box_j_containing_the_point() {
+        let mut r = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            r = crate::math::sampling::mix64(r);
+            (r >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for n in [0usize, 1, 7, 8, 9, 63, 64] {
+            for _ in 0..200 {
+                let boxes: Vec<[f32; 4]> = (0..n).map(|_| [next() * 0.6, next() * 0.6, 0.4 + next() * 0.6, 0.4 + next() * 0.6]).collect();
+                let (qx, qy) = (next(), next());
+                let col = |k: usize| boxes.iter().map(|b| b[k]).collect::<Vec<f32>>();
+                let mask = scan64(&col(0), &col(1), &col(2), &col(3), qx, qx, qy, qy);
+                let naive = boxes.iter().enumerate().filter(|(_, b)| b[0] <= qx && qx <= b[2] && b[1] <= qy && qy <= b[3]).fold(0u64, |m, (j, _)| m | 1 << j);
+                assert_eq!(mask, naive, "{n} boxes");
             }
         }
     }
