@@ -167,6 +167,29 @@ fn output_is_identical_for_any_thread_count() {
     }
 }
 
+/// `staa bench --suites shortcuts` runs end to end on a paper scene, its own check
+/// that the shortcuts leave the image as it is included (compared in target-error
+/// mode, door_swing's images at 96² differed by 2e-3 and the suite failed), and
+/// writes the rows of the scene where nothing moves.
+#[test]
+fn bench_shortcuts_suite_runs_on_the_default_scenes() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(staa()
+        .current_dir(root())
+        .args(["bench", "scenes/door_swing.toml", "--quick", "--suites", "shortcuts", "--res", "96x96", "--repeats", "1", "--threads", "2"])
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--cache")
+        .arg(dir.path().join("cache")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench/rows.json")).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    for label in ["shortcuts on", "shortcuts off", "all AOVs"] {
+        assert!(rows.iter().any(|r| r["scene"] == "door_swing" && r["label"] == label), "{label}: {rows:?}");
+    }
+    assert!(rows.iter().any(|r| r["scene"] == "static_sphere"), "{rows:?}");
+}
+
 /// `staa bench --suites heavy` (quick: small versions of the heavy scenes) runs
 /// end to end, and its candidate-efficiency rows are consistent: the ideal count
 /// is at most the candidates (every covering entry is a candidate) and positive

@@ -488,11 +488,14 @@ fn accel_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchO
 /// The exact shortcuts measured: each scene rendered analytic with them on and
 /// off (the images must agree: coverage `A` bit for bit, colour to 1e-5, the
 /// rounding of the static and moving solver paths), and with every AOV against
-/// none. Rows `"shortcuts on"`, `"shortcuts off"`, `"all AOVs"`.
+/// none. Rows `"shortcuts on"`, `"shortcuts off"`, `"all AOVs"`. At the fixed
+/// default counts (`render.target_error = 0`): in target-error mode that rounding
+/// moves the estimate across the target here and there, and with it where a pixel
+/// stops, so the images could not be compared.
 fn shortcuts_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchOptions) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     let sources = with_moving_sphere(sources);
-    let analytic = [("render.method", "\"analytic\"")];
+    let analytic = [("render.method", "\"analytic\""), ("render.target_error", "0")];
     for src in &sources {
         let on = cfg("shortcuts on", &analytic);
         let off = Config { label: "shortcuts off".into(), shortcuts: false, ..on.clone() };
