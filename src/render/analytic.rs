@@ -720,7 +720,8 @@ impl RegionSampler for Analytic<'_> {
                 nonbg_visibility_samples: stats.1,
                 nonbg_shading_samples: stats.2,
                 target_variance_sum: stats.3,
-                seconds_shading: t_shade.elapsed().as_secs_f64() - (vis_seconds(&vstats) - vis_before),
+                // (The visibility seconds are estimates: never below zero.)
+                seconds_shading: (t_shade.elapsed().as_secs_f64() - (vis_seconds(&vstats) - vis_before)).max(0.0),
                 seconds_aov: stats.4,
                 ..self.visibility_counters(&vstats)
             });

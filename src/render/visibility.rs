@@ -156,8 +156,8 @@ struct DepthScratch {
 pub const CELL_PIXELS: f64 = 8.0;
 
 /// The visibility stages are timed on one solve in this many (their seconds in
-/// [`VisStats`] are that sample's times this many times over: an estimate, exact
-/// in expectation over a frame's millions of solves).
+/// [`VisStats`] are that solve's times this many times over: an estimate, close
+/// over the many thousands of solves of a tile).
 const TIMING_STRIDE: u64 = 16;
 
 /// How many cells a [`Visibility`] keeps (least recently used goes first).
