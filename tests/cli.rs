@@ -167,6 +167,15 @@ fn output_is_identical_for_any_thread_count() {
     }
 }
 
+/// `staa bench ARGS` writing into `dir` (its reference cache there too): the rows of
+/// `bench/rows.json`, after asserting that it succeeded.
+fn bench_rows(dir: &tempfile::TempDir, args: &[&str]) -> Vec<serde_json::Value> {
+    let o = run(staa().current_dir(root()).arg("bench").args(args).arg("--out").arg(dir.path()).arg("--cache").arg(dir.path().join("cache")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench/rows.json")).unwrap()).unwrap();
+    rows.as_array().unwrap().clone()
+}
+
 /// `staa bench --suites shortcuts` runs end to end on a paper scene, its own check
 /// that the shortcuts leave the image as it is included (compared in target-error
 /// mode, door_swing's images at 96² differed by 2e-3 and the suite failed), and
@@ -174,16 +183,7 @@ fn output_is_identical_for_any_thread_count() {
 #[test]
 fn bench_shortcuts_suite_runs_on_the_default_scenes() {
     let dir = tempfile::tempdir().unwrap();
-    let o = run(staa()
-        .current_dir(root())
-        .args(["bench", "scenes/door_swing.toml", "--quick", "--suites", "shortcuts", "--res", "96x96", "--repeats", "1", "--threads", "2"])
-        .arg("--out")
-        .arg(dir.path())
-        .arg("--cache")
-        .arg(dir.path().join("cache")));
-    assert!(o.status.success(), "{}", stderr(&o));
-    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench/rows.json")).unwrap()).unwrap();
-    let rows = rows.as_array().unwrap();
+    let rows = bench_rows(&dir, &["scenes/door_swing.toml", "--quick", "--suites", "shortcuts", "--res", "96x96", "--repeats", "1", "--threads", "2"]);
     for label in ["shortcuts on", "shortcuts off", "all AOVs"] {
         assert!(rows.iter().any(|r| r["scene"] == "door_swing" && r["label"] == label), "{label}: {rows:?}");
     }
@@ -197,16 +197,7 @@ fn bench_shortcuts_suite_runs_on_the_default_scenes() {
 #[test]
 fn bench_heavy_suite_reports_candidate_efficiency() {
     let dir = tempfile::tempdir().unwrap();
-    let o = run(staa()
-        .current_dir(root())
-        .args(["bench", "scenes/checker_fall.toml", "--quick", "--suites", "heavy", "--res", "24x16", "--reference-spp", "4", "--repeats", "1", "--threads", "2"])
-        .arg("--out")
-        .arg(dir.path())
-        .arg("--cache")
-        .arg(dir.path().join("cache")));
-    assert!(o.status.success(), "{}", stderr(&o));
-    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench/rows.json")).unwrap()).unwrap();
-    let rows = rows.as_array().unwrap();
+    let rows = bench_rows(&dir, &["scenes/checker_fall.toml", "--quick", "--suites", "heavy", "--res", "24x16", "--reference-spp", "4", "--repeats", "1", "--threads", "2"]);
     let eff: Vec<_> = rows.iter().filter(|r| r["suite"] == "efficiency").collect();
     let scenes: Vec<&str> = eff.iter().map(|r| r["scene"].as_str().unwrap()).collect();
     assert_eq!(scenes, ["checker_fall", "moving_sphere_4k", "rotating_knot_2k"]);

@@ -273,6 +273,7 @@ pub struct Visibility<'a> {
     front_only: &'a [bool],
     grid: CellGrid,
     /// Boxed, so that taking one out for a sample moves a pointer, not the cell.
+    #[allow(clippy::vec_box)]
     cells: Vec<Box<Cell>>,
     /// What stands in for the cell taken out during a sample (allocated once).
     spare: Option<Box<Cell>>,
