@@ -386,7 +386,7 @@ impl Analytic<'_> {
                 }
             }
             let constant = self.constant_shading[object as usize];
-            let n = if constant { 1 } else { self.temporal_count(object, tau).max(MIN_STRATA) };
+            let n = self.initial_strata(object, tau, constant);
             let samples = (0..n)
                 .map(|k| {
                     let p = (k as f64 + jitter.at(object, k)) / n as f64 * tau;
@@ -402,9 +402,19 @@ impl Analytic<'_> {
         Position { x: v.x, y: v.y, list: v.list, strata, alpha, depth, id, motion }
     }
 
+    /// How many temporal strata a new position gives an object visible for `tau`
+    /// (one where its shading is `constant`).
+    fn initial_strata(&self, object: u32, tau: f64, constant: bool) -> u32 {
+        if constant {
+            1
+        } else {
+            self.temporal_count(object, tau).max(MIN_STRATA)
+        }
+    }
+
     /// The evaluations position `p` would take with the initial temporal strata.
     fn initial_cost(&self, p: &Position) -> u64 {
-        let strata = |st: &Strata| if st.constant { 1 } else { self.temporal_count(st.object, st.tau).max(MIN_STRATA) as u64 };
+        let strata = |st: &Strata| self.initial_strata(st.object, st.tau, st.constant) as u64;
         p.strata.iter().map(|st| st.evaluations.map_or_else(|| strata(st), u64::from)).sum()
     }
 
@@ -568,7 +578,6 @@ impl Plane {
     /// squared residuals and the stratified mean's variance on the plane.
     fn terms(&self, points: &[(f64, f64)], values: &[Rgb]) -> (Rgb, Rgb) {
         let (mut out, mut plane) = ([0f32; 3], [0f32; 3]);
-        let m4 = (self.m as f64).powi(4);
         for (c, (o, pv)) in out.iter_mut().zip(&mut plane).enumerate() {
             let (b, g) = (self.b[c], self.c[c]);
             let sum: f64 = points
@@ -577,7 +586,7 @@ impl Plane {
                 .map(|(&(x, y), v)| (v[c] as f64 - self.mean[c] - b * (x - self.cx) - g * (y - self.cy)).powi(2))
                 .sum();
             *o = sum as f32;
-            *pv = ((b * b * self.sxx + g * g * self.syy) / m4) as f32;
+            *pv = plane_variance(b, g, self.sxx, self.syy, self.m) as f32;
         }
         (Rgb::from_array(out), Rgb::from_array(plane))
     }
@@ -596,15 +605,7 @@ fn fit_plane(points: &[(f64, f64)], values: &[Rgb]) -> Option<Plane> {
         return None;
     }
     let (points, values) = (&points[..m], &values[..m]);
-    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-    let (cx, cy) = (sx / m as f64, sy / m as f64);
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for &(x, y) in points {
-        let (dx, dy) = (x - cx, y - cy);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
+    let (cx, cy, sxx, sxy, syy) = moments(points);
     let det = sxx * syy - sxy * sxy;
     if !(det > 1e-9 * sxx * syy) {
         return None;
@@ -627,14 +628,32 @@ fn fit_plane(points: &[(f64, f64)], values: &[Rgb]) -> Option<Plane> {
 /// `(b² Sxx + c² Syy) / m⁴` over `points`: the variance of the stratified mean of
 /// the plane of slopes `b`, `c` over them (see [`Plane::terms`]); 0 without points.
 fn stratified_plane_variance(points: &[(f64, f64)], b: f64, c: f64) -> f64 {
-    let m = points.len();
-    if m == 0 {
+    if points.is_empty() {
         return 0.0;
     }
-    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-    let (cx, cy) = (sx / m as f64, sy / m as f64);
-    let (sxx, syy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + (p.0 - cx).powi(2), a.1 + (p.1 - cy).powi(2)));
+    let (_, _, sxx, _, syy) = moments(points);
+    plane_variance(b, c, sxx, syy, points.len())
+}
+
+/// `(b² Sxx + c² Syy) / m⁴` from the centred moments of `m` points.
+fn plane_variance(b: f64, c: f64, sxx: f64, syy: f64, m: usize) -> f64 {
     (b * b * sxx + c * c * syy) / (m as f64).powi(4)
+}
+
+/// The centroid `(cx, cy)` of `points` (not empty) and their centred moments
+/// `Σ (x − cx)²`, `Σ (x − cx)(y − cy)`, `Σ (y − cy)²`.
+fn moments(points: &[(f64, f64)]) -> (f64, f64, f64, f64, f64) {
+    let m = points.len() as f64;
+    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (cx, cy) = (sx / m, sy / m);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for &(x, y) in points {
+        let (dx, dy) = (x - cx, y - cy);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    (cx, cy, sxx, sxy, syy)
 }
 
 /// The missed-edge floor of a pixel whose positions have `values` and whose
