@@ -172,8 +172,7 @@ fn output_is_identical_for_any_thread_count() {
 fn bench_rows(dir: &tempfile::TempDir, args: &[&str]) -> Vec<serde_json::Value> {
     let o = run(staa().current_dir(root()).arg("bench").args(args).arg("--out").arg(dir.path()).arg("--cache").arg(dir.path().join("cache")));
     assert!(o.status.success(), "{}", stderr(&o));
-    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench/rows.json")).unwrap()).unwrap();
-    rows.as_array().unwrap().clone()
+    serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench/rows.json")).unwrap()).unwrap()
 }
 
 /// `staa bench --suites shortcuts` runs end to end on a paper scene, its own check

@@ -178,20 +178,23 @@ impl PixelStream {
 
     /// Dimensions 0 and 1 of point `index` together (the pixel position),
     /// `(self.sobol_f64(index, 0), self.sobol_f64(index, 1))` bit for bit: one index
-    /// shuffle, one pass over its set bits.
+    /// shuffle, dimension 0 as its bit reversal, dimension 1 from [`DIM1_BYTES`].
     pub fn sobol2_f64(&self, index: u32) -> (f64, f64) {
         let i = self.shuffled(index);
         let x0 = i.reverse_bits();
         let t = &DIM1_BYTES;
         let x1 = t[0][(i & 0xff) as usize] ^ t[1][(i >> 8 & 0xff) as usize] ^ t[2][(i >> 16 & 0xff) as usize] ^ t[3][(i >> 24) as usize];
-        let seed = |dim: u64| mix64(self.key ^ dim.wrapping_mul(0xa076_1d64_78bd_642f)) as u32;
-        (to_unit_f64(nested_uniform_scramble(x0, seed(0))), to_unit_f64(nested_uniform_scramble(x1, seed(1))))
+        (to_unit_f64(nested_uniform_scramble(x0, self.dim_seed(0))), to_unit_f64(nested_uniform_scramble(x1, self.dim_seed(1))))
     }
 
     fn sobol_u32(&self, index: u32, dim: usize) -> u32 {
-        let shuffled = self.shuffled(index);
-        let dim_seed = mix64(self.key ^ (dim as u64).wrapping_mul(0xa076_1d64_78bd_642f)) as u32;
-        nested_uniform_scramble(sobol_u32(shuffled, dim), dim_seed)
+        nested_uniform_scramble(sobol_u32(self.shuffled(index), dim), self.dim_seed(dim))
+    }
+
+    /// The Owen scramble's seed of dimension `dim` of this stream.
+    #[inline]
+    fn dim_seed(&self, dim: usize) -> u32 {
+        mix64(self.key ^ (dim as u64).wrapping_mul(0xa076_1d64_78bd_642f)) as u32
     }
 
     /// The stream's index shuffle (Burley 2020: a nested uniform scramble of the

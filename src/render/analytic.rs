@@ -741,14 +741,10 @@ impl RegionSampler for Analytic<'_> {
                 .iter()
                 .enumerate()
                 .map(|(j, v)| {
-                    let jitter = TimeJitter::new(&stream, j as u32, m);
-                    if shading_adaptive {
-                        let mut contrib = Vec::new();
-                        let sh = self.shade_list(&v.list, ShadeAt::Own, jitter, &mut contrib);
-                        (sh, contrib)
-                    } else {
-                        (self.shade_list(&v.list, ShadeAt::Own, jitter, &mut scratch), Vec::new())
-                    }
+                    let mut contrib = Vec::new();
+                    let into = if shading_adaptive { &mut contrib } else { &mut scratch };
+                    let sh = self.shade_list(&v.list, ShadeAt::Own, TimeJitter::new(&stream, j as u32, m), into);
+                    (sh, contrib)
                 })
                 .collect();
         }
