@@ -420,8 +420,8 @@ impl PreparedTriangle {
     }
 
     /// Sign description of `D` on `[0, 1]`.
-    pub fn d_runs(&self) -> SignRuns {
-        self.d_runs
+    pub fn d_runs(&self) -> &SignRuns {
+        &self.d_runs
     }
 
     /// Canonical (unoriented) edge polynomials for direction `dir`.

@@ -222,10 +222,16 @@ impl MotionMesh {
         if self.triangles.is_empty() {
             return false;
         }
-        // Weld: vertices with bit-identical positions at every key.
-        let key_of = |v: usize| -> Vec<u32> { self.keys.iter().flat_map(|k| k[v].to_array().map(f32::to_bits)).collect() };
+        // Weld: vertices with bit-identical positions at every key (each vertex's
+        // bits at every key, one row of a flat table).
+        let stride = 3 * self.keys.len();
+        let mut bits = Vec::with_capacity(n * stride);
+        for v in 0..n {
+            bits.extend(self.keys.iter().flat_map(|k| k[v].to_array().map(f32::to_bits)));
+        }
+        let key_of = |v: usize| &bits[v * stride..(v + 1) * stride];
         let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by_cached_key(|&v| (key_of(v), v));
+        order.sort_unstable_by(|&a, &b| key_of(a).cmp(key_of(b)).then(a.cmp(&b)));
         let mut weld = vec![0u32; n];
         let mut i = 0;
         while i < n {

@@ -702,7 +702,7 @@ impl<'a> Visibility<'a> {
             self.intervals.clear();
             let edges = prep.covered_with_edges(d, &mut self.intervals);
             if front_only && d_runs.single_sign().is_none() {
-                clip_to_negative(&mut self.intervals, &d_runs);
+                clip_to_negative(&mut self.intervals, d_runs);
             }
             if self.intervals.is_empty() {
                 self.empty_solves += 1;
