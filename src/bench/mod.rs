@@ -84,6 +84,9 @@ pub struct Row {
     pub rmse: Option<f64>,
     pub rmse_raw: Option<f64>,
     pub psnr: Option<f64>,
+    /// [`Self::rmse`] of the values clamped to `[0, 1]`, as a viewer shows them
+    /// (image and reference), the reference's noise removed.
+    pub rmse_clamped: Option<f64>,
     pub visibility_per_nonbg_pixel: Option<f64>,
     pub shading_per_nonbg_pixel: Option<f64>,
     pub candidates_per_visibility_sample: Option<f64>,
@@ -229,10 +232,20 @@ fn mse(a: &[f32], b: &[f32]) -> f64 {
     a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>() / a.len() as f64
 }
 
-/// The averaged reference and its own mean squared noise.
+/// Values as a viewer shows them: clamped to `[0, 1]` (a few fireflies of a
+/// specular highlight then cannot dominate an image's RMSE).
+fn clamped(v: &[f32]) -> Vec<f32> {
+    v.iter().map(|x| x.clamp(0.0, 1.0)).collect()
+}
+
+/// The averaged reference and its own mean squared noise, as rendered and
+/// clamped to `[0, 1]` ([`clamped`]: the average of the two halves, clamped; the
+/// noise from the two clamped halves).
 struct Reference {
     rgb: Vec<f32>,
     noise_mse: f64,
+    rgb_clamped: Vec<f32>,
+    noise_mse_clamped: f64,
 }
 
 fn reference(src: &SceneSource, base: &[(String, String)], opts: &BenchOptions) -> Result<Reference> {
@@ -273,7 +286,8 @@ fn reference(src: &SceneSource, base: &[(String, String)], opts: &BenchOptions) 
     let rgb: Vec<f32> = halves[0].iter().zip(&halves[1]).map(|(a, b)| 0.5 * (a + b)).collect();
     // mse(r1, r2) = 2 σ_half²; the mean of the two has σ² = σ_half² / 2.
     let noise_mse = mse(&halves[0], &halves[1]) / 4.0;
-    Ok(Reference { rgb, noise_mse })
+    let noise_mse_clamped = mse(&clamped(&halves[0]), &clamped(&halves[1])) / 4.0;
+    Ok(Reference { rgb_clamped: clamped(&rgb), rgb, noise_mse, noise_mse_clamped })
 }
 
 fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Reference>, x: Option<f64>) -> Row {
@@ -282,13 +296,16 @@ fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Refer
     let per = |num: fn(&AnalyticCounters) -> u64, den: fn(&AnalyticCounters) -> u64| {
         c.and_then(|c| (den(c) > 0).then(|| num(c) as f64 / den(c) as f64))
     };
-    let (rmse, rmse_raw, psnr) = match r {
+    let (rmse, rmse_raw, psnr, rmse_clamped) = match r {
         Some(r) => {
-            let raw = mse(&rgb(&m.frame), &r.rgb);
+            let image = rgb(&m.frame);
+            let raw = mse(&image, &r.rgb);
             let corrected = (raw - r.noise_mse).max(0.0);
-            (Some(corrected.sqrt()), Some(raw.sqrt()), Some(if corrected > 0.0 { -10.0 * corrected.log10() } else { f64::INFINITY }))
+            let clamped = (mse(&clamped(&image), &r.rgb_clamped) - r.noise_mse_clamped).max(0.0);
+            let psnr = if corrected > 0.0 { -10.0 * corrected.log10() } else { f64::INFINITY };
+            (Some(corrected.sqrt()), Some(raw.sqrt()), Some(psnr), Some(clamped.sqrt()))
         }
-        None => (None, None, None),
+        None => (None, None, None, None),
     };
     Row {
         suite: suite.to_string(),
@@ -303,6 +320,7 @@ fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Refer
         rmse,
         rmse_raw,
         psnr,
+        rmse_clamped,
         visibility_per_nonbg_pixel: per(|c| c.nonbg_visibility_samples, |c| c.nonbg_pixels),
         shading_per_nonbg_pixel: per(|c| c.nonbg_shading_samples, |c| c.nonbg_pixels),
         candidates_per_visibility_sample: per(|c| c.candidates, |c| c.visibility_samples),
@@ -317,7 +335,10 @@ fn row(suite: &str, scene: &str, config: &Config, m: &Measured, r: Option<&Refer
     }
 }
 
-fn res_overrides(w: u32, h: u32) -> Vec<(String, String)> {
+/// `(key, TOML value)` settings applied over a scene's own.
+type Overrides = Vec<(String, String)>;
+
+fn res_overrides(w: u32, h: u32) -> Overrides {
     vec![("render.width".into(), w.to_string()), ("render.height".into(), h.to_string())]
 }
 
@@ -669,9 +690,60 @@ rotate = {{ axis = [0.3, 1, 0.2], angle = 540 }}"#
     )
 }
 
-/// The generated heavy scenes: the 398k-triangle moving sphere and the rotating
-/// torus knot (its OBJ written once into the cache folder).
-fn heavy_sources(opts: &BenchOptions) -> Result<Vec<SceneSource>> {
+/// The production stress scene (`scenes/stress`), generated once into the cache
+/// folder by its own script (`python3 stress/generate.py` beside the first scene
+/// given, else `scenes/stress/generate.py`), at `scale` (1: the 1.03M-triangle
+/// frame; the quick run takes a small one). `None`, with a note on stderr, where
+/// the script or `python3` is missing or fails: the other heavy scenes still run.
+fn stress_source(opts: &BenchOptions, scale: f64) -> Option<SceneSource> {
+    let script = opts
+        .scenes
+        .iter()
+        .filter_map(|p| p.parent().map(|d| d.join("stress").join("generate.py")))
+        .chain([PathBuf::from("scenes/stress/generate.py")])
+        .find(|p| p.is_file());
+    let Some(script) = script else {
+        eprintln!("staa bench: heavy: no stress/generate.py beside the scenes nor in scenes/: the stress scene is left out");
+        return None;
+    };
+    let dir = opts.cache_dir.join(format!("stress-scale-{scale}"));
+    let scene = dir.join("stress.toml");
+    if !scene.is_file() {
+        // Into a fresh folder first, renamed when complete: an interrupted run
+        // leaves no half-written scene behind.
+        let tmp = opts.cache_dir.join(format!("stress-scale-{scale}.tmp"));
+        let _ = std::fs::remove_dir_all(&tmp);
+        eprintln!("staa bench: generating the stress scene (scale {scale}) with {}", script.display());
+        let status = std::process::Command::new("python3")
+            .arg(&script)
+            .arg("--out")
+            .arg(&tmp)
+            .arg("--scale")
+            .arg(scale.to_string())
+            .stdout(std::process::Stdio::null())
+            .status();
+        let renamed = match status {
+            Ok(s) if s.success() => {
+                // A folder without its scene (a run of an older layout) goes first.
+                let _ = std::fs::remove_dir_all(&dir);
+                std::fs::rename(&tmp, &dir).map_err(|e| e.to_string())
+            }
+            Ok(s) => Err(format!("it exited with {s}")),
+            Err(e) => Err(format!("python3: {e}")),
+        };
+        if let Err(why) = renamed {
+            eprintln!("staa bench: heavy: generating the stress scene failed ({why}): it is left out");
+            return None;
+        }
+    }
+    Some(SceneSource::File(scene))
+}
+
+/// The generated heavy scenes, each with its resolution: the 398k-triangle
+/// moving sphere and the rotating torus knot (its OBJ written once into the
+/// cache folder) at the bench's resolution, and the stress scene at 480 × 270
+/// ([`stress_source`]; quick: a small one at 48 × 27).
+fn heavy_sources(opts: &BenchOptions) -> Result<Vec<(SceneSource, Overrides)>> {
     let ((rings, sectors), (along, around)) = if opts.quick { ((32, 64), (64, 16)) } else { ((316, 632), (512, 64)) };
     let tris = |a: u32, b: u32| 2 * a * b;
     let obj = opts.cache_dir.join(format!("torus_knot_{}_outward.obj", tris(along, around)));
@@ -681,10 +753,16 @@ fn heavy_sources(opts: &BenchOptions) -> Result<Vec<SceneSource>> {
         std::fs::write(&tmp, torus_knot_obj(along, around)).map_err(|e| Error::write(&tmp, e))?;
         std::fs::rename(&tmp, &obj).map_err(|e| Error::write(&obj, e))?;
     }
-    Ok(vec![
-        SceneSource::Text { name: format!("moving_sphere_{}k", tris(rings, sectors) / 1000), text: sphere_scene(rings, sectors, 1.0, 1) },
-        SceneSource::Text { name: format!("rotating_knot_{}k", tris(along, around) / 1000), text: knot_scene(&obj) },
-    ])
+    let res = res_overrides(opts.width, opts.height);
+    let mut out = vec![
+        (SceneSource::Text { name: format!("moving_sphere_{}k", tris(rings, sectors) / 1000), text: sphere_scene(rings, sectors, 1.0, 1) }, res.clone()),
+        (SceneSource::Text { name: format!("rotating_knot_{}k", tris(along, around) / 1000), text: knot_scene(&obj) }, res),
+    ];
+    let (scale, w, h) = if opts.quick { (0.02, 48, 27) } else { (1.0, 480, 270) };
+    if let Some(stress) = stress_source(opts, scale) {
+        out.push((stress, res_overrides(w, h)));
+    }
+    Ok(out)
 }
 
 /// Run time against error on the heavy scenes (rows of the `error` suite, so
@@ -702,18 +780,18 @@ fn heavy_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchO
         configs.push(analytic("analytic 4v 8s", 4, 8, 0, 0, 0));
         configs.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));
     }
-    for src in &heavy {
-        let r = reference(src, base, opts)?;
+    for (src, res) in &heavy {
+        let r = reference(src, res, opts)?;
         for c in &configs {
             eprintln!("staa bench: heavy {} — {}", src.name(), c.label);
-            let m = render_config(src, base, c, opts)?;
+            let m = render_config(src, res, c, opts)?;
             rows.push(row("error", &src.name(), c, &m, Some(&r), None));
         }
     }
     let ideal = Config { count_ideal: true, ..cfg("analytic default", &[("render.method", "\"analytic\"")]) };
-    for src in sources.iter().chain(&heavy) {
+    for (src, res) in sources.iter().map(|s| (s, base)).chain(heavy.iter().map(|(s, r)| (s, r.as_slice()))) {
         eprintln!("staa bench: candidate efficiency {}", src.name());
-        let m = render_config(src, base, &ideal, &BenchOptions { repeats: 1, ..opts.clone() })?;
+        let m = render_config(src, res, &ideal, &BenchOptions { repeats: 1, ..opts.clone() })?;
         rows.push(row("efficiency", &src.name(), &ideal, &m, None, None));
     }
     Ok(rows)

@@ -68,12 +68,12 @@ fn write_file(path: &Path, text: &str) -> Result<()> {
 }
 
 fn csv(rows: &[Row]) -> String {
-    let mut s = String::from("suite,scene,label,method,accel,settings,seconds,seconds_min,seconds_max,rmse,rmse_raw,psnr,visibility_per_nonbg_pixel,shading_per_nonbg_pixel,candidates_per_visibility_sample,solved_per_visibility_sample,empty_per_visibility_sample,ideal_per_visibility_sample,spans_per_visibility_sample,aov_seconds,x,triangles,accel_build_seconds\n");
+    let mut s = String::from("suite,scene,label,method,accel,settings,seconds,seconds_min,seconds_max,rmse,rmse_raw,psnr,visibility_per_nonbg_pixel,shading_per_nonbg_pixel,candidates_per_visibility_sample,solved_per_visibility_sample,empty_per_visibility_sample,ideal_per_visibility_sample,spans_per_visibility_sample,aov_seconds,x,triangles,accel_build_seconds,rmse_clamped\n");
     let o = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.suite,
             r.scene,
             r.label,
@@ -96,7 +96,8 @@ fn csv(rows: &[Row]) -> String {
             r.aov_seconds,
             o(r.x),
             r.triangles,
-            r.accel_build_seconds
+            r.accel_build_seconds,
+            o(r.rmse_clamped)
         );
     }
     s
@@ -389,6 +390,33 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
         plot::loglog(&opts.out_dir.join("bench").join(format!("{suite}.png")), title, xlabel, "render seconds", &series)?;
     }
 
+    // The analytic default against stochastic sampling at equal (clamped) error.
+    let heavy = default_against_stochastic(rows);
+    if !heavy.is_empty() {
+        let _ = writeln!(md, "## The analytic default against stochastic sampling (clamped RMSE)\n");
+        let _ = writeln!(
+            md,
+            "Per scene with an `analytic default` row (the heavy suite): the stochastic row of the most samples per pixel up to 64, and whether the analytic default reaches that row's RMSE in less render time. RMSE here is of values clamped to [0, 1], as a viewer shows them (image and reference; the reference's noise removed), so that a few fireflies of a highlight do not decide it. *Analytic to that RMSE*: the render time at which the analytic rows' front (default and fixed settings) reaches it, interpolated log-log.\n"
+        );
+        let _ = writeln!(md, "| scene | stochastic | its seconds | its RMSE | analytic default seconds | its RMSE | analytic to that RMSE | analytic default ahead |");
+        let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- |");
+        for h in &heavy {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.3} | {} | {:.3} | {} | {} | {} |",
+                h.scene,
+                h.stochastic.label,
+                h.stochastic.seconds,
+                e(h.stochastic.rmse_clamped),
+                h.analytic.seconds,
+                e(h.analytic.rmse_clamped),
+                f(h.analytic_to_error, 3),
+                if h.ahead { "yes" } else { "no" }
+            );
+        }
+        let _ = writeln!(md);
+    }
+
     // Candidate efficiency.
     let eff: Vec<&Row> = rows.iter().filter(|r| r.suite == "efficiency").collect();
     if !eff.is_empty() {
@@ -480,6 +508,43 @@ pub fn write(opts: &BenchOptions, rows: &[Row]) -> Result<()> {
 }
 
 /// `(benchmark id, median ns, throughput)` from criterion's output directory.
+/// One scene of [`default_against_stochastic`].
+struct DefaultAgainstStochastic<'a> {
+    scene: String,
+    stochastic: &'a Row,
+    analytic: &'a Row,
+    /// When the analytic rows' clamped-RMSE front reaches the stochastic row's.
+    analytic_to_error: Option<f64>,
+    /// The analytic default is at or below the stochastic row's clamped RMSE in
+    /// less render time.
+    ahead: bool,
+}
+
+/// For every scene of the error rows with an `analytic default` row: that row
+/// against the stochastic row of the most samples per pixel up to 64, on clamped
+/// RMSE (issue 11's heavy-suite criterion).
+fn default_against_stochastic(rows: &[Row]) -> Vec<DefaultAgainstStochastic<'_>> {
+    let mut out = Vec::new();
+    let mut scenes: Vec<&str> = Vec::new();
+    for r in rows.iter().filter(|r| r.suite == "error" && r.label == "analytic default") {
+        if !scenes.contains(&r.scene.as_str()) {
+            scenes.push(&r.scene);
+        }
+    }
+    for scene in scenes {
+        let of_scene = || rows.iter().filter(move |r| r.suite == "error" && r.scene == scene && r.rmse_clamped.is_some());
+        let spp = |r: &Row| r.label.strip_prefix("stochastic ").and_then(|l| l.strip_suffix(" spp")).and_then(|n| n.parse::<u32>().ok());
+        let stochastic = of_scene().filter(|r| r.method == "stochastic" && spp(r).is_some_and(|n| n <= 64)).max_by_key(|r| spp(r));
+        let analytic = of_scene().find(|r| r.label == "analytic default");
+        let (Some(stochastic), Some(analytic)) = (stochastic, analytic) else { continue };
+        let target = stochastic.rmse_clamped.unwrap_or(f64::NAN);
+        let front = pareto(&of_scene().filter(|r| r.method == "analytic").filter_map(|r| r.rmse_clamped.map(|e| (r.seconds, e))).collect::<Vec<_>>());
+        let ahead = analytic.rmse_clamped.is_some_and(|e| e <= target) && analytic.seconds < stochastic.seconds;
+        out.push(DefaultAgainstStochastic { scene: scene.to_string(), stochastic, analytic, analytic_to_error: time_to_error(&front, target), ahead });
+    }
+    out
+}
+
 fn criterion_table(root: &Path) -> Vec<(String, f64, String)> {
     let mut out = Vec::new();
     let mut stack = vec![root.to_path_buf()];
