@@ -776,6 +776,12 @@ fn heavy_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchO
     let mut configs: Vec<Config> = if opts.quick { vec![stoch(4)] } else { [4, 16, 64, 256].map(stoch).to_vec() };
     configs.push(cfg("analytic default", &[("render.method", "\"analytic\"")]));
     if !opts.quick {
+        // Looser error targets than the default's: the analytic front at the
+        // errors stochastic 16–64 spp reach (on the stress scene the front crosses
+        // stochastic's there, docs/BENCHMARKS.md).
+        for e in ["0.02", "0.01"] {
+            configs.push(cfg(&format!("analytic target {e}"), &[("render.method", "\"analytic\""), ("render.target_error", e)]));
+        }
         configs.push(analytic("analytic 2v 8s", 2, 8, 0, 0, 0));
         configs.push(analytic("analytic 4v 8s", 4, 8, 0, 0, 0));
         configs.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));
