@@ -68,7 +68,7 @@ pub struct Suites {
 }
 
 /// One rendered configuration and what it measured.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Row {
     pub suite: String,
     pub scene: String,

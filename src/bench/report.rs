@@ -581,7 +581,41 @@ fn criterion_table(root: &Path) -> Vec<(String, f64, String)> {
 
 #[cfg(test)]
 mod tests {
-    use super::adaptive_settings;
+    use super::{adaptive_settings, default_against_stochastic};
+    use crate::bench::Row;
+
+    fn row(scene: &str, label: &str, method: &str, seconds: f64, rmse_clamped: f64) -> Row {
+        let (scene, label, method) = (scene.to_string(), label.to_string(), method.to_string());
+        Row { suite: "error".into(), scene, label, method, seconds, rmse_clamped: Some(rmse_clamped), ..Row::default() }
+    }
+
+    /// The heavy-suite comparison takes the stochastic row of most spp up to 64,
+    /// calls the default ahead only when it is both at or below that row's clamped
+    /// RMSE and faster, and finds when the analytic front reaches that RMSE.
+    #[test]
+    fn the_default_is_compared_with_stochastic_64_on_clamped_rmse() {
+        let rows = vec![
+            row("a", "stochastic 16 spp", "stochastic", 2.0, 0.02),
+            row("a", "stochastic 64 spp", "stochastic", 8.0, 0.01),
+            row("a", "stochastic 256 spp", "stochastic", 32.0, 0.005),
+            row("a", "analytic target 0.02", "analytic", 4.0, 0.016),
+            row("a", "analytic default", "analytic", 6.0, 0.008),
+            row("b", "stochastic 64 spp", "stochastic", 8.0, 0.01),
+            row("b", "analytic default", "analytic", 12.0, 0.004),
+            row("c", "stochastic 64 spp", "stochastic", 8.0, 0.01),
+        ];
+        let h = default_against_stochastic(&rows);
+        assert_eq!(h.iter().map(|h| h.scene.as_str()).collect::<Vec<_>>(), ["a", "b"]);
+        assert_eq!(h[0].stochastic.label, "stochastic 64 spp");
+        assert!(h[0].ahead);
+        // Between (4 s, 0.016) and (6 s, 0.008), log-log.
+        let t = h[0].analytic_to_error.unwrap();
+        assert!(t > 4.0 && t < 6.0, "{t}");
+        assert!((t - 4.0 * 1.5f64.powf((0.016f64 / 0.01).ln() / 2f64.ln())).abs() < 1e-9, "{t}");
+        // Better but slower is not ahead; its front reaches the RMSE at its one point.
+        assert!(!h[1].ahead);
+        assert_eq!(h[1].analytic_to_error, Some(12.0));
+    }
 
     #[test]
     fn any_adaptivity_counts_and_zeros_do_not() {
