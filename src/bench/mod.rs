@@ -123,6 +123,17 @@ struct Config {
     count_ideal: bool,
 }
 
+/// Stochastic sampling at `spp` samples per pixel (rows "stochastic N spp").
+fn stochastic(spp: u32) -> Config {
+    cfg(&format!("stochastic {spp} spp"), &[("render.method", "\"stochastic\""), ("render.spp", &spp.to_string())])
+}
+
+/// The analytic method with `render.target_error = e` its only setting (rows
+/// "analytic target E").
+fn analytic_target(e: &str) -> Config {
+    cfg(&format!("analytic target {e}"), &[("render.method", "\"analytic\""), ("render.target_error", e)])
+}
+
 fn cfg(label: &str, pairs: &[(&str, &str)]) -> Config {
     Config {
         label: label.to_string(),
@@ -365,16 +376,15 @@ fn analytic(label: &str, v: u32, s: u32, va: u32, sa: u32, st: u32) -> Config {
 /// the cheapest to beyond the largest non-adaptive budget but the last. One set
 /// for every scene: which adaptive settings suit a scene shows in its front.
 fn error_configs(quick: bool) -> Vec<Config> {
-    let stoch = |spp: u32| cfg(&format!("stochastic {spp} spp"), &[("render.method", "\"stochastic\""), ("render.spp", &spp.to_string())]);
     let mut v = Vec::new();
     let spps: &[u32] = if quick { &[4, 16] } else { &[4, 16, 64, 256, 1024] };
     for &spp in spps {
-        v.push(stoch(spp));
+        v.push(stochastic(spp));
     }
     // Target-error mode: render.target_error the only setting.
     let targets: &[&str] = if quick { &["0.008"] } else { &["0.008", "0.004", "0.002", "0.001"] };
     for e in targets {
-        v.push(cfg(&format!("analytic target {e}"), &[("render.method", "\"analytic\""), ("render.target_error", e)]));
+        v.push(analytic_target(e));
     }
     v.push(analytic("analytic 1v 1s", 1, 1, 0, 0, 0));
     v.push(analytic("analytic 1v+8 8s 64t", 1, 8, 8, 0, 64));
@@ -772,15 +782,14 @@ fn heavy_sources(opts: &BenchOptions) -> Result<Vec<(SceneSource, Overrides)>> {
 fn heavy_suite(sources: &[SceneSource], base: &[(String, String)], opts: &BenchOptions) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     let heavy = heavy_sources(opts)?;
-    let stoch = |spp: u32| cfg(&format!("stochastic {spp} spp"), &[("render.method", "\"stochastic\""), ("render.spp", &spp.to_string())]);
-    let mut configs: Vec<Config> = if opts.quick { vec![stoch(4)] } else { [4, 16, 64, 256].map(stoch).to_vec() };
+    let mut configs: Vec<Config> = if opts.quick { vec![stochastic(4)] } else { [4, 16, 64, 256].map(stochastic).to_vec() };
     configs.push(cfg("analytic default", &[("render.method", "\"analytic\"")]));
     if !opts.quick {
         // Looser error targets than the default's: the analytic front at the
         // errors stochastic 16–64 spp reach (on the stress scene the front crosses
         // stochastic's there, docs/BENCHMARKS.md).
         for e in ["0.02", "0.01"] {
-            configs.push(cfg(&format!("analytic target {e}"), &[("render.method", "\"analytic\""), ("render.target_error", e)]));
+            configs.push(analytic_target(e));
         }
         configs.push(analytic("analytic 2v 8s", 2, 8, 0, 0, 0));
         configs.push(analytic("analytic 4v 8s", 4, 8, 0, 0, 0));
