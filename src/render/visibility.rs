@@ -160,17 +160,51 @@ pub const CELL_PIXELS: f64 = 8.0;
 /// over the many thousands of solves of a tile).
 const TIMING_STRIDE: u64 = 16;
 
-/// How many cells a [`Visibility`] keeps (least recently used goes first).
-const CELL_CACHE: usize = 8;
+/// How many cells a [`Visibility`] keeps (least recently used goes first): up to
+/// [`CELL_CACHE`] while together they hold under [`CELL_CACHE_BYTES`], and never
+/// fewer than [`CELL_CACHE_MIN`] whatever their size. A tile's region grown by its
+/// ring of neighbours spans 6 × 6 cells, and target-error mode sweeps it several
+/// times: with 8 cells every sweep gathered every cell again (the stress scene at
+/// 480×270, `--target-error 0.03`: 2.5 gathers per cell; 2.0 with these bounds).
+/// The budget is per thread (each has its own [`Visibility`]).
+const CELL_CACHE: usize = 64;
+const CELL_CACHE_MIN: usize = 8;
+const CELL_CACHE_BYTES: usize = 48 << 20;
 
 /// One (object, triangle, segment) of a cell, with the slabs of it that meet the
-/// cell (their boxes and depth ranges at `first..first + count` of the cell's
-/// entry-major arrays).
+/// cell (at `first..first + count` of the cell's entry-major `slabs`) and its
+/// per-cell state, all in one record: a candidate's first touch in a sample reads
+/// one cache line, not one per array.
 #[derive(Debug, Clone, Copy)]
 struct Entry {
     cand: Candidate,
     first: u32,
     count: u32,
+    /// The sample that last met it (no entry is solved twice).
+    seen: u32,
+    /// Index into the cell's `prepared` and `quick` (`u32::MAX`: not yet): the
+    /// direction-independent solver state and the quick-reject bounds, made on
+    /// first use.
+    prepared_at: u32,
+    quick_at: u32,
+    /// Static: some sample has tested it (it is prepared at the second).
+    met: bool,
+}
+
+impl Entry {
+    fn new(cand: Candidate, first: u32, count: u32) -> Self {
+        Entry { cand, first, count, seen: u32::MAX, prepared_at: u32::MAX, quick_at: u32::MAX, met: false }
+    }
+}
+
+/// One slab of a cell's entry: its image-plane box, depth range, sub-interval in
+/// shutter time and of its segment's parameter.
+#[derive(Debug, Clone, Copy)]
+struct CellSlab {
+    rect: Rect2,
+    depth: [f32; 2],
+    times: [f64; 2],
+    urange: [f64; 2],
 }
 
 /// The candidates of one cell of the image plane: every slab whose box meets the
@@ -181,13 +215,8 @@ struct Cell {
     /// Last use (for the cache).
     stamp: u64,
     entries: Vec<Entry>,
-    /// Entry-major boxes and depth ranges.
-    boxes: Vec<Rect2>,
-    depth: Vec<[f32; 2]>,
-    /// Entry-major: each slab's sub-interval in shutter time and of its segment's
-    /// parameter.
-    times: Vec<[f64; 2]>,
-    urange: Vec<[f64; 2]>,
+    /// Entry-major.
+    slabs: Vec<CellSlab>,
     /// The slabs sorted by near depth (ties: candidate order): box corners, near
     /// depth and entry, one array each.
     x0: Vec<f32>,
@@ -196,17 +225,8 @@ struct Cell {
     y1: Vec<f32>,
     near: Vec<f32>,
     entry: Vec<u32>,
-    /// Per entry: the sample that last met it (no entry is solved twice).
-    seen: Vec<u32>,
-    /// Per entry: index into `prepared` and `quick` (`u32::MAX`: not yet), the
-    /// direction-independent solver state and the quick-reject bounds, made on
-    /// first use.
-    prepared_at: Vec<u32>,
     prepared: Vec<PreparedTriangle>,
-    quick_at: Vec<u32>,
     quick: Vec<QuickReject>,
-    /// Per static entry: some sample has tested it (it is prepared at the second).
-    met: Vec<bool>,
     /// Every (object, triangle, segment) of the scene, no boxes: the fallback for
     /// directions outside the view window.
     everything: bool,
@@ -431,9 +451,16 @@ impl<'a> Visibility<'a> {
             Some(i) => i,
             None => {
                 let t = Instant::now();
-                // The least recently used cell's vectors are refilled (their
+                // Far over the byte budget (cells grow as they are used), least
+                // recently used cells are freed, down to the minimum count.
+                let mut bytes: usize = self.cells.iter().map(|c| c.bytes()).sum();
+                while bytes > 2 * CELL_CACHE_BYTES && self.cells.len() > CELL_CACHE_MIN {
+                    let lru = self.cells.iter().enumerate().min_by_key(|c| c.1.stamp).map_or(0, |c| c.0);
+                    bytes -= self.cells.swap_remove(lru).bytes();
+                }
+                // Else the least recently used cell's vectors are refilled (their
                 // allocations kept: no fresh pages per gather).
-                let i = if self.cells.len() < CELL_CACHE {
+                let i = if self.cells.len() < CELL_CACHE_MIN || (self.cells.len() < CELL_CACHE && bytes < CELL_CACHE_BYTES) {
                     self.cells.push(Box::new(Cell::empty()));
                     self.cells.len() - 1
                 } else {
@@ -475,34 +502,32 @@ impl<'a> Visibility<'a> {
                     let cand = Candidate { object: k.object, triangle: k.triangle, segment: k.segment as u32 };
                     match cell.entries.last_mut() {
                         Some(e) if e.cand == cand => e.count += 1,
-                        _ => cell.entries.push(Entry { cand, first: cell.boxes.len() as u32, count: 1 }),
+                        _ => cell.entries.push(Entry::new(cand, cell.slabs.len() as u32, 1)),
                     }
-                    cell.boxes.push(slabs.box_of(i));
-                    cell.depth.push(slabs.depth_of(i));
                     // The slab's sub-interval in shutter time.
                     let segs = self.scene.objects[k.object as usize].mesh.segments();
                     let (u0, u1) = k.interval();
-                    cell.urange.push([u0, u1]);
-                    cell.times.push(if segs == 0 {
+                    let times = if segs == 0 {
                         [0.0, 1.0]
                     } else {
                         let kk = k.segment as f64;
                         [(kk + u0) / segs as f64, (kk + u1) / segs as f64]
-                    });
+                    };
+                    cell.slabs.push(CellSlab { rect: slabs.box_of(i), depth: slabs.depth_of(i), times, urange: [u0, u1] });
                 }
                 // The scan order: slabs by near depth, ties by candidate order.
                 let order = &mut self.order;
                 order.clear();
                 for (ei, e) in cell.entries.iter().enumerate() {
                     for s in e.first..e.first + e.count {
-                        order.push((cell.depth[s as usize][0], ei as u32, s));
+                        order.push((cell.slabs[s as usize].depth[0], ei as u32, s));
                     }
                 }
                 if self.shortcuts {
                     order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
                 }
                 for &(near, ei, s) in order.iter() {
-                    let b = cell.boxes[s as usize];
+                    let b = cell.slabs[s as usize].rect;
                     cell.x0.push(b[0]);
                     cell.y0.push(b[1]);
                     cell.x1.push(b[2]);
@@ -518,17 +543,12 @@ impl<'a> Visibility<'a> {
                     let segs = o.mesh.segments().max(1);
                     for tri in 0..o.mesh.triangles().len() as u32 {
                         for segment in 0..segs {
-                            cell.entries.push(Entry { cand: Candidate { object: oi as u32, triangle: tri, segment }, first: 0, count: 0 });
+                            cell.entries.push(Entry::new(Candidate { object: oi as u32, triangle: tri, segment }, 0, 0));
                         }
                     }
                 }
             }
         }
-        let n = cell.entries.len();
-        cell.seen.resize(n, u32::MAX);
-        cell.prepared_at.resize(n, u32::MAX);
-        cell.quick_at.resize(n, u32::MAX);
-        cell.met.resize(n, false);
     }
 
     /// Exact coverage of every candidate of `cell` the ray's point lies in; fills
@@ -559,7 +579,7 @@ impl<'a> Visibility<'a> {
         let (qy0, qy1) = (round_f32(qy, false), round_f32(qy, true));
         self.sample_id = self.sample_id.wrapping_add(1);
         if self.sample_id == u32::MAX {
-            cell.seen.iter_mut().for_each(|s| *s = u32::MAX);
+            cell.entries.iter_mut().for_each(|e| e.seen = u32::MAX);
             self.sample_id = 0;
         }
         let sample = self.sample_id;
@@ -579,16 +599,17 @@ impl<'a> Visibility<'a> {
                 hits &= hits - 1;
                 let i = base + j;
                 let slot = if cell.everything { i } else { cell.entry[i] as usize };
-                if cell.seen[slot] == sample {
+                let e = &mut cell.entries[slot];
+                if e.seen == sample {
                     continue;
                 }
-                cell.seen[slot] = sample;
+                e.seen = sample;
+                let e = *e;
                 self.candidates += 1;
                 if stop {
                     self.occluded += 1;
                     continue;
                 }
-                let e = cell.entries[slot];
                 // The slabs of the entry that contain the point: their time
                 // ranges and depth bounds (ray parameters, widened for rounding).
                 self.hit_slabs.clear();
@@ -596,10 +617,11 @@ impl<'a> Visibility<'a> {
                     self.hit_slabs.push(([0.0, 1.0], 0.0, f64::INFINITY, [0.0, 1.0]));
                 } else {
                     for s in e.first as usize..(e.first + e.count) as usize {
-                        let b = &cell.boxes[s];
+                        let sl = &cell.slabs[s];
+                        let b = &sl.rect;
                         if b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3] {
-                            let dr = cell.depth[s];
-                            self.hit_slabs.push((cell.times[s], dr[0] as f64 * scale * (1.0 - 1e-9), dr[1] as f64 * scale * (1.0 + 1e-9), cell.urange[s]));
+                            let dr = sl.depth;
+                            self.hit_slabs.push((sl.times, dr[0] as f64 * scale * (1.0 - 1e-9), dr[1] as f64 * scale * (1.0 + 1e-9), sl.urange));
                         }
                     }
                     // Sorted by near: nothing after this slab starts before it.
@@ -634,13 +656,13 @@ impl<'a> Visibility<'a> {
                 // own predicate, which is `static_covers` (see their tests), costs
                 // less. (A triangle of a dense mesh met once is not prepared.)
                 let still = move || MovingTriangle { start: tri, end: tri, ids: idx };
-                let covers = match cell.prepared_at[slot] {
+                let covers = match cell.entries[slot].prepared_at {
                     u32::MAX => {
                         let covers = coverage::static_covers(d, tri, idx);
-                        if covers || cell.met[slot] {
+                        if covers || cell.entries[slot].met {
                             cell.prepared_index(slot, still);
                         }
-                        cell.met[slot] = true;
+                        cell.entries[slot].met = true;
                         covers
                     }
                     at => cell.prepared[at as usize].covers_static(d),
@@ -675,11 +697,11 @@ impl<'a> Visibility<'a> {
             // over the segment, D's runs) is the same test, and stops as early.
             let whole_segment = self.hit_slabs.len() == 1 && self.hit_slabs[0].3 == [0.0, 1.0];
             if self.shortcuts && !cell.everything && !whole_segment {
-                if cell.quick_at[slot] == u32::MAX {
-                    cell.quick_at[slot] = cell.quick.len() as u32;
+                if cell.entries[slot].quick_at == u32::MAX {
+                    cell.entries[slot].quick_at = cell.quick.len() as u32;
                     cell.quick.push(QuickReject::new(&tri()));
                 }
-                let q = &cell.quick[cell.quick_at[slot] as usize];
+                let q = &cell.quick[cell.entries[slot].quick_at as usize];
                 // Slabs the test rejects cannot hold coverage (nor occlusion).
                 self.hit_slabs.retain(|h| !q.misses(d, h.3[0], h.3[1]));
                 if self.hit_slabs.is_empty() {
@@ -750,8 +772,9 @@ impl<'a> Visibility<'a> {
         let mut n = 0;
         for e in &cell.entries {
             let inside = cell.everything
-                || cell.boxes[e.first as usize..(e.first + e.count) as usize]
+                || cell.slabs[e.first as usize..(e.first + e.count) as usize]
                     .iter()
+                    .map(|s| &s.rect)
                     .any(|b| b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3]);
             if !inside {
                 continue;
@@ -1018,32 +1041,36 @@ impl Cell {
     /// Where in `prepared` entry `slot`'s solver state is, made from `tri` on
     /// first use.
     fn prepared_index(&mut self, slot: usize, tri: impl FnOnce() -> MovingTriangle) -> usize {
-        if self.prepared_at[slot] == u32::MAX {
-            self.prepared_at[slot] = self.prepared.len() as u32;
+        let e = &mut self.entries[slot];
+        if e.prepared_at == u32::MAX {
+            e.prepared_at = self.prepared.len() as u32;
             self.prepared.push(PreparedTriangle::new(&tri()));
         }
-        self.prepared_at[slot] as usize
+        e.prepared_at as usize
+    }
+
+    /// Bytes its vectors hold (their capacities).
+    fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.entries.capacity() * size_of::<Entry>()
+            + self.slabs.capacity() * size_of::<CellSlab>()
+            + (self.x0.capacity() + self.y0.capacity() + self.x1.capacity() + self.y1.capacity() + self.near.capacity() + self.entry.capacity()) * 4
+            + self.prepared.capacity() * size_of::<PreparedTriangle>()
+            + self.quick.capacity() * size_of::<QuickReject>()
     }
 
     /// Empty again, every vector's allocation kept.
     fn clear(&mut self) {
         self.key = (i64::MAX, i64::MAX);
         self.stamp = 0;
-        self.boxes.clear();
         self.entries.clear();
-        self.depth.clear();
-        self.times.clear();
-        self.urange.clear();
+        self.slabs.clear();
         for v in [&mut self.x0, &mut self.y0, &mut self.x1, &mut self.y1, &mut self.near] {
             v.clear();
         }
         self.entry.clear();
-        self.seen.clear();
-        self.prepared_at.clear();
         self.prepared.clear();
-        self.quick_at.clear();
         self.quick.clear();
-        self.met.clear();
         self.everything = false;
     }
 
@@ -1052,21 +1079,14 @@ impl Cell {
             key: (i64::MAX, i64::MAX),
             stamp: 0,
             entries: Vec::new(),
-            boxes: Vec::new(),
-            depth: Vec::new(),
-            times: Vec::new(),
-            urange: Vec::new(),
+            slabs: Vec::new(),
             x0: Vec::new(),
             y0: Vec::new(),
             x1: Vec::new(),
             y1: Vec::new(),
             near: Vec::new(),
             entry: Vec::new(),
-            seen: Vec::new(),
-            prepared_at: Vec::new(),
             prepared: Vec::new(),
-            quick_at: Vec::new(),
-            met: Vec::new(),
             quick: Vec::new(),
             everything: false,
         }
