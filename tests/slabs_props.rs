@@ -3,12 +3,14 @@
 //!
 //! * **Slabs are conservative.** For a random moving triangle and an eye ray
 //!   `(x, y, −1)`, every time at which the exact solver says the ray is covered lies
-//!   in the time range of a slab of that (triangle, segment) whose box contains
-//!   `(x, y)` (split at the slabs' dyadic boundaries, each piece checked at its
+//!   in the time range of a slab of that (triangle, segment) whose box and diagonal
+//!   box (`x + y`, `x − y`) contain `(x, y)` (split at the slabs' dyadic boundaries, each piece checked at its
 //!   middle). Families: in front of the eye, crossing the eye plane, behind it,
 //!   spinning (chords of a rotation), fast and tiny, degenerate (collinear,
 //!   coincident vertices), static, scales from 1e-4 to 1e4; rays aimed at points the
-//!   triangle covers at some time (so most cases have coverage) or at random.
+//!   triangle covers at some time (so most cases have coverage), just inside a
+//!   corner at the segment's start or end (the extreme points of the swept hull,
+//!   where a box is tight), or at random.
 //! * **Back faces.** With `front_only`, coverage clipped to `D < 0` (what the
 //!   solver keeps for a closed mesh seen from outside) lies in the slabs too.
 //! * **The quick reject never rejects coverage.** Where `QuickReject::misses` says
@@ -20,7 +22,7 @@
 
 use glam::{DVec3, Vec3};
 use proptest::prelude::*;
-use staa::accel::slabs::{segment_slabs, SegmentSlab, SlabStats};
+use staa::accel::slabs::{diag_meets, diag_point, segment_slabs, SegmentSlab, SlabStats};
 use staa::coverage::{MovingTriangle, PreparedTriangle, QuickReject};
 
 fn cases() -> u32 {
@@ -107,10 +109,23 @@ fn triangle(rng: &mut Rng) -> (MovingTriangle, bool) {
 /// random time when that point is in front of the eye, else at random.
 fn ray(rng: &mut Rng, tri: &MovingTriangle) -> DVec3 {
     if rng.pick(4) != 0 {
-        let u = rng.f();
+        // Anywhere on the triangle at a random time, or just inside a corner at an
+        // end of the segment.
+        let corner = rng.pick(3) == 0;
+        let u = if corner { rng.pick(2) as f64 } else { rng.f() };
         let p = tri.at(u);
-        let (a, b) = (rng.f(), rng.f());
-        let (a, b) = if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) };
+        let (a, b) = if corner {
+            let tiny = 10f64.powf(rng.range(-7.0, -3.0));
+            let (a, b) = (tiny * rng.f(), tiny * rng.f());
+            match rng.pick(3) {
+                0 => (a, b),
+                1 => (1.0 - a - b, a),
+                _ => (b, 1.0 - a - b),
+            }
+        } else {
+            let (a, b) = (rng.f(), rng.f());
+            if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) }
+        };
         let q = p[0] * (1.0 - a - b) + p[1] * a + p[2] * b;
         if q.z < 0.0 {
             let (x, y) = (q.x / -q.z, q.y / -q.z);
@@ -150,9 +165,10 @@ fn interval(part: u16) -> (f64, f64) {
     (index * w, (index + 1.0) * w)
 }
 
-/// `shrink`: the fraction of its size each box loses around its centre before the
-/// check (0 for the real slabs; the negative test shrinks them).
-fn check_conservative(seed: u64, front_only: bool, shrink: f32) -> Result<(), TestCaseError> {
+/// `shrink`, `shrink_diag`: the fraction of its size each box, each diagonal box,
+/// loses around its centre before the check (0 for the real slabs; the negative
+/// test shrinks them).
+fn check_conservative(seed: u64, front_only: bool, shrink: f32, shrink_diag: f32) -> Result<(), TestCaseError> {
     let mut rng = Rng(seed);
     let (tri, is_static) = triangle(&mut rng);
     let d = ray(&mut rng, &tri);
@@ -165,15 +181,24 @@ fn check_conservative(seed: u64, front_only: bool, shrink: f32) -> Result<(), Te
         if shrink > 0.0 {
             s.rect = [cx - hx, cy - hy, cx + hx, cy + hy];
         }
+        let g = s.diag;
+        if shrink_diag > 0.0 && g.iter().all(|v| v.is_finite()) {
+            let (cu, cv) = (0.5 * (g[0] + g[2]), 0.5 * (g[1] + g[3]));
+            let (hu, hv) = (0.5 * (1.0 - shrink_diag) * (g[2] - g[0]), 0.5 * (1.0 - shrink_diag) * (g[3] - g[1]));
+            s.diag = [cu - hu, cv - hv, cu + hu, cv + hv];
+        }
     }
     let (x, y) = (d.x as f32, d.y as f32);
+    // As the renderer tests it: the point's diagonal interval (d.z = -1).
+    let q = diag_point(d.x, d.y);
     let holding: Vec<(f64, f64)> = slabs
         .iter()
-        .filter(|s| s.rect[0] <= x && x <= s.rect[2] && s.rect[1] <= y && y <= s.rect[3])
+        .filter(|s| s.rect[0] <= x && x <= s.rect[2] && s.rect[1] <= y && y <= s.rect[3] && diag_meets(&s.diag, &q))
         .map(|s| if is_static { (0.0, 1.0) } else { interval(s.part) })
         .collect();
     for s in &slabs {
         prop_assert!(s.rect[0] <= s.rect[2] && s.rect[1] <= s.rect[3] && s.depth[0] <= s.depth[1], "bad slab {s:?}");
+        prop_assert!(s.diag[0] <= s.diag[2] && s.diag[1] <= s.diag[3], "bad diagonal box {s:?}");
     }
     for (a, b) in exact(&tri, d, front_only) {
         // Split at the dyadic slab boundaries; each piece's middle must be in a
@@ -205,12 +230,12 @@ proptest! {
 
     #[test]
     fn slabs_hold_every_covered_time(seed in any::<u64>()) {
-        check_conservative(seed, false, 0.0)?;
+        check_conservative(seed, false, 0.0, 0.0)?;
     }
 
     #[test]
     fn slabs_hold_every_front_facing_covered_time(seed in any::<u64>()) {
-        check_conservative(seed, true, 0.0)?;
+        check_conservative(seed, true, 0.0, 0.0)?;
     }
 
     #[test]
@@ -241,10 +266,13 @@ fn check_quick(seed: u64, reject_all: bool) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-/// The checks can fail: slab boxes shrunk by 10 % around their centres, or a quick
-/// reject that rejects everything, are caught within a few thousand cases.
+/// The checks can fail: slab boxes or diagonal boxes shrunk by 10 % around their
+/// centres (or by 1e-6 of their size), or a quick reject that rejects everything,
+/// are caught within a few thousand cases.
 #[test]
 fn the_checks_catch_a_broken_cull() {
-    assert!((0..5000u64).any(|seed| check_conservative(seed, false, 0.1).is_err()), "shrunk slabs not caught");
+    assert!((0..5000u64).any(|seed| check_conservative(seed, false, 0.1, 0.0).is_err()), "shrunk slabs not caught");
+    assert!((0..5000u64).any(|seed| check_conservative(seed, false, 0.0, 0.1).is_err()), "shrunk diagonal boxes not caught");
+    assert!((0..5000u64).any(|seed| check_conservative(seed, false, 0.0, 1e-6).is_err()), "diagonal boxes shrunk by 1e-6 not caught");
     assert!((0..5000u64).any(|seed| check_quick(seed, true).is_err()), "a reject-all quick test not caught");
 }

@@ -29,6 +29,11 @@
 //! interpolation, the projection and the solver's own noise rule) and rounded
 //! outwards to `f32`. The depth range is the min/max of `−z` over the six positions
 //! (the triangle's depth at any time of the sub-interval is a convex combination).
+//! The same hull also lies in the slab's **diagonal box**, the bounds of `x + y`
+//! and `x − y` over the six projections (padded and rounded the same way): with the
+//! box, an octagon around the hull, which cuts the corners an axis-aligned box
+//! leaves around diagonal motion, edges and rotation (the stress scene at 480×270:
+//! 28 % fewer candidates per visibility sample, 53 % fewer empty solves).
 //!
 //! * Where every vertex is behind the eye or on its plane (`z ≥ 0`) at both ends,
 //!   the triangle is in the closed half-space `z ≥ 0` throughout and no eye ray
@@ -65,14 +70,35 @@ pub const MAX_LEVEL: u32 = 4;
 pub const SPLIT_AREA: f64 = 0.75;
 
 
-/// One parallel chunk's slabs: boxes, depth ranges, keys and its counters.
-type ChunkSlabs = (Vec<Rect2>, Vec<[f32; 2]>, Vec<SlabKey>, SlabStats);
+/// One parallel chunk's slabs: boxes, diagonal boxes, depth ranges, keys and its
+/// counters.
+type ChunkSlabs = (Vec<Rect2>, Vec<Rect2>, Vec<[f32; 2]>, Vec<SlabKey>, SlabStats);
 
 /// Relative widening of every box and depth range (see the module docs).
 const REL_PAD: f64 = 1e-9;
 
 /// An axis-aligned rectangle on the image plane `z = −1`: `[x0, y0, x1, y1]`.
 pub type Rect2 = [f32; 4];
+
+/// The diagonal box of no bound: what a slab crossing the eye plane gets.
+pub const NO_DIAG: Rect2 = [f32::NEG_INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::INFINITY];
+
+/// The image-plane point `(x, y)` in diagonal coordinates `(x + y, x − y)`, as an
+/// `f32` interval `[u0, v0, u1, v1]` that holds the exact values (the `f64` sums'
+/// rounding included).
+#[inline]
+pub fn diag_point(x: f64, y: f64) -> Rect2 {
+    let (u, v) = (x + y, x - y);
+    let e = 4.0 * f64::EPSILON * (x.abs() + y.abs());
+    [round_f32(u - e, false), round_f32(v - e, false), round_f32(u + e, true), round_f32(v + e, true)]
+}
+
+/// Whether the diagonal box `g` meets the diagonal point interval `p` (both as
+/// [`diag_point`] gives them).
+#[inline]
+pub fn diag_meets(g: &Rect2, p: &Rect2) -> bool {
+    g[0] <= p[2] && p[0] <= g[2] && g[1] <= p[3] && p[1] <= g[3]
+}
 
 /// The image-plane point `(x, y) / −z` of the eye ray of direction `dir`, as a
 /// degenerate rectangle for [`crate::accel::Accel::slabs_in_rect`]; `None` for a
@@ -110,6 +136,8 @@ impl SlabKey {
 #[derive(Debug, Default)]
 pub struct Slabs {
     boxes: Vec<Rect2>,
+    /// Each slab's diagonal box: bounds of `x + y` and `x − y` (see the module docs).
+    diag: Vec<Rect2>,
     /// `[near, far]`: bounds of the hit distance `s` (= depth `−z`) of the slab.
     depth: Vec<[f32; 2]>,
     keys: Vec<SlabKey>,
@@ -163,14 +191,22 @@ impl Slabs {
                     b.triangle(mesh, oi, tri);
                 }
                 let p = b.out;
-                (p.boxes, p.depth, p.keys, p.stats)
+                (p.boxes, p.diag, p.depth, p.keys, p.stats)
             })
             .collect();
         let n: usize = parts.iter().map(|p| p.0.len()).sum();
-        let mut s = Slabs { boxes: Vec::with_capacity(n), depth: Vec::with_capacity(n), keys: Vec::with_capacity(n), window, stats: SlabStats::default() };
+        let mut s = Slabs {
+            boxes: Vec::with_capacity(n),
+            diag: Vec::with_capacity(n),
+            depth: Vec::with_capacity(n),
+            keys: Vec::with_capacity(n),
+            window,
+            stats: SlabStats::default(),
+        };
         let mut stats = SlabStats::default();
-        for (b, d, k, st) in parts {
+        for (b, g, d, k, st) in parts {
             s.boxes.extend(b);
+            s.diag.extend(g);
             s.depth.extend(d);
             s.keys.extend(k);
             stats.pairs += st.pairs;
@@ -201,6 +237,7 @@ impl Slabs {
             for tri in 0..o.mesh.triangles().len() as u32 {
                 for seg in 0..segs {
                     s.boxes.push(window);
+                    s.diag.push(NO_DIAG);
                     s.depth.push([0.0, f32::INFINITY]);
                     s.keys.push(SlabKey { object: oi as u32, triangle: tri, segment: seg as u16, part: 0 });
                 }
@@ -225,6 +262,11 @@ impl Slabs {
         self.boxes[i as usize]
     }
 
+    /// Slab `i`'s diagonal box (see [`diag_point`]).
+    pub fn diag_of(&self, i: u32) -> Rect2 {
+        self.diag[i as usize]
+    }
+
     pub fn depth_of(&self, i: u32) -> [f32; 2] {
         self.depth[i as usize]
     }
@@ -245,7 +287,7 @@ impl Slabs {
 
     /// Bytes held.
     pub fn memory_bytes(&self) -> u64 {
-        (self.boxes.capacity() * 16 + self.depth.capacity() * 8 + self.keys.capacity() * std::mem::size_of::<SlabKey>()) as u64
+        (self.boxes.capacity() * 16 + self.diag.capacity() * 16 + self.depth.capacity() * 8 + self.keys.capacity() * std::mem::size_of::<SlabKey>()) as u64
     }
 }
 
@@ -264,6 +306,7 @@ pub fn contains(r: &Rect2, x: f32, y: f32) -> bool {
 #[derive(Default)]
 struct Part {
     boxes: Vec<Rect2>,
+    diag: Vec<Rect2>,
     depth: Vec<[f32; 2]>,
     keys: Vec<SlabKey>,
     stats: SlabStats,
@@ -279,8 +322,9 @@ struct Builder {
 /// The projected box and depth range of a set of render-space points, or why
 /// there is none.
 enum Footprint {
-    /// `[x0, y0, x1, y1]`, `[near, far]` in `f64`, already widened.
-    Bounded([f64; 4], [f64; 2]),
+    /// `[x0, y0, x1, y1]`, `[near, far]` and the diagonal box `[u0, v0, u1, v1]`
+    /// of `u = x + y`, `v = x − y`, in `f64`, already widened.
+    Bounded([f64; 4], [f64; 2], [f64; 4]),
     /// Every point behind the eye or on its plane.
     Behind,
     /// Some point on or behind the eye plane, some in front.
@@ -290,6 +334,9 @@ enum Footprint {
 fn footprint(points: &[DVec3]) -> Footprint {
     let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
     let (mut near, mut far) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    // The largest |x| + |y| of a projection (for the diagonal pad).
+    let mut l1 = 0.0f64;
     let mut behind = 0;
     let mut mag = 0.0f64;
     for p in points {
@@ -311,6 +358,11 @@ fn footprint(points: &[DVec3]) -> Footprint {
         x1 = x1.max(x);
         y0 = y0.min(y);
         y1 = y1.max(y);
+        u0 = u0.min(x + y);
+        u1 = u1.max(x + y);
+        v0 = v0.min(x - y);
+        v1 = v1.max(x - y);
+        l1 = l1.max(x.abs() + y.abs());
         near = near.min(w);
         far = far.max(w);
     }
@@ -328,7 +380,9 @@ fn footprint(points: &[DVec3]) -> Footprint {
     let px = pad(x0, x1);
     let py = pad(y0, y1);
     let pd = REL_PAD * far + f64::MIN_POSITIVE;
-    Footprint::Bounded([x0 - px, y0 - py, x1 + px, y1 + py], [(near - pd).max(0.0), far + pd])
+    // `x/w + y/w` adds both projections' rounding and the sum's own.
+    let pg = REL_PAD * (l1 + 2.0 * mag / near) + f64::MIN_POSITIVE;
+    Footprint::Bounded([x0 - px, y0 - py, x1 + px, y1 + py], [(near - pd).max(0.0), far + pd], [u0 - pg, v0 - pg, u1 + pg, v1 + pg])
 }
 
 fn area(b: &[f64; 4]) -> f64 {
@@ -357,6 +411,9 @@ pub struct SegmentSlab {
     /// `level << 12 | index`, as in [`SlabKey::part`].
     pub part: u16,
     pub rect: Rect2,
+    /// The diagonal box (see [`diag_point`]; [`NO_DIAG`] where the slab crosses
+    /// the eye plane).
+    pub diag: Rect2,
     /// `[near, far]` depth (`−z`).
     pub depth: [f32; 2],
 }
@@ -382,12 +439,12 @@ pub fn segment_slabs(
 ) {
     let win = [window[0] as f64, window[1] as f64, window[2] as f64, window[3] as f64];
     let clip = |b: &[f64; 4]| [b[0].max(win[0]), b[1].max(win[1]), b[2].min(win[2]), b[3].min(win[3])];
-    let mut emit = |stats: &mut SlabStats, part: u32, b: Option<([f64; 4], [f64; 2])>| {
-        let (c, d) = match b {
-            Some((b, d)) => (clip(&b), d),
+    let mut emit = |stats: &mut SlabStats, part: u32, b: Option<([f64; 4], [f64; 2], [f64; 4])>| {
+        let (c, d, g) = match b {
+            Some((b, d, g)) => (clip(&b), d, [round_f32(g[0], false), round_f32(g[1], false), round_f32(g[2], true), round_f32(g[3], true)]),
             None => {
                 stats.crossing += 1;
-                (win, [0.0, f64::INFINITY])
+                (win, [0.0, f64::INFINITY], NO_DIAG)
             }
         };
         if !(c[0] <= c[2] && c[1] <= c[3]) {
@@ -397,6 +454,7 @@ pub fn segment_slabs(
         out.push(SegmentSlab {
             part: part as u16,
             rect: [round_f32(c[0], false), round_f32(c[1], false), round_f32(c[2], true), round_f32(c[3], true)],
+            diag: g,
             depth: [round_f32(d[0], false), round_f32(d[1], true)],
         });
     };
@@ -408,7 +466,7 @@ pub fn segment_slabs(
             return;
         }
         match footprint(&start) {
-            Footprint::Bounded(b, d) => emit(stats, 0, Some((b, d))),
+            Footprint::Bounded(b, d, g) => emit(stats, 0, Some((b, d, g))),
             Footprint::Behind => stats.behind += 1,
             Footprint::Crossing => emit(stats, 0, None),
         }
@@ -441,12 +499,12 @@ pub fn segment_slabs(
                     emit(stats, part, None);
                 }
             }
-            Footprint::Bounded(bx, dr) => {
+            Footprint::Bounded(bx, dr, dg) => {
                 if level < MAX_LEVEL {
                     let m = at(0.5 * (u0 + u1));
                     let left = footprint(&[a[0], a[1], a[2], m[0], m[1], m[2]]);
                     let right = footprint(&[m[0], m[1], m[2], b[0], b[1], b[2]]);
-                    if let (Footprint::Bounded(l, _), Footprint::Bounded(r, _)) = (&left, &right) {
+                    if let (Footprint::Bounded(l, _, _), Footprint::Bounded(r, _, _)) = (&left, &right) {
                         if area(&clip(l)) + area(&clip(r)) < SPLIT_AREA * area(&clip(&bx)) {
                             stack.push((level + 1, 2 * index + 1));
                             stack.push((level + 1, 2 * index));
@@ -454,7 +512,7 @@ pub fn segment_slabs(
                         }
                     }
                 }
-                emit(stats, part, Some((bx, dr)));
+                emit(stats, part, Some((bx, dr, dg)));
             }
         }
     }
@@ -472,6 +530,7 @@ impl Builder {
             segment_slabs(start, end, ids, segments == 0, self.window, self.front_only, &mut self.out.stats, &mut self.scratch);
             for s in &self.scratch {
                 self.out.boxes.push(s.rect);
+                self.out.diag.push(s.diag);
                 self.out.depth.push(s.depth);
                 self.out.keys.push(SlabKey { object, triangle: tri, segment: seg as u16, part: s.part });
             }

@@ -18,7 +18,7 @@
 //! nearest is kept (the ones behind it can never be visible). Both shortcuts are
 //! exact; [`Visibility::shortcuts`] turns them off for tests and benchmarks.
 
-use crate::accel::slabs::Rect2;
+use crate::accel::slabs::{diag_meets, diag_point, Rect2};
 use crate::accel::{Accel, Candidate};
 use crate::coverage::{self, MovingTriangle, PreparedTriangle, QuickReject, TrianglePolys};
 use crate::math::filter::Temporal;
@@ -197,11 +197,12 @@ impl Entry {
     }
 }
 
-/// One slab of a cell's entry: its image-plane box, depth range, sub-interval in
-/// shutter time and of its segment's parameter.
+/// One slab of a cell's entry: its image-plane box and diagonal box, depth range,
+/// sub-interval in shutter time and of its segment's parameter.
 #[derive(Debug, Clone, Copy)]
 struct CellSlab {
     rect: Rect2,
+    diag: Rect2,
     depth: [f32; 2],
     times: [f64; 2],
     urange: [f64; 2],
@@ -217,9 +218,13 @@ struct Cell {
     entries: Vec<Entry>,
     /// Entry-major.
     slabs: Vec<CellSlab>,
-    /// The slabs sorted by near depth (ties: candidate order): box corners, near
-    /// depth and entry, one array each.
+    /// The slabs sorted by near depth (ties: candidate order): box corners,
+    /// diagonal box corners, near depth and entry, one array each.
     x0: Vec<f32>,
+    u0: Vec<f32>,
+    v0: Vec<f32>,
+    u1: Vec<f32>,
+    v1: Vec<f32>,
     y0: Vec<f32>,
     x1: Vec<f32>,
     y1: Vec<f32>,
@@ -513,7 +518,7 @@ impl<'a> Visibility<'a> {
                         let kk = k.segment as f64;
                         [(kk + u0) / segs as f64, (kk + u1) / segs as f64]
                     };
-                    cell.slabs.push(CellSlab { rect: slabs.box_of(i), depth: slabs.depth_of(i), times, urange: [u0, u1] });
+                    cell.slabs.push(CellSlab { rect: slabs.box_of(i), diag: slabs.diag_of(i), depth: slabs.depth_of(i), times, urange: [u0, u1] });
                 }
                 // The scan order: slabs by near depth, ties by candidate order.
                 let order = &mut self.order;
@@ -528,6 +533,11 @@ impl<'a> Visibility<'a> {
                 }
                 for &(near, ei, s) in order.iter() {
                     let b = cell.slabs[s as usize].rect;
+                    let g = cell.slabs[s as usize].diag;
+                    cell.u0.push(g[0]);
+                    cell.v0.push(g[1]);
+                    cell.u1.push(g[2]);
+                    cell.v1.push(g[3]);
                     cell.x0.push(b[0]);
                     cell.y0.push(b[1]);
                     cell.x1.push(b[2]);
@@ -577,6 +587,8 @@ impl<'a> Visibility<'a> {
         // The point as an f32 interval (exact for the camera's rays).
         let (qx0, qx1) = (round_f32(qx, false), round_f32(qx, true));
         let (qy0, qy1) = (round_f32(qy, false), round_f32(qy, true));
+        // And in diagonal coordinates, for the slabs' diagonal boxes.
+        let qd = diag_point(qx, qy);
         self.sample_id = self.sample_id.wrapping_add(1);
         if self.sample_id == u32::MAX {
             cell.entries.iter_mut().for_each(|e| e.seen = u32::MAX);
@@ -598,6 +610,12 @@ impl<'a> Visibility<'a> {
                 let j = hits.trailing_zeros() as usize;
                 hits &= hits - 1;
                 let i = base + j;
+                // The slab's diagonal box, for the slabs whose box holds the point
+                // (one test per hit: cheaper than a second scan of every box on
+                // the 399k sphere, where it rejects 2.4 % of the candidates).
+                if !cell.everything && !diag_meets(&[cell.u0[i], cell.v0[i], cell.u1[i], cell.v1[i]], &qd) {
+                    continue;
+                }
                 let slot = if cell.everything { i } else { cell.entry[i] as usize };
                 let e = &mut cell.entries[slot];
                 if e.seen == sample {
@@ -619,7 +637,7 @@ impl<'a> Visibility<'a> {
                     for s in e.first as usize..(e.first + e.count) as usize {
                         let sl = &cell.slabs[s];
                         let b = &sl.rect;
-                        if b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3] {
+                        if b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3] && diag_meets(&sl.diag, &qd) {
                             let dr = sl.depth;
                             self.hit_slabs.push((sl.times, dr[0] as f64 * scale * (1.0 - 1e-9), dr[1] as f64 * scale * (1.0 + 1e-9), sl.urange));
                         }
@@ -1055,6 +1073,7 @@ impl Cell {
         self.entries.capacity() * size_of::<Entry>()
             + self.slabs.capacity() * size_of::<CellSlab>()
             + (self.x0.capacity() + self.y0.capacity() + self.x1.capacity() + self.y1.capacity() + self.near.capacity() + self.entry.capacity()) * 4
+            + (self.u0.capacity() + self.v0.capacity() + self.u1.capacity() + self.v1.capacity()) * 4
             + self.prepared.capacity() * size_of::<PreparedTriangle>()
             + self.quick.capacity() * size_of::<QuickReject>()
     }
@@ -1065,7 +1084,7 @@ impl Cell {
         self.stamp = 0;
         self.entries.clear();
         self.slabs.clear();
-        for v in [&mut self.x0, &mut self.y0, &mut self.x1, &mut self.y1, &mut self.near] {
+        for v in [&mut self.x0, &mut self.y0, &mut self.x1, &mut self.y1, &mut self.u0, &mut self.v0, &mut self.u1, &mut self.v1, &mut self.near] {
             v.clear();
         }
         self.entry.clear();
@@ -1081,6 +1100,10 @@ impl Cell {
             entries: Vec::new(),
             slabs: Vec::new(),
             x0: Vec::new(),
+            u0: Vec::new(),
+            v0: Vec::new(),
+            u1: Vec::new(),
+            v1: Vec::new(),
             y0: Vec::new(),
             x1: Vec::new(),
             y1: Vec::new(),
