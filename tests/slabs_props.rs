@@ -22,7 +22,7 @@
 
 use glam::{DVec3, Vec3};
 use proptest::prelude::*;
-use staa::accel::slabs::{diag_meets, diag_point, segment_slabs, SegmentSlab, SlabStats};
+use staa::accel::slabs::{diag_point, overlaps, segment_slabs, SegmentSlab, SlabStats};
 use staa::coverage::{MovingTriangle, PreparedTriangle, QuickReject};
 
 fn cases() -> u32 {
@@ -193,7 +193,7 @@ fn check_conservative(seed: u64, front_only: bool, shrink: f32, shrink_diag: f32
     let q = diag_point(d.x, d.y);
     let holding: Vec<(f64, f64)> = slabs
         .iter()
-        .filter(|s| s.rect[0] <= x && x <= s.rect[2] && s.rect[1] <= y && y <= s.rect[3] && diag_meets(&s.diag, &q))
+        .filter(|s| s.rect[0] <= x && x <= s.rect[2] && s.rect[1] <= y && y <= s.rect[3] && overlaps(&s.diag, &q))
         .map(|s| if is_static { (0.0, 1.0) } else { interval(s.part) })
         .collect();
     for s in &slabs {

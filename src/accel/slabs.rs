@@ -85,19 +85,13 @@ pub const NO_DIAG: Rect2 = [f32::NEG_INFINITY, f32::NEG_INFINITY, f32::INFINITY,
 
 /// The image-plane point `(x, y)` in diagonal coordinates `(x + y, x − y)`, as an
 /// `f32` interval `[u0, v0, u1, v1]` that holds the exact values (the `f64` sums'
-/// rounding included).
+/// rounding included); a slab's diagonal box can hold the point only where
+/// [`overlaps`] says the two meet.
 #[inline]
 pub fn diag_point(x: f64, y: f64) -> Rect2 {
     let (u, v) = (x + y, x - y);
     let e = 4.0 * f64::EPSILON * (x.abs() + y.abs());
     [round_f32(u - e, false), round_f32(v - e, false), round_f32(u + e, true), round_f32(v + e, true)]
-}
-
-/// Whether the diagonal box `g` meets the diagonal point interval `p` (both as
-/// [`diag_point`] gives them).
-#[inline]
-pub fn diag_meets(g: &Rect2, p: &Rect2) -> bool {
-    g[0] <= p[2] && p[0] <= g[2] && g[1] <= p[3] && p[1] <= g[3]
 }
 
 /// The image-plane point `(x, y) / −z` of the eye ray of direction `dir`, as a

@@ -18,7 +18,7 @@
 //! nearest is kept (the ones behind it can never be visible). Both shortcuts are
 //! exact; [`Visibility::shortcuts`] turns them off for tests and benchmarks.
 
-use crate::accel::slabs::{diag_meets, diag_point, Rect2};
+use crate::accel::slabs::{diag_point, overlaps, Rect2};
 use crate::accel::{Accel, Candidate};
 use crate::coverage::{self, MovingTriangle, PreparedTriangle, QuickReject, TrianglePolys};
 use crate::math::filter::Temporal;
@@ -218,13 +218,10 @@ struct Cell {
     entries: Vec<Entry>,
     /// Entry-major.
     slabs: Vec<CellSlab>,
-    /// The slabs sorted by near depth (ties: candidate order): box corners,
-    /// diagonal box corners, near depth and entry, one array each.
+    /// The slabs sorted by near depth (ties: candidate order): box corners, near
+    /// depth and entry, one array each, and the diagonal boxes (tested per hit).
     x0: Vec<f32>,
-    u0: Vec<f32>,
-    v0: Vec<f32>,
-    u1: Vec<f32>,
-    v1: Vec<f32>,
+    diag: Vec<Rect2>,
     y0: Vec<f32>,
     x1: Vec<f32>,
     y1: Vec<f32>,
@@ -533,11 +530,7 @@ impl<'a> Visibility<'a> {
                 }
                 for &(near, ei, s) in order.iter() {
                     let b = cell.slabs[s as usize].rect;
-                    let g = cell.slabs[s as usize].diag;
-                    cell.u0.push(g[0]);
-                    cell.v0.push(g[1]);
-                    cell.u1.push(g[2]);
-                    cell.v1.push(g[3]);
+                    cell.diag.push(cell.slabs[s as usize].diag);
                     cell.x0.push(b[0]);
                     cell.y0.push(b[1]);
                     cell.x1.push(b[2]);
@@ -587,6 +580,7 @@ impl<'a> Visibility<'a> {
         // The point as an f32 interval (exact for the camera's rays).
         let (qx0, qx1) = (round_f32(qx, false), round_f32(qx, true));
         let (qy0, qy1) = (round_f32(qy, false), round_f32(qy, true));
+        let qr = [qx0, qy0, qx1, qy1];
         // And in diagonal coordinates, for the slabs' diagonal boxes.
         let qd = diag_point(qx, qy);
         self.sample_id = self.sample_id.wrapping_add(1);
@@ -613,7 +607,7 @@ impl<'a> Visibility<'a> {
                 // The slab's diagonal box, for the slabs whose box holds the point
                 // (one test per hit: cheaper than a second scan of every box on
                 // the 399k sphere, where it rejects 2.4 % of the candidates).
-                if !cell.everything && !diag_meets(&[cell.u0[i], cell.v0[i], cell.u1[i], cell.v1[i]], &qd) {
+                if !cell.everything && !overlaps(&cell.diag[i], &qd) {
                     continue;
                 }
                 let slot = if cell.everything { i } else { cell.entry[i] as usize };
@@ -636,8 +630,7 @@ impl<'a> Visibility<'a> {
                 } else {
                     for s in e.first as usize..(e.first + e.count) as usize {
                         let sl = &cell.slabs[s];
-                        let b = &sl.rect;
-                        if b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3] && diag_meets(&sl.diag, &qd) {
+                        if overlaps(&sl.rect, &qr) && overlaps(&sl.diag, &qd) {
                             let dr = sl.depth;
                             self.hit_slabs.push((sl.times, dr[0] as f64 * scale * (1.0 - 1e-9), dr[1] as f64 * scale * (1.0 + 1e-9), sl.urange));
                         }
@@ -785,15 +778,10 @@ impl<'a> Visibility<'a> {
     /// time, front- or back-facing: each solved afresh, exactly, with no shortcut.
     fn covering(&mut self, d: DVec3, cell: &Cell) -> u64 {
         let (qx, qy) = (d.x / -d.z, d.y / -d.z);
-        let (qx0, qx1) = (round_f32(qx, false), round_f32(qx, true));
-        let (qy0, qy1) = (round_f32(qy, false), round_f32(qy, true));
+        let qr = [round_f32(qx, false), round_f32(qy, false), round_f32(qx, true), round_f32(qy, true)];
         let mut n = 0;
         for e in &cell.entries {
-            let inside = cell.everything
-                || cell.slabs[e.first as usize..(e.first + e.count) as usize]
-                    .iter()
-                    .map(|s| &s.rect)
-                    .any(|b| b[0] <= qx1 && qx0 <= b[2] && b[1] <= qy1 && qy0 <= b[3]);
+            let inside = cell.everything || cell.slabs[e.first as usize..(e.first + e.count) as usize].iter().any(|s| overlaps(&s.rect, &qr));
             if !inside {
                 continue;
             }
@@ -1073,7 +1061,7 @@ impl Cell {
         self.entries.capacity() * size_of::<Entry>()
             + self.slabs.capacity() * size_of::<CellSlab>()
             + (self.x0.capacity() + self.y0.capacity() + self.x1.capacity() + self.y1.capacity() + self.near.capacity() + self.entry.capacity()) * 4
-            + (self.u0.capacity() + self.v0.capacity() + self.u1.capacity() + self.v1.capacity()) * 4
+            + self.diag.capacity() * size_of::<Rect2>()
             + self.prepared.capacity() * size_of::<PreparedTriangle>()
             + self.quick.capacity() * size_of::<QuickReject>()
     }
@@ -1084,10 +1072,11 @@ impl Cell {
         self.stamp = 0;
         self.entries.clear();
         self.slabs.clear();
-        for v in [&mut self.x0, &mut self.y0, &mut self.x1, &mut self.y1, &mut self.u0, &mut self.v0, &mut self.u1, &mut self.v1, &mut self.near] {
+        for v in [&mut self.x0, &mut self.y0, &mut self.x1, &mut self.y1, &mut self.near] {
             v.clear();
         }
         self.entry.clear();
+        self.diag.clear();
         self.prepared.clear();
         self.quick.clear();
         self.everything = false;
@@ -1100,10 +1089,7 @@ impl Cell {
             entries: Vec::new(),
             slabs: Vec::new(),
             x0: Vec::new(),
-            u0: Vec::new(),
-            v0: Vec::new(),
-            u1: Vec::new(),
-            v1: Vec::new(),
+            diag: Vec::new(),
             y0: Vec::new(),
             x1: Vec::new(),
             y1: Vec::new(),
