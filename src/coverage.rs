@@ -481,22 +481,63 @@ impl PreparedTriangle {
         self.valid && self.is_static && dir.is_finite() && self.static_pred(dir)
     }
 
+    /// [`Self::covers_static`] and, where it covers, [`Self::static_point`]: the
+    /// edges evaluated once for both (and no copy of the prepared state, which a
+    /// [`TrianglePolys`] makes).
+    #[inline]
+    pub fn static_hit(&self, dir: DVec3) -> Option<(f64, [f64; 3])> {
+        if !(self.valid && self.is_static && dir.is_finite()) {
+            return None;
+        }
+        let sd = sign(self.d_poly.c[0]);
+        if sd == 0 {
+            return None;
+        }
+        let mut c = [0.0; 3];
+        for (k, e) in self.edges.iter().enumerate() {
+            c[k] = e.coeff0(dir, &self.tri);
+            if self.static_sign(e, c[k]) * e.orient != sd {
+                return None;
+            }
+        }
+        Some(self.static_values(c))
+    }
+
+    /// For a static triangle: the hit distance and barycentrics of the ray
+    /// `s dir`, what [`TrianglePolys::from_prepared`] gives for them at any `u`
+    /// (bit for bit: the same constant polynomials, evaluated the same way).
+    pub fn static_point(&self, dir: DVec3) -> (f64, [f64; 3]) {
+        self.static_values([0, 1, 2].map(|k| self.edges[k].coeff0(dir, &self.tri)))
+    }
+
+    /// Distance and barycentrics from the canonical edge values `c` of a static triangle.
+    #[inline]
+    fn static_values(&self, c: [f64; 3]) -> (f64, [f64; 3]) {
+        let edges = self.oriented(c.map(|x| Poly::new([x, 0.0, 0.0])));
+        let e = edges.map(|p| p.eval(0.5));
+        (distance_from(self.d_poly.eval(0.5), e), barycentrics_from_edges(e))
+    }
+
+    /// The sign of a static edge's value `c`, the symbolic perturbation deciding a zero.
+    #[inline]
+    fn static_sign(&self, e: &Edge, c: f64) -> i8 {
+        let mut s = sign(c);
+        if s == 0 {
+            s = sign(e.coeff0(PERTURB_P, &self.tri));
+        }
+        if s == 0 {
+            s = sign(e.coeff0(PERTURB_Q, &self.tri));
+        }
+        s
+    }
+
     /// The static predicate on the `u = 0` geometry.
     fn static_pred(&self, dir: DVec3) -> bool {
         let sd = sign(self.d_poly.c[0]);
         if sd == 0 {
             return false;
         }
-        self.edges.iter().all(|e| {
-            let mut s = sign(e.coeff0(dir, &self.tri));
-            if s == 0 {
-                s = sign(e.coeff0(PERTURB_P, &self.tri));
-            }
-            if s == 0 {
-                s = sign(e.coeff0(PERTURB_Q, &self.tri));
-            }
-            s * e.orient == sd
-        })
+        self.edges.iter().all(|e| self.static_sign(e, e.coeff0(dir, &self.tri)) * e.orient == sd)
     }
 
     /// The general path (root solving), without the static shortcut; the canonical

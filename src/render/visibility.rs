@@ -20,7 +20,7 @@
 
 use crate::accel::slabs::{diag_point, overlaps, Rect2};
 use crate::accel::{Accel, Candidate};
-use crate::coverage::{self, MovingTriangle, PreparedTriangle, QuickReject, TrianglePolys};
+use crate::coverage::{self, MovingTriangle, PreparedTriangle, QuickReject};
 use crate::math::filter::Temporal;
 use crate::math::poly::Poly;
 use crate::geometry::SegmentIndex;
@@ -189,11 +189,18 @@ struct Entry {
     quick_at: u32,
     /// Static: some sample has tested it (it is prepared at the second).
     met: bool,
+    /// Static, of a closed mesh seen from outside: [`FACING_UNKNOWN`] until a
+    /// sample first meets it, then [`FACING_FRONT`] or [`FACING_BACK`].
+    facing: u8,
 }
+
+const FACING_UNKNOWN: u8 = 0;
+const FACING_FRONT: u8 = 1;
+const FACING_BACK: u8 = 2;
 
 impl Entry {
     fn new(cand: Candidate, first: u32, count: u32) -> Self {
-        Entry { cand, first, count, seen: u32::MAX, prepared_at: u32::MAX, quick_at: u32::MAX, met: false }
+        Entry { cand, first, count, seen: u32::MAX, prepared_at: u32::MAX, quick_at: u32::MAX, met: false, facing: FACING_UNKNOWN }
     }
 }
 
@@ -654,35 +661,36 @@ impl<'a> Visibility<'a> {
             let idx = mesh.triangles()[c.triangle as usize];
             let front_only = self.shortcuts && self.front_only.get(c.object as usize).copied().unwrap_or(false);
             if mesh.is_static() && self.shortcuts {
-                let verts = mesh.segment_vertices(c.triangle, c.segment);
                 self.static_tests += 1;
-                let tri = verts.map(|v| v[0].as_dvec3());
-                // A back face of a closed mesh seen from outside is never visible.
-                if front_only && !(tri[0].dot(tri[1].cross(tri[2])) < 0.0) {
-                    self.back_faces += 1;
-                    continue;
+                let verts = || mesh.segment_vertices(c.triangle, c.segment).map(|v| v[0].as_dvec3());
+                // A back face of a closed mesh seen from outside is never visible
+                // (decided once per cell: the eye is fixed).
+                if front_only {
+                    if cell.entries[slot].facing == FACING_UNKNOWN {
+                        let tri = verts();
+                        cell.entries[slot].facing = if tri[0].dot(tri[1].cross(tri[2])) < 0.0 { FACING_FRONT } else { FACING_BACK };
+                    }
+                    if cell.entries[slot].facing == FACING_BACK {
+                        self.back_faces += 1;
+                        continue;
+                    }
                 }
                 // Prepared once per cell, when a second sample meets it or it
                 // first covers one (its hit distance needs it); from then on its
                 // own predicate, which is `static_covers` (see their tests), costs
                 // less. (A triangle of a dense mesh met once is not prepared.)
-                let still = move || MovingTriangle { start: tri, end: tri, ids: idx };
-                let covers = match cell.entries[slot].prepared_at {
+                let hit = match cell.entries[slot].prepared_at {
                     u32::MAX => {
+                        let tri = verts();
                         let covers = coverage::static_covers(d, tri, idx);
-                        if covers || cell.entries[slot].met {
-                            cell.prepared_index(slot, still);
-                        }
+                        let still = move || MovingTriangle { start: tri, end: tri, ids: idx };
+                        let at = (covers || cell.entries[slot].met).then(|| cell.prepared_index(slot, still));
                         cell.entries[slot].met = true;
-                        covers
+                        at.filter(|_| covers).map(|at| cell.prepared[at].static_point(d))
                     }
-                    at => cell.prepared[at as usize].covers_static(d),
+                    at => cell.prepared[at as usize].static_hit(d),
                 };
-                if covers {
-                    let at = cell.prepared_index(slot, still);
-                    let polys = TrianglePolys::from_prepared(d, &cell.prepared[at]);
-                    let distance = polys.distance(0.5);
-                    let bary = polys.barycentrics(0.5);
+                if let Some((distance, bary)) = hit {
                     // Only the nearest static surface can ever be visible.
                     let replace = match best_static {
                         None => true,
