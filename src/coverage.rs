@@ -903,21 +903,47 @@ impl QuickReject {
     /// `[u0, u1] ⊂ [0, 1]`.
     #[inline]
     pub fn misses(&self, dir: DVec3, u0: f64, u1: f64) -> bool {
+        self.along(dir).is_some_and(|a| a.misses(u0, u1))
+    }
+
+    /// The direction-dependent part of [`Self::misses`], for testing several
+    /// sub-intervals against one ray (`None`: a direction it cannot judge).
+    #[inline]
+    pub fn along(&self, dir: DVec3) -> Option<QuickRejectAlong<'_>> {
         if !dir.is_finite() {
-            return false;
+            return None;
         }
+        let c = self.k.map(|k| [dir.dot(k[0]), dir.dot(k[1]), dir.dot(k[2])]);
+        Some(QuickRejectAlong { q: self, c, nd: dir.x.abs() + dir.y.abs() + dir.z.abs() })
+    }
+}
+
+/// A [`QuickReject`] along one ray direction: the edge functions' coefficients.
+#[derive(Debug, Clone, Copy)]
+pub struct QuickRejectAlong<'q> {
+    q: &'q QuickReject,
+    /// Per edge, `d · k_i`.
+    c: [[f64; 3]; 3],
+    /// `|d|₁`.
+    nd: f64,
+}
+
+impl QuickRejectAlong<'_> {
+    /// [`QuickReject::misses`] on `[u0, u1]` for this direction.
+    #[inline]
+    pub fn misses(&self, u0: f64, u1: f64) -> bool {
         let w = u1 - u0;
-        let nd = dir.x.abs() + dir.y.abs() + dir.z.abs();
+        let nd = self.nd;
         let (mut pos, mut neg) = (false, false);
         for e in 0..3 {
-            let c = [dir.dot(self.k[e][0]), dir.dot(self.k[e][1]), dir.dot(self.k[e][2])];
+            let c = self.c[e];
             // On [u0, u1] as v ∈ [0, 1]: p(u0 + w v).
             let a0 = c[0] + u0 * (c[1] + u0 * c[2]);
             let a1 = w * (c[1] + 2.0 * u0 * c[2]);
             let a2 = w * w * c[2];
             // Bernstein coefficients of the quadratic on [0, 1].
             let (b0, b1, b2) = (a0, a0 + 0.5 * a1, a0 + a1 + a2);
-            let err = 2.0 * (nd * self.err[e] + 8.0 * f64::EPSILON * (c[0].abs() + c[1].abs() + c[2].abs()));
+            let err = 2.0 * (nd * self.q.err[e] + 8.0 * f64::EPSILON * (c[0].abs() + c[1].abs() + c[2].abs()));
             let lo = b0.min(b1).min(b2);
             let hi = b0.max(b1).max(b2);
             if !(lo.is_finite() && hi.is_finite()) {
@@ -929,9 +955,9 @@ impl QuickReject {
         if pos && neg {
             return true;
         }
-        let local = self.d_poly.compose_affine(u0, w);
+        let local = self.q.d_poly.compose_affine(u0, w);
         let (lo, hi) = local.bounds_unit();
-        let err = 2.0 * self.d_err;
+        let err = 2.0 * self.q.d_err;
         pos |= lo > err;
         neg |= hi < -err;
         pos && neg

@@ -720,9 +720,10 @@ impl<'a> Visibility<'a> {
                     cell.entries[slot].quick_at = cell.quick.len() as u32;
                     cell.quick.push(QuickReject::new(&tri()));
                 }
-                let q = &cell.quick[cell.entries[slot].quick_at as usize];
                 // Slabs the test rejects cannot hold coverage (nor occlusion).
-                self.hit_slabs.retain(|h| !q.misses(d, h.3[0], h.3[1]));
+                if let Some(q) = cell.quick[cell.entries[slot].quick_at as usize].along(d) {
+                    self.hit_slabs.retain(|h| !q.misses(h.3[0], h.3[1]));
+                }
                 if self.hit_slabs.is_empty() {
                     self.quick_rejects += 1;
                     continue;
