@@ -635,11 +635,15 @@ impl<'a> Visibility<'a> {
                 if cell.everything {
                     self.hit_slabs.push(([0.0, 1.0], 0.0, f64::INFINITY, [0.0, 1.0]));
                 } else {
-                    for s in e.first as usize..(e.first + e.count) as usize {
-                        let sl = &cell.slabs[s];
-                        if overlaps(&sl.rect, &qr) && overlaps(&sl.diag, &qd) {
-                            let dr = sl.depth;
-                            self.hit_slabs.push((sl.times, dr[0] as f64 * scale * (1.0 - 1e-9), dr[1] as f64 * scale * (1.0 + 1e-9), sl.urange));
+                    // An entry of one slab: the scan's, whose boxes hold the point.
+                    let hit = |sl: &CellSlab| (sl.times, sl.depth[0] as f64 * scale * (1.0 - 1e-9), sl.depth[1] as f64 * scale * (1.0 + 1e-9), sl.urange);
+                    if e.count == 1 {
+                        self.hit_slabs.push(hit(&cell.slabs[e.first as usize]));
+                    } else {
+                        for sl in &cell.slabs[e.first as usize..(e.first + e.count) as usize] {
+                            if overlaps(&sl.rect, &qr) && overlaps(&sl.diag, &qd) {
+                                self.hit_slabs.push(hit(sl));
+                            }
                         }
                     }
                     // Sorted by near: nothing after this slab starts before it.
