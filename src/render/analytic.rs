@@ -451,7 +451,7 @@ impl<'a> Analytic<'a> {
         let mut best = (f64::INFINITY, -1i32, None::<(Span, f64)>);
         for sp in &list.spans {
             for t in [sp.t0, sp.t1] {
-                let (_, dist) = list.polys[sp.poly as usize].at(sp.segment, t);
+                let dist = list.polys[sp.poly as usize].distance_at(sp.segment, t);
                 if dist * len < best.0 {
                     best = (dist * len, sp.object as i32, Some((*sp, t)));
                 }

@@ -78,6 +78,17 @@ impl SpanGeometry {
             }
         }
     }
+
+    /// The ray distance of [`Self::at`] alone (bit for bit), without the barycentrics.
+    pub fn distance_at(&self, segment: SegmentIndex, t: f64) -> f64 {
+        match self {
+            SpanGeometry::Static { distance, .. } => *distance,
+            SpanGeometry::Moving { edges, d, segments } => {
+                let u = (t * *segments as f64 - segment as f64).clamp(0.0, 1.0);
+                coverage::distance_from(d.eval(u), edges.map(|p| p.eval(u)))
+            }
+        }
+    }
 }
 
 impl VisibleList {
@@ -1402,6 +1413,31 @@ mod tests {
                 let naive = boxes.iter().enumerate().filter(|(_, b)| b[0] <= qx && qx <= b[2] && b[1] <= qy && qy <= b[3]).fold(0u64, |m, (j, _)| m | 1 << j);
                 assert_eq!(mask, naive, "{n} boxes");
             }
+        }
+    }
+
+    /// The distance alone is the distance of `at`, bit for bit (the depth AOV
+    /// reads it; shading reads `at`).
+    #[test]
+    fn distance_at_is_the_distance_of_at() {
+        use super::SpanGeometry;
+        use crate::math::poly::Poly;
+        let mut r = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            r = crate::math::sampling::mix64(r);
+            (r >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..2000 {
+            let edges = [0, 1, 2].map(|_| Poly::new([next(), next(), next()]));
+            let d = Poly::new([next(), next(), next(), next()]);
+            let segments = 1 + (next().abs() * 8.0) as u32;
+            let g = SpanGeometry::Moving { edges, d, segments };
+            let segment = (next().abs() * segments as f64) as u32;
+            for t in [0.0, 1.0, 0.5 * (next() + 1.0), next() * 3.0] {
+                assert_eq!(g.distance_at(segment, t).to_bits(), g.at(segment, t).1.to_bits());
+            }
+            let s = SpanGeometry::Static { bary: [0.2, 0.3, 0.5], distance: next() };
+            assert_eq!(s.distance_at(0, 0.3).to_bits(), s.at(0, 0.3).1.to_bits());
         }
     }
 
