@@ -684,7 +684,14 @@ proptest! {
         prop_assert!(general.is_empty() || general == vec![(0.0, 1.0)], "{:?}", general);
         prop_assert_eq!(static_covers(d, tri, ids), !general.is_empty());
         // The visibility stage's form of the same predicate, on a prepared triangle.
-        prop_assert_eq!(PreparedTriangle::new(&mt).covers_static(d), !general.is_empty());
+        let prep = PreparedTriangle::new(&mt);
+        prop_assert_eq!(prep.covers_static(d), !general.is_empty());
+        // And its hit: the distance and barycentrics of the general polynomials, bit
+        // for bit, where it covers (and `static_point` gives them whether or not).
+        let bits = |(s, b): (f64, [f64; 3])| (s.to_bits(), b.map(f64::to_bits));
+        let want = bits((tp.distance(0.5), tp.barycentrics(0.5)));
+        prop_assert_eq!(prep.static_hit(d).map(bits), (!general.is_empty()).then_some(want));
+        prop_assert_eq!(bits(prep.static_point(d)), want);
     }
 }
 
