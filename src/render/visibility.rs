@@ -1196,6 +1196,15 @@ impl Occluders {
             return;
         }
         let n = self.starts.len();
+        // One piece lowered over the whole shutter (a static surface, the first to
+        // cover a sample): what the splice below makes of it, without the splice.
+        if n == 1 && t0 == 0.0 && t1 == 1.0 {
+            // (`f < max = depth[0]`, so `f` is finite or -inf and replaces it.)
+            self.depth[0] = f;
+            self.gaps = 0;
+            self.max = f;
+            return;
+        }
         // Pieces i0..i1 meet [t0, t1): i0 contains t0, i1 is the first to start at or after t1.
         let i0 = self.starts.partition_point(|&s| s <= t0).saturating_sub(1);
         let i1 = i0 + self.starts[i0..].partition_point(|&s| s < t1);
