@@ -527,6 +527,11 @@ fn pieces<'b>(breaks: &'b mut Vec<f64>, span: &Span) -> impl Iterator<Item = (f6
 /// sign), or where `D` changes sign with all three agreeing (the triangle's plane
 /// passes the origin). Plain `f64`: a change missed in rounding costs only the
 /// measure of a piece, whose shading is evaluated exactly at its midpoint.
+///
+/// Out of line: inlined into `Analytic::closed_form_integral` (as the compiler
+/// chose after unrelated changes elsewhere) `door_swing`'s closed form took 4 % more
+/// instructions (callgrind, 96², 1 thread: 1866M against 1796M).
+#[inline(never)]
 fn coverage_changes(v: [[DVec3; 2]; 3], d: DVec3, u0: f64, u1: f64, mut push: impl FnMut(f64)) {
     let p = v.map(|x| x[0]);
     let dp = v.map(|x| x[1] - x[0]);
