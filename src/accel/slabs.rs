@@ -91,7 +91,7 @@ pub const NO_DIAG: Rect2 = [f32::NEG_INFINITY, f32::NEG_INFINITY, f32::INFINITY,
 pub fn diag_point(x: f64, y: f64) -> Rect2 {
     let (u, v) = (x + y, x - y);
     let e = 4.0 * f64::EPSILON * (x.abs() + y.abs());
-    [round_f32(u - e, false), round_f32(v - e, false), round_f32(u + e, true), round_f32(v + e, true)]
+    round_out([u - e, v - e, u + e, v + e])
 }
 
 /// The image-plane point `(x, y) / −z` of the eye ray of direction `dir`, as a
@@ -384,19 +384,23 @@ fn area(b: &[f64; 4]) -> f64 {
 }
 
 /// `x` rounded down (`up = false`) or up to an `f32`.
+#[inline]
 fn round_f32(x: f64, up: bool) -> f32 {
     let f = x as f32;
-    if up {
-        if (f as f64) < x {
-            f.next_up()
-        } else {
-            f
-        }
-    } else if (f as f64) > x {
+    if up && (f as f64) < x {
+        f.next_up()
+    } else if !up && (f as f64) > x {
         f.next_down()
     } else {
         f
     }
+}
+
+/// The rectangle `[x0, y0, x1, y1]` rounded outwards to `f32` (lower corner down,
+/// upper corner up): it holds the `f64` one.
+#[inline]
+pub(crate) fn round_out(b: [f64; 4]) -> Rect2 {
+    [round_f32(b[0], false), round_f32(b[1], false), round_f32(b[2], true), round_f32(b[3], true)]
 }
 
 /// One slab of a (triangle, segment) pair, as [`segment_slabs`] makes it.
@@ -435,7 +439,7 @@ pub fn segment_slabs(
     let clip = |b: &[f64; 4]| [b[0].max(win[0]), b[1].max(win[1]), b[2].min(win[2]), b[3].min(win[3])];
     let mut emit = |stats: &mut SlabStats, part: u32, b: Option<([f64; 4], [f64; 2], [f64; 4])>| {
         let (c, d, g) = match b {
-            Some((b, d, g)) => (clip(&b), d, [round_f32(g[0], false), round_f32(g[1], false), round_f32(g[2], true), round_f32(g[3], true)]),
+            Some((b, d, g)) => (clip(&b), d, round_out(g)),
             None => {
                 stats.crossing += 1;
                 (win, [0.0, f64::INFINITY], NO_DIAG)
@@ -447,7 +451,7 @@ pub fn segment_slabs(
         }
         out.push(SegmentSlab {
             part: part as u16,
-            rect: [round_f32(c[0], false), round_f32(c[1], false), round_f32(c[2], true), round_f32(c[3], true)],
+            rect: round_out(c),
             diag: g,
             depth: [round_f32(d[0], false), round_f32(d[1], true)],
         });
@@ -541,7 +545,7 @@ pub fn view_window(scene: &Scene) -> Rect2 {
     let aspect = s.width.max(1) as f64 / s.height.max(1) as f64;
     let (hx, hy) = (tan_half * aspect, tan_half);
     let pad = 1e-6 * hx.max(hy);
-    [round_f32(-hx - pad, false), round_f32(-hy - pad, false), round_f32(hx + pad, true), round_f32(hy + pad, true)]
+    round_out([-hx - pad, -hy - pad, hx + pad, hy + pad])
 }
 
 /// The slabs the analytic method needs for `scene` (none for the other methods).

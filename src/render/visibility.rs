@@ -18,7 +18,7 @@
 //! nearest is kept (the ones behind it can never be visible). Both shortcuts are
 //! exact; [`Visibility::shortcuts`] turns them off for tests and benchmarks.
 
-use crate::accel::slabs::{diag_point, overlaps, Rect2};
+use crate::accel::slabs::{diag_point, overlaps, round_out, Rect2};
 use crate::accel::{Accel, Candidate};
 use crate::coverage::{self, MovingTriangle, PreparedTriangle, QuickReject};
 use crate::math::filter::Temporal;
@@ -596,9 +596,8 @@ impl<'a> Visibility<'a> {
         // The ray parameter is the depth scaled by 1 / -d.z.
         let scale = 1.0 / -d.z;
         // The point as an f32 interval (exact for the camera's rays).
-        let (qx0, qx1) = (round_f32(qx, false), round_f32(qx, true));
-        let (qy0, qy1) = (round_f32(qy, false), round_f32(qy, true));
-        let qr = [qx0, qy0, qx1, qy1];
+        let qr = round_out([qx, qy, qx, qy]);
+        let [qx0, qy0, qx1, qy1] = qr;
         // And in diagonal coordinates, for the slabs' diagonal boxes.
         let qd = diag_point(qx, qy);
         self.sample_id = self.sample_id.wrapping_add(1);
@@ -802,7 +801,7 @@ impl<'a> Visibility<'a> {
     /// time, front- or back-facing: each solved afresh, exactly, with no shortcut.
     fn covering(&mut self, d: DVec3, cell: &Cell) -> u64 {
         let (qx, qy) = (d.x / -d.z, d.y / -d.z);
-        let qr = [round_f32(qx, false), round_f32(qy, false), round_f32(qx, true), round_f32(qy, true)];
+        let qr = round_out([qx, qy, qx, qy]);
         let mut n = 0;
         for e in &cell.entries {
             let inside = cell.everything || cell.slabs[e.first as usize..(e.first + e.count) as usize].iter().any(|s| overlaps(&s.rect, &qr));
@@ -1052,19 +1051,6 @@ fn scan64(x0: &[f32], y0: &[f32], x1: &[f32], y1: &[f32], qx0: f32, qx1: f32, qy
         mask |= (w.wrapping_mul(0x0102_0408_1020_4080) >> 56) << (8 * k);
     }
     mask
-}
-
-/// `x` rounded down (`up = false`) or up to an `f32`.
-#[inline]
-fn round_f32(x: f64, up: bool) -> f32 {
-    let f = x as f32;
-    if up && (f as f64) < x {
-        f.next_up()
-    } else if !up && (f as f64) > x {
-        f.next_down()
-    } else {
-        f
-    }
 }
 
 impl Cell {
