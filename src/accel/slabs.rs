@@ -138,6 +138,10 @@ pub struct Slabs {
     /// The view window every box was clipped to.
     window: Rect2,
     stats: SlabStats,
+    /// [`front_faces_only`] of the scene, where [`for_scene`] culled back faces
+    /// with it (the analytic method takes it from here rather than weld every
+    /// mesh's vertices a second time: ~0.3 s on the 399k-triangle sphere).
+    front_only: Option<Vec<bool>>,
 }
 
 /// Counters of the slab build (for `--stats` and the benches).
@@ -196,6 +200,7 @@ impl Slabs {
             keys: Vec::with_capacity(n),
             window,
             stats: SlabStats::default(),
+            front_only: None,
         };
         let mut stats = SlabStats::default();
         for (b, g, d, k, st) in parts {
@@ -277,6 +282,11 @@ impl Slabs {
     /// reference the backends' broad phases are checked against.
     pub fn in_rect_linear(&self, rect: Rect2, out: &mut Vec<u32>) {
         out.extend((0..self.boxes.len() as u32).filter(|&i| overlaps(&self.boxes[i as usize], &rect)));
+    }
+
+    /// The [`front_faces_only`] flags the slabs were culled with, when they were.
+    pub fn front_only(&self) -> Option<&[bool]> {
+        self.front_only.as_deref()
     }
 
     /// Bytes held.
@@ -553,8 +563,11 @@ pub fn for_scene(scene: &Scene, cull_back_faces: bool) -> Slabs {
     if scene.settings.method != crate::scene::Method::Analytic {
         return Slabs { window: view_window(scene), ..Slabs::default() };
     }
-    let front_only = if cull_back_faces { front_faces_only(scene) } else { Vec::new() };
-    Slabs::build(scene, view_window(scene), &front_only)
+    if !cull_back_faces {
+        return Slabs::build(scene, view_window(scene), &[]);
+    }
+    let front_only = front_faces_only(scene);
+    Slabs { front_only: Some(front_only.clone()), ..Slabs::build(scene, view_window(scene), &front_only) }
 }
 
 /// Which objects can show only their front faces: closed, consistently oriented

@@ -232,7 +232,8 @@ impl<'a> Analytic<'a> {
             constant_shading,
             closed_form,
             front_only: if shortcuts {
-                super::visibility::front_faces_only(scene)
+                // The same flags the slabs were culled with (computed once per frame).
+                accel.slabs().front_only().map_or_else(|| super::visibility::front_faces_only(scene), <[bool]>::to_vec)
             } else {
                 Vec::new()
             },
