@@ -334,7 +334,8 @@ pub struct Visibility<'a> {
     meta: Vec<Candidate>,
     pieces: Vec<Piece>,
     intervals: Vec<(f64, f64)>,
-    events: Vec<(f64, bool, u32)>,
+    /// The depth sweep's coverage ends, one sort key each ([`event_key`]).
+    events: Vec<u128>,
     /// Per piece: its depth range over its covering interval, NaN until needed.
     ranges: Vec<(f64, f64)>,
     /// The occlusion bound of the sample being solved.
@@ -912,14 +913,14 @@ impl<'a> Visibility<'a> {
         // Sweep the coverage ends in time order: `(time, is_start, piece)`, ends
         // before starts at equal times, so the active set between two consecutive
         // distinct times is exactly the pieces covering that elementary interval.
+        // By time (`total_cmp`), ends first, then piece: one integer per event,
+        // made once (every key is distinct, so the order is the same for any sort).
         self.events.clear();
         for (i, p) in self.pieces.iter().enumerate() {
-            self.events.push((p.t0, true, i as u32));
-            self.events.push((p.t1, false, i as u32));
+            self.events.push(event_key(p.t0, true, i as u32));
+            self.events.push(event_key(p.t1, false, i as u32));
         }
-        // By time (`total_cmp`), ends first, then piece: one integer per event
-        // (every key is distinct, so the order is the same for any sort).
-        self.events.sort_unstable_by_key(|&(t, start, piece)| ((total_order_key(t) as u128) << 33) | ((start as u128) << 32) | piece as u128);
+        self.events.sort_unstable();
         self.ranges.clear();
         self.ranges.resize(self.pieces.len(), (f64::NAN, f64::NAN));
         let mut slot_of_cand = std::mem::take(&mut self.poly_slot);
@@ -929,9 +930,9 @@ impl<'a> Visibility<'a> {
         live.clear();
         let mut e = 0;
         while e < self.events.len() {
-            let a = self.events[e].0;
-            while e < self.events.len() && self.events[e].0 == a {
-                let (_, start, piece) = self.events[e];
+            let a = event_at(&self.pieces, self.events[e]).0;
+            while e < self.events.len() && event_at(&self.pieces, self.events[e]).0 == a {
+                let (_, start, piece) = event_at(&self.pieces, self.events[e]);
                 if start {
                     live.push(piece);
                 } else if let Some(k) = live.iter().position(|&q| q == piece) {
@@ -939,7 +940,7 @@ impl<'a> Visibility<'a> {
                 }
                 e += 1;
             }
-            let Some(&(b, _, _)) = self.events.get(e) else { break };
+            let Some(b) = self.events.get(e).map(|&k| event_at(&self.pieces, k).0) else { break };
             if live.is_empty() || !(b > a) {
                 continue;
             }
@@ -1239,6 +1240,22 @@ impl Occluders {
             self.max = self.depth.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v));
         }
     }
+}
+
+/// The depth sweep's sort key of the end of a piece's coverage: its time in
+/// `f64::total_cmp` order, then ends before starts, then the piece's index (the
+/// low 32 bits, which the sweep reads back).
+#[inline]
+fn event_key(t: f64, start: bool, piece: u32) -> u128 {
+    ((total_order_key(t) as u128) << 33) | ((start as u128) << 32) | piece as u128
+}
+
+/// `(time, is_start, piece)` of the event whose key is `key` ([`event_key`]).
+#[inline]
+fn event_at(pieces: &[Piece], key: u128) -> (f64, bool, u32) {
+    let (start, piece) = ((key >> 32) & 1 == 1, key as u32);
+    let p = &pieces[piece as usize];
+    (if start { p.t0 } else { p.t1 }, start, piece)
 }
 
 /// An integer in the order of `f64::total_cmp`: negative values (sign bit set)
