@@ -1123,9 +1123,11 @@ struct Occluders {
     depth: Vec<f64>,
     /// The largest `depth` (beyond it everything is hidden at every time).
     max: f64,
-    /// How many pieces are infinitely deep (times nothing covers yet): while
-    /// some are, `max` is infinite without looking.
-    gaps: usize,
+    /// The infinitely deep pieces (times nothing covers yet) as `(start, end)`,
+    /// in time order, `end` the next piece's start (1 for the last piece): while
+    /// there are any, `max` is infinite without looking, and a candidate whose
+    /// time range meets one is visible there without a scan of the pieces.
+    gaps: Vec<(f64, f64)>,
     new_starts: Vec<f64>,
     new_depth: Vec<f64>,
 }
@@ -1137,13 +1139,22 @@ impl Occluders {
         self.starts.push(0.0);
         self.depth.push(f64::INFINITY);
         self.max = f64::INFINITY;
-        self.gaps = 1;
+        self.gaps.clear();
+        self.gaps.push((0.0, 1.0));
     }
 
     /// Whether every piece that meets the open interval `(t0, t1)` is nearer than
     /// `near` (`max_over(t0, t1) < near`, stopping at the first that is not: a
     /// visible candidate finds a gap in the bound at its own time).
     fn below(&self, t0: f64, t1: f64, near: f64) -> bool {
+        // A gap meeting the interval is not nearer than anything: the scan below
+        // would stop there too (or earlier), so this answers the same.
+        if t0 < t1 && !self.gaps.is_empty() {
+            let k = self.gaps.partition_point(|g| g.1 <= t0);
+            if self.gaps.get(k).is_some_and(|g| g.0 < t1) {
+                return false;
+            }
+        }
         let n = self.starts.len();
         let mut i = self.starts.partition_point(|&s| s <= t0).saturating_sub(1);
         loop {
@@ -1188,7 +1199,7 @@ impl Occluders {
         if n == 1 && t0 == 0.0 && t1 == 1.0 {
             // (`f < max = depth[0]`, so `f` is finite or -inf and replaces it.)
             self.depth[0] = f;
-            self.gaps = 0;
+            self.gaps.clear();
             self.max = f;
             return;
         }
@@ -1232,11 +1243,18 @@ impl Occluders {
         // The piece at i1 merges into the last new one when their depths are equal.
         let last = self.new_depth.last().copied().or(before);
         let tail = if i1 < n && last == Some(self.depth[i1]) { i1 + 1 } else { i1 };
-        let infinite = |d: &[f64]| d.iter().filter(|v| **v == f64::INFINITY).count();
-        self.gaps = self.gaps + infinite(&self.new_depth) - infinite(&self.depth[i0..tail]);
+        // Every gap meeting [t0, t1) is lowered there (`f` is finite or -inf) and
+        // keeps what lies outside, as the pieces above do: `[start, t0)`, `[t1, end)`.
+        let g0 = self.gaps.partition_point(|g| g.1 <= t0);
+        let g1 = g0 + self.gaps[g0..].partition_point(|g| g.0 < t1);
+        if g1 > g0 {
+            let (first, last) = (self.gaps[g0], self.gaps[g1 - 1]);
+            let kept = [(first.0 < t0).then_some((first.0, t0)), (last.1 > t1).then_some((t1, last.1))];
+            self.gaps.splice(g0..g1, kept.into_iter().flatten());
+        }
         replace_range(&mut self.starts, i0, tail, &self.new_starts);
         replace_range(&mut self.depth, i0, tail, &self.new_depth);
-        if lowered_max && !(self.max == f64::INFINITY && self.gaps > 0) {
+        if lowered_max && !(self.max == f64::INFINITY && !self.gaps.is_empty()) {
             self.max = self.depth.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v));
         }
     }
@@ -1397,7 +1415,13 @@ mod tests {
                 prop_assert_eq!(&got, &reference);
                 let max = reference.iter().fold(f64::NEG_INFINITY, |m, p| m.max(p.1));
                 prop_assert_eq!(occ.max, max);
-                prop_assert_eq!(occ.gaps, reference.iter().filter(|p| p.1 == f64::INFINITY).count());
+                let gaps: Vec<(f64, f64)> = reference
+                    .iter()
+                    .enumerate()
+                    .filter(|p| p.1 .1 == f64::INFINITY)
+                    .map(|(i, p)| (p.0, reference.get(i + 1).map_or(1.0, |q| q.0)))
+                    .collect();
+                prop_assert_eq!(&occ.gaps, &gaps);
                 for (c, d) in [(0.0, 1.0), (0.25, 0.5), (0.3, 0.31), (0.9, 1.0)] {
                     let want = reference.iter().enumerate().filter(|&(i, p)| p.0 < d && reference.get(i + 1).map_or(1.0, |q| q.0) > c).fold(f64::NEG_INFINITY, |m, (_, p)| m.max(p.1));
                     prop_assert_eq!(occ.max_over(c, d), want);
