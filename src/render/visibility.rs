@@ -320,8 +320,10 @@ pub struct Visibility<'a> {
     clock: u64,
     /// Counts the solves: the stages are timed on every [`TIMING_STRIDE`]-th.
     solves: u64,
-    /// Scratch of [`Self::gather`]: (near depth, entry, slab) in scan order.
-    order: Vec<(f32, u32, u32)>,
+    /// Scratch of [`Self::gather`]: `(near depth, slab)` keys in scan order.
+    order: Vec<u64>,
+    /// Per slab of the cell being gathered, its entry.
+    slab_entry: Vec<u32>,
     slab_ids: Vec<u32>,
     /// Per entry of the current cell: its span geometry for this sample.
     geo: Vec<Option<SpanGeometry>>,
@@ -373,6 +375,7 @@ impl<'a> Visibility<'a> {
             clock: 0,
             solves: 0,
             order: Vec::new(),
+            slab_entry: Vec::new(),
             slab_ids: Vec::new(),
             geo: Vec::new(),
             touched: Vec::new(),
@@ -536,18 +539,24 @@ impl<'a> Visibility<'a> {
                     };
                     cell.slabs.push(CellSlab { rect: slabs.box_of(i), diag: slabs.diag_of(i), depth: slabs.depth_of(i), times, urange: [u0, u1] });
                 }
-                // The scan order: slabs by near depth, ties by candidate order.
+                // The scan order: slabs by near depth (`total_cmp`), ties by
+                // candidate order — which is slab order, the entries' slabs being
+                // consecutive: one integer key per slab, `(near, slab)`.
                 let order = &mut self.order;
                 order.clear();
+                self.slab_entry.clear();
                 for (ei, e) in cell.entries.iter().enumerate() {
                     for s in e.first..e.first + e.count {
-                        order.push((cell.slabs[s as usize].depth[0], ei as u32, s));
+                        order.push(((total_order_key_f32(cell.slabs[s as usize].depth[0]) as u64) << 32) | s as u64);
+                        self.slab_entry.push(ei as u32);
                     }
                 }
                 if self.shortcuts {
-                    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+                    order.sort_unstable();
                 }
-                for &(near, ei, s) in order.iter() {
+                for &key in order.iter() {
+                    let s = key as u32;
+                    let (near, ei) = (cell.slabs[s as usize].depth[0], self.slab_entry[s as usize]);
                     let b = cell.slabs[s as usize].rect;
                     cell.diag.push(cell.slabs[s as usize].diag);
                     cell.x0.push(b[0]);
@@ -1274,6 +1283,17 @@ fn event_at(pieces: &[Piece], key: u128) -> (f64, bool, u32) {
     let (start, piece) = ((key >> 32) & 1 == 1, key as u32);
     let p = &pieces[piece as usize];
     (if start { p.t0 } else { p.t1 }, start, piece)
+}
+
+/// An integer in the order of `f32::total_cmp` (as [`total_order_key`]).
+#[inline]
+fn total_order_key_f32(x: f32) -> u32 {
+    let b = x.to_bits();
+    if b >> 31 == 1 {
+        !b
+    } else {
+        b | 1 << 31
+    }
 }
 
 /// An integer in the order of `f64::total_cmp`: negative values (sign bit set)
