@@ -520,6 +520,14 @@ impl<'a> Visibility<'a> {
                 // Slabs are stored in candidate order: sorting their indices groups
                 // each (object, triangle, segment) and orders the entries.
                 self.slab_ids.sort_unstable();
+                // Every vector below but the entries gets one element per slab.
+                let n = self.slab_ids.len();
+                cell.slabs.reserve(n);
+                for v in [&mut cell.x0, &mut cell.y0, &mut cell.x1, &mut cell.y1, &mut cell.near] {
+                    v.reserve(n);
+                }
+                cell.entry.reserve(n);
+                cell.diag.reserve(n);
                 let slabs = self.accel.slabs();
                 for &i in &self.slab_ids {
                     let k = slabs.key_of(i);
