@@ -1271,7 +1271,7 @@ impl Occluders {
         }
         replace_range(&mut self.starts, i0, tail, &self.new_starts);
         replace_range(&mut self.depth, i0, tail, &self.new_depth);
-        if lowered_max && !(self.max == f64::INFINITY && !self.gaps.is_empty()) {
+        if lowered_max && (self.max != f64::INFINITY || self.gaps.is_empty()) {
             self.max = self.depth.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v));
         }
     }
