@@ -138,9 +138,9 @@ pub struct Slabs {
     /// The view window every box was clipped to.
     window: Rect2,
     stats: SlabStats,
-    /// [`front_faces_only`] of the scene, where [`for_scene`] culled back faces
-    /// with it (the analytic method takes it from here rather than weld every
-    /// mesh's vertices a second time: ~0.3 s on the 399k-triangle sphere).
+    /// The [`front_faces_only`] flags back faces were culled with, if any (the
+    /// analytic method takes them from here rather than weld every mesh's vertices
+    /// a second time: ~0.3 s on the 399k-triangle sphere).
     front_only: Option<Vec<bool>>,
 }
 
@@ -200,7 +200,7 @@ impl Slabs {
             keys: Vec::with_capacity(n),
             window,
             stats: SlabStats::default(),
-            front_only: None,
+            front_only: (!front_only.is_empty()).then(|| front_only.to_vec()),
         };
         let mut stats = SlabStats::default();
         for (b, g, d, k, st) in parts {
@@ -563,11 +563,8 @@ pub fn for_scene(scene: &Scene, cull_back_faces: bool) -> Slabs {
     if scene.settings.method != crate::scene::Method::Analytic {
         return Slabs { window: view_window(scene), ..Slabs::default() };
     }
-    if !cull_back_faces {
-        return Slabs::build(scene, view_window(scene), &[]);
-    }
-    let front_only = front_faces_only(scene);
-    Slabs { front_only: Some(front_only.clone()), ..Slabs::build(scene, view_window(scene), &front_only) }
+    let front_only = if cull_back_faces { front_faces_only(scene) } else { Vec::new() };
+    Slabs::build(scene, view_window(scene), &front_only)
 }
 
 /// Which objects can show only their front faces: closed, consistently oriented
