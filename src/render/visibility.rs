@@ -65,6 +65,13 @@ pub enum SpanGeometry {
     Static { bary: [f64; 3], distance: f64 },
 }
 
+/// Shutter time `t` as the parameter `u ∈ [0, 1]` of motion segment `segment` of
+/// `segments` (what [`SpanGeometry::at`] and [`SpanGeometry::distance_at`] evaluate at).
+#[inline]
+fn segment_parameter(segments: u32, segment: SegmentIndex, t: f64) -> f64 {
+    (t * segments as f64 - segment as f64).clamp(0.0, 1.0)
+}
+
 impl SpanGeometry {
     /// Barycentrics `(w0, w1, w2)` and ray distance at shutter time `t`, as
     /// [`TrianglePolys::barycentrics`] and [`TrianglePolys::distance`] give them.
@@ -72,7 +79,7 @@ impl SpanGeometry {
         match self {
             SpanGeometry::Static { bary, distance } => (*bary, *distance),
             SpanGeometry::Moving { edges, d, segments } => {
-                let u = (t * *segments as f64 - segment as f64).clamp(0.0, 1.0);
+                let u = segment_parameter(*segments, segment, t);
                 let e = edges.map(|p| p.eval(u));
                 (coverage::barycentrics_from_edges(e), coverage::distance_from(d.eval(u), e))
             }
@@ -84,7 +91,7 @@ impl SpanGeometry {
         match self {
             SpanGeometry::Static { distance, .. } => *distance,
             SpanGeometry::Moving { edges, d, segments } => {
-                let u = (t * *segments as f64 - segment as f64).clamp(0.0, 1.0);
+                let u = segment_parameter(*segments, segment, t);
                 coverage::distance_from(d.eval(u), edges.map(|p| p.eval(u)))
             }
         }
@@ -927,11 +934,11 @@ impl<'a> Visibility<'a> {
                 return;
             }
         }
-        // Sweep the coverage ends in time order: `(time, is_start, piece)`, ends
-        // before starts at equal times, so the active set between two consecutive
-        // distinct times is exactly the pieces covering that elementary interval.
-        // By time (`total_cmp`), ends first, then piece: one integer per event,
-        // made once (every key is distinct, so the order is the same for any sort).
+        // Sweep the coverage ends in time order (`total_cmp`), ends before starts
+        // at equal times, then by piece, so the active set between two consecutive
+        // distinct times is exactly the pieces covering that elementary interval:
+        // one integer key per event, made once (every key is distinct, so the order
+        // is the same for any sort).
         self.events.clear();
         for (i, p) in self.pieces.iter().enumerate() {
             self.events.push(event_key(p.t0, true, i as u32));
@@ -948,8 +955,11 @@ impl<'a> Visibility<'a> {
         let mut e = 0;
         while e < self.events.len() {
             let a = event_at(&self.pieces, self.events[e]).0;
-            while e < self.events.len() && event_at(&self.pieces, self.events[e]).0 == a {
-                let (_, start, piece) = event_at(&self.pieces, self.events[e]);
+            while let Some(&key) = self.events.get(e) {
+                let (t, start, piece) = event_at(&self.pieces, key);
+                if t != a {
+                    break;
+                }
                 if start {
                     live.push(piece);
                 } else if let Some(k) = live.iter().position(|&q| q == piece) {
